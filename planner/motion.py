@@ -1,0 +1,137 @@
+"""Sampled whole-body motion and the two preview loops around it (paper Fig. 2).
+
+A :class:`Motion` is what the pattern generator and the foot planner exchange: the hip
+trajectory, the trunk pitch and each foot's ankle track, at the sample time. ``legs``
+turns it into the 7-link :class:`~planner.kinematics.Pose` by leg inverse kinematics
+(both legs, vectorised over all samples); :func:`two_loops` is Kajita's scheme: the
+cart-table preview on the ZMP reference (loop 1), the multibody ZMP of the resulting
+motion, and the preview on ΔZMP (loop 2) whose ΔCoG is added to the hip x.
+
+Hip x from the cart-table CoG: hip = CoG − c0, with c0 the CoG's offset in front of the
+hip standing at the nominal height (the paper approximates the CoG by the hip; the
+constant offset removes the standing bias the second loop would otherwise start with).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from planner.footholds import Gait, Side, support
+from planner.kinematics import LegAngles, Pose, center_of_mass, leg_ik
+from planner.multibody import MultibodyMotion, multibody, second_loop
+from planner.polynomials import Condition, boundary, fit
+from planner.preview import PreviewGains, preview
+from planner.robot import RobotModel, standing_angles
+
+
+@dataclass(frozen=True)
+class FootTrack:
+    x: np.ndarray  # m, ankle x
+    z: np.ndarray  # m, ankle z
+    pitch: np.ndarray  # rad, absolute foot angle (positive lifts the toe)
+    support: np.ndarray  # bool, bearing weight
+
+
+@dataclass(frozen=True)
+class Motion:
+    t: np.ndarray  # s
+    hip_x: np.ndarray  # m
+    hip_z: np.ndarray  # m
+    trunk: np.ndarray  # rad
+    left: FootTrack
+    right: FootTrack
+
+    def foot(self, side: Side) -> FootTrack:
+        return self.left if side == "left" else self.right
+
+    def with_foot(self, side: Side, track: FootTrack) -> Motion:
+        return replace(self, **{side: track})
+
+
+def legs(robot: RobotModel, m: Motion) -> Pose:
+    """Leg inverse kinematics of both legs over all samples."""
+
+    def leg(f: FootTrack) -> LegAngles:
+        return leg_ik(robot, m.hip_x, m.hip_z, f.x, f.z, f.pitch)
+
+    return Pose(m.hip_x, m.hip_z, m.trunk, leg(m.left), leg(m.right))
+
+
+def standing_cog_offset(robot: RobotModel) -> float:
+    """CoG x minus hip x (m) standing at the nominal height, hip above the ankles."""
+    th, sh = standing_angles(robot, robot.hip_height_nominal)
+    la = LegAngles(th, sh, 0.0)
+    cx, _ = center_of_mass(robot, Pose(0.0, robot.hip_height_nominal, 0.0, la, la))
+    return float(cx)
+
+
+def normal_swing_tracks(
+    robot: RobotModel, gait: Gait, t: np.ndarray, swing_height: float
+) -> dict[Side, FootTrack]:
+    """Ankle tracks with ordinary swings: x by a quintic (rest to rest), z by a sextic
+    rising ``swing_height`` at mid-swing (zero velocity and acceleration at both ends)."""
+    out: dict[Side, FootTrack] = {}
+    z0 = robot.ankle_height
+    for side in ("left", "right"):
+        x = np.full(t.shape, gait.x0_left if side == "left" else gait.x0_right)
+        z = np.full(t.shape, z0)
+        for s in gait.steps:
+            if s.foot != side:
+                continue
+            x[t >= s.t_land] = s.x_to
+            span = (t > s.t_lift) & (t < s.t_land)
+            px = fit(s.t_lift, s.t_land, boundary(s.t_lift, s.x_from) + boundary(s.t_land, s.x_to))
+            mid = 0.5 * (s.t_lift + s.t_land)
+            pz = fit(
+                s.t_lift,
+                s.t_land,
+                boundary(s.t_lift, z0)
+                + boundary(s.t_land, z0)
+                + [Condition(mid, 0, z0 + swing_height)],
+            )
+            x[span] = px(t[span])
+            z[span] = pz(t[span])
+        out[side] = FootTrack(x, z, np.zeros(t.shape), support(gait, side, t))
+    return out
+
+
+@dataclass(frozen=True)
+class TwoLoops:
+    first: Motion  # the motion with the hip of the first (cart-table) loop
+    final: Motion  # the motion after the second loop
+    mb_first: MultibodyMotion
+    mb_final: MultibodyMotion
+    pose_final: Pose
+    cog_preview: np.ndarray  # m, loop-1 cart-table CoG x
+
+
+# The foot planner between the loops: given a motion with a new hip, return the motion
+# with its (re)planned ankle tracks and hip height (paper Fig. 8, blocks B2-B3).
+FootPlanner = Callable[[Motion], Motion]
+
+
+def two_loops(
+    robot: RobotModel,
+    gains: PreviewGains,
+    zmp_ref: np.ndarray,
+    base: Motion,
+    plan_feet: FootPlanner | None = None,
+) -> TwoLoops:
+    """Loop 1, foot planning, multibody ZMP, loop 2, foot planning again (Fig. 2/8)."""
+    T = gains.T
+    c0 = standing_cog_offset(robot)
+    cog1 = preview(gains, zmp_ref).x
+    m1 = replace(base, hip_x=cog1 - c0)
+    if plan_feet is not None:
+        m1 = plan_feet(m1)
+    mb1 = multibody(robot, legs(robot, m1), T)
+    dx = second_loop(gains, zmp_ref, mb1.zmp)
+    m2 = replace(m1, hip_x=m1.hip_x + dx)
+    if plan_feet is not None:
+        m2 = plan_feet(m2)
+    pose2 = legs(robot, m2)
+    mb2 = multibody(robot, pose2, T)
+    return TwoLoops(m1, m2, mb1, mb2, pose2, cog1)

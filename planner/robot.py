@@ -1,0 +1,356 @@
+"""The planar (sagittal) 7-link robot model, and the built-in HRP-2.
+
+Paper §III: "a seven link model of HRP-2 in which all parts above the hip, including
+head and arms, are integrated as one upper-body". The links are the trunk, and per leg
+a thigh, a shank and a foot. Frames follow the plan contract: every link frame has its
+origin at the proximal joint (trunk and thigh: the hip; shank: the knee; foot: the
+ankle) and coincides with the world axes (x forward, z up) when the robot stands
+upright with straight legs and flat feet; angles are counter-clockwise positive in the
+x-z drawing (x right, z up).
+
+Sources for the built-in model (public data, see ``HRP2_NOTES``):
+- geometry: jrl-walkgen ``src/HRP2Specificities.xml`` (2006 robot-validated version) and the
+  November 2006 step-over planner (foot 0.105 m heel / 0.1356 m toe around the ankle);
+- lower-leg outline l1..l7: Guan et al., IROS 2004, as used by jrl-walkgen's step-over planner;
+- masses: the public ``hrp2_14`` model, lumped into 7 links (total 56.87 kg);
+- link CoMs and inertias are NOT public: stand-ins, marked in ``notes``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
+
+import numpy as np
+
+G = 9.81  # m/s², the gravity of the reference preview gains (jrl-walkgen uses 9.81)
+
+
+class RobotModelError(ValueError):
+    """A robot model that is not a valid planar mechanism; ``loc`` names the field."""
+
+    def __init__(self, loc: tuple[str | int, ...], msg: str) -> None:
+        super().__init__(f"{'.'.join(str(p) for p in loc)}: {msg}")
+        self.loc = loc
+        self.msg = msg
+
+
+@dataclass(frozen=True)
+class Link:
+    mass: float  # kg
+    com: tuple[float, float]  # m, [x, z] in the link frame
+    inertia: float  # kg m², about the CoM, sagittal rotation
+
+
+@dataclass(frozen=True)
+class Foot:
+    heel: float  # m, horizontal distance ankle -> heel (behind)
+    toe: float  # m, horizontal distance ankle -> toe tip (in front)
+
+
+@dataclass(frozen=True)
+class Links:
+    trunk: Link
+    thigh: Link
+    shank: Link
+    foot: Link
+
+
+Polyline = tuple[tuple[float, float], ...]
+
+
+@dataclass(frozen=True)
+class Outlines:
+    """Clearance outlines in link frames; 2 points: a segment, 3 or more: a closed polygon."""
+
+    thigh: Polyline
+    shank: Polyline  # the paper's l1..l7 (front l1-l4, rear l5-l7)
+    foot: Polyline
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Pitch joint ranges as the robot reads them (contract ``joints``), rad."""
+
+    hip: tuple[float, float]
+    knee: tuple[float, float]
+    ankle: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    name: str
+    thigh_length: float  # m, hip pitch axis -> knee
+    shank_length: float  # m, knee -> ankle
+    ankle_height: float  # m, ankle above the sole
+    foot: Foot
+    hip_height_nominal: float  # m, walking hip height (HRP-2: half-sitting)
+    knee_min: float  # rad, q_min of §IV.A: minimal knee flexion
+    links: Links
+    outlines: Outlines
+    joint_limits: JointLimits
+    notes: dict[str, str] = field(default_factory=dict, compare=False, hash=False)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+    # Derived quantities -------------------------------------------------------------
+    @property
+    def total_mass(self) -> float:  # kg
+        ln = self.links
+        return ln.trunk.mass + 2.0 * (ln.thigh.mass + ln.shank.mass + ln.foot.mass)
+
+    @property
+    def leg_reach(self) -> float:  # m, hip to ankle with the leg straight
+        return self.thigh_length + self.shank_length
+
+    def com_height_nominal(self) -> float:
+        """Whole-body CoM height (m) standing at the nominal hip height: the cart-table zc."""
+        return com_height_standing(self, self.hip_height_nominal)
+
+
+def standing_angles(robot: RobotModel, hip_height: float) -> tuple[float, float]:
+    """Absolute thigh and shank angles (rad) standing on flat feet with the hip straight
+    above the ankle at ``hip_height`` (knee bent forward)."""
+    lu, ll = robot.thigh_length, robot.shank_length
+    d = min(hip_height - robot.ankle_height, lu + ll - 1e-12)
+    beta = math.acos((lu * lu + d * d - ll * ll) / (2 * lu * d))
+    gamma = math.acos((ll * ll + d * d - lu * lu) / (2 * ll * d))
+    return beta, -gamma
+
+
+def com_height_standing(
+    robot: RobotModel, hip_height: float, angles: tuple[float, float] | None = None
+) -> float:
+    """Whole-body CoM height (m) standing on both flat feet at ``hip_height``; ``angles``
+    (thigh, shank; rad) default to the hip straight above the ankles."""
+    phi_t, phi_s = angles if angles is not None else standing_angles(robot, hip_height)
+    ln = robot.links
+    z_knee = hip_height - robot.thigh_length * math.cos(phi_t)
+
+    def link_z(origin_z: float, phi: float, link: Link) -> float:
+        return origin_z + math.sin(phi) * link.com[0] + math.cos(phi) * link.com[1]
+
+    zs = (
+        ln.trunk.mass * link_z(hip_height, 0.0, ln.trunk)
+        + 2 * ln.thigh.mass * link_z(hip_height, phi_t, ln.thigh)
+        + 2 * ln.shank.mass * link_z(z_knee, phi_s, ln.shank)
+        + 2 * ln.foot.mass * link_z(robot.ankle_height, 0.0, ln.foot)
+    )
+    return zs / robot.total_mass
+
+
+# Validation ---------------------------------------------------------------------------
+def _finite(loc: tuple[str | int, ...], v: float) -> None:
+    if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v):
+        raise RobotModelError(loc, f"must be a finite number, got {v!r}")
+
+
+def _positive(loc: tuple[str | int, ...], v: float, upper: float) -> None:
+    _finite(loc, v)
+    if not 0.0 < v <= upper:
+        raise RobotModelError(loc, f"must be in (0, {upper}], got {v}")
+
+
+def _validate(r: RobotModel) -> None:
+    if not r.name or len(r.name) > 64:
+        raise RobotModelError(("name",), "must be 1 to 64 characters")
+    for name in ("thigh_length", "shank_length", "ankle_height"):
+        _positive((name,), getattr(r, name), 2.0)
+    _positive(("foot", "heel"), r.foot.heel, 1.0)
+    _positive(("foot", "toe"), r.foot.toe, 1.0)
+    _finite(("knee_min",), r.knee_min)
+    if not 0.0 <= r.knee_min < math.pi / 2:
+        raise RobotModelError(("knee_min",), f"must be in [0, pi/2) rad, got {r.knee_min}")
+    _finite(("hip_height_nominal",), r.hip_height_nominal)
+    lo = r.ankle_height + abs(r.thigh_length - r.shank_length) + 0.05 * r.leg_reach
+    hi = r.ankle_height + r.leg_reach * math.cos(r.knee_min / 2)
+    if not lo < r.hip_height_nominal < hi:
+        raise RobotModelError(
+            ("hip_height_nominal",),
+            f"must lie between {lo:.4f} m and {hi:.4f} m (reachable with the knee bent at "
+            f"least knee_min), got {r.hip_height_nominal}",
+        )
+    for f in fields(r.links):
+        link: Link = getattr(r.links, f.name)
+        _positive(("links", f.name, "mass"), link.mass, 1000.0)
+        _finite(("links", f.name, "inertia"), link.inertia)
+        if not 0.0 <= link.inertia <= 100.0:
+            raise RobotModelError(("links", f.name, "inertia"), "must be in [0, 100] kg m²")
+        if len(link.com) != 2:
+            raise RobotModelError(("links", f.name, "com"), "must be [x, z]")
+        for i, c in enumerate(link.com):
+            _finite(("links", f.name, "com", i), c)
+            if abs(c) > 2.0:
+                raise RobotModelError(("links", f.name, "com", i), "must be within 2 m")
+    for f in fields(r.outlines):
+        poly: Polyline = getattr(r.outlines, f.name)
+        if not 2 <= len(poly) <= 64:
+            raise RobotModelError(("outlines", f.name), "needs 2 to 64 points")
+        for i, p in enumerate(poly):
+            if len(p) != 2:
+                raise RobotModelError(("outlines", f.name, i), "a point is [x, z]")
+            for j, c in enumerate(p):
+                _finite(("outlines", f.name, i, j), c)
+                if abs(c) > 2.0:
+                    raise RobotModelError(("outlines", f.name, i, j), "must be within 2 m")
+        arr = np.asarray(poly, dtype=float)
+        if np.any(np.linalg.norm(np.diff(arr, axis=0), axis=1) < 1e-9):
+            raise RobotModelError(("outlines", f.name), "has repeated consecutive points")
+    # The sole must contain the ankle's projection, i.e. the foot outline reaches the sole.
+    foot = np.asarray(r.outlines.foot)
+    if not (foot[:, 0].min() <= 0.0 <= foot[:, 0].max()):
+        raise RobotModelError(("outlines", "foot"), "must contain the ankle's projection")
+    for name in ("hip", "knee", "ankle"):
+        lim = getattr(r.joint_limits, name)
+        _finite(("joint_limits", name, 0), lim[0])
+        _finite(("joint_limits", name, 1), lim[1])
+        if not -math.pi <= lim[0] < lim[1] <= math.pi:
+            raise RobotModelError(("joint_limits", name), "must be [low, high] within ±pi")
+    if r.joint_limits.knee[1] < r.knee_min:
+        raise RobotModelError(("joint_limits", "knee"), "upper limit is below knee_min")
+
+
+# Built-in HRP-2 -----------------------------------------------------------------------
+HRP2_NOTES = {
+    "thigh_length": "0.30 m, jrl-walkgen HRP2Specificities.xml (2006)",
+    "shank_length": "0.30 m, jrl-walkgen HRP2Specificities.xml (2006)",
+    "ankle_height": "0.105 m, jrl-walkgen HRP2Specificities.xml (2006)",
+    "foot": "heel 0.105 m, toe 0.1356 m: jrl-walkgen step-over planner, Nov. 2006",
+    "hip_height_nominal": "half-sitting: 0.105 + 0.3 cos 24deg + 0.3 cos 26deg = 0.6487 m",
+    "knee_min": "15 deg, q_min of the 2006 feasibility check",
+    "links.*.mass": "public hrp2_14 model link masses lumped to 7 links (56.87 kg total)",
+    "links.thigh.com, links.shank.com": "STAND-IN (not public): mid-length",
+    "links.foot.com": "STAND-IN (not public): above the sole, mid-way heel to toe",
+    "links.trunk.com": "STAND-IN (not public): chosen so the whole-body CoM is 0.814 m "
+    "high in half-sitting (the cart-table zc of HRP-2)",
+    "links.*.inertia": "STAND-IN (not public): uniform rods (thigh, shank), uniform boxes "
+    "(trunk 0.60 x 0.30 m, foot 0.2406 x 0.105 m)",
+    "outlines.shank": "l1..l7 after Guan et al. (IROS 2004), jrl-walkgen step-over planner",
+    "outlines.thigh": "the thigh's axis, hip to knee",
+    "outlines.foot": "the sole plate, 0.035 m thick, heel to toe",
+    "joint_limits": "hrp2_14 public model pitch limits: hip [-125, 42] deg, knee [-2, 150] "
+    "deg, ankle [-75, 42] deg",
+}
+
+
+def _hrp2() -> RobotModel:
+    lu = ll = 0.30
+    ankle_h = 0.105
+    heel, toe = 0.105, 0.1356
+    m_trunk, m_thigh, m_shank, m_foot = 44.635, 2.076, 1.748, 2.293
+    hip_h = ankle_h + 0.3 * math.cos(math.radians(24)) + 0.3 * math.cos(math.radians(26))
+    foot_len, foot_h = heel + toe, 0.105
+    links = Links(
+        trunk=Link(m_trunk, (0.0, 0.30), m_trunk * (0.60**2 + 0.30**2) / 12),
+        thigh=Link(m_thigh, (0.0, -lu / 2), m_thigh * lu**2 / 12),
+        shank=Link(m_shank, (0.0, -ll / 2), m_shank * ll**2 / 12),
+        foot=Link(m_foot, ((toe - heel) / 2, -0.07), m_foot * (foot_len**2 + foot_h**2) / 12),
+    )
+    outlines = Outlines(
+        thigh=((0.0, 0.0), (0.0, -lu)),
+        shank=(
+            (0.0590, 0.1022),
+            (0.1022, 0.0590),
+            (0.1180, 0.0),
+            (0.0772, -0.2253),
+            (-0.0772, -0.2492),
+            (-0.0163, -0.0939),
+            (-0.0322, -0.0183),
+        ),
+        foot=((-heel, -ankle_h), (toe, -ankle_h), (toe, -0.07), (-heel, -0.07)),
+    )
+    d = math.radians
+    model = RobotModel(
+        name="hrp2",
+        thigh_length=lu,
+        shank_length=ll,
+        ankle_height=ankle_h,
+        foot=Foot(heel, toe),
+        hip_height_nominal=hip_h,
+        knee_min=d(15.0),
+        links=links,
+        outlines=outlines,
+        joint_limits=JointLimits(hip=(d(-125), d(42)), knee=(d(-2), d(150)), ankle=(d(-75), d(42))),
+        notes=HRP2_NOTES,
+    )
+    # Place the trunk CoM so that the whole-body CoM is 0.814 m high in half-sitting.
+    zc_target = 0.814
+    half_sitting = (d(26.0), d(-24.0))  # absolute thigh/shank: joints -26, 50, -24 deg
+    z0 = com_height_standing(model, hip_h, half_sitting)
+    dz = (zc_target - z0) * model.total_mass / m_trunk
+    trunk = replace(links.trunk, com=(0.0, round(0.30 + dz, 6)))
+    return replace(model, links=replace(links, trunk=trunk))
+
+
+def builtin_robots() -> dict[str, RobotModel]:
+    """The built-in models by name (a fresh dict: models are immutable)."""
+    return {"hrp2": _hrp2()}
+
+
+def get_builtin(name: str) -> RobotModel:
+    robots = builtin_robots()
+    if name not in robots:
+        raise RobotModelError(("robot",), f"unknown robot {name!r}; built-in: {sorted(robots)}")
+    return robots[name]
+
+
+# Plain-data conversion (JSON shape of the contract) ---------------------------------
+def robot_to_dict(r: RobotModel) -> dict[str, Any]:
+    ln, ol, jl = r.links, r.outlines, r.joint_limits
+    return {
+        "name": r.name,
+        "thigh_length": r.thigh_length,
+        "shank_length": r.shank_length,
+        "ankle_height": r.ankle_height,
+        "foot": {"heel": r.foot.heel, "toe": r.foot.toe},
+        "hip_height_nominal": r.hip_height_nominal,
+        "knee_min": r.knee_min,
+        "links": {
+            f.name: {
+                "mass": getattr(ln, f.name).mass,
+                "com": list(getattr(ln, f.name).com),
+                "inertia": getattr(ln, f.name).inertia,
+            }
+            for f in fields(ln)
+        },
+        "outlines": {f.name: [list(p) for p in getattr(ol, f.name)] for f in fields(ol)},
+        "joint_limits": {f.name: list(getattr(jl, f.name)) for f in fields(jl)},
+        "notes": dict(r.notes),
+    }
+
+
+def robot_from_dict(d: dict[str, Any]) -> RobotModel:
+    """Build (and validate) a model from the contract's JSON shape.
+
+    Missing ``joint_limits`` default to HRP-2's; ``notes`` is optional."""
+    try:
+        links = Links(
+            **{
+                k: Link(
+                    float(v["mass"]), (float(v["com"][0]), float(v["com"][1])), float(v["inertia"])
+                )
+                for k, v in d["links"].items()
+            }
+        )
+        outlines = Outlines(
+            **{k: tuple((float(p[0]), float(p[1])) for p in v) for k, v in d["outlines"].items()}
+        )
+        jl_src = d.get("joint_limits") or robot_to_dict(_hrp2())["joint_limits"]
+        jl = JointLimits(**{k: (float(v[0]), float(v[1])) for k, v in jl_src.items()})
+        return RobotModel(
+            name=str(d["name"]),
+            thigh_length=float(d["thigh_length"]),
+            shank_length=float(d["shank_length"]),
+            ankle_height=float(d["ankle_height"]),
+            foot=Foot(float(d["foot"]["heel"]), float(d["foot"]["toe"])),
+            hip_height_nominal=float(d["hip_height_nominal"]),
+            knee_min=float(d["knee_min"]),
+            links=links,
+            outlines=outlines,
+            joint_limits=jl,
+            notes=dict(d.get("notes") or {}),
+        )
+    except (KeyError, TypeError, IndexError) as exc:
+        raise RobotModelError(("robot",), f"malformed robot model: {exc!r}") from exc

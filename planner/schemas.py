@@ -1,0 +1,201 @@
+"""Pydantic models of the boundary: the request and the plan document of the contract.
+
+The CLI and the HTTP service share these. Numbers are strict (``true`` is not 1.0) and
+finite (NaN/Infinity rejected); unknown fields are rejected. ``to_problem`` is the one
+place where a request becomes the core's frozen dataclasses.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from planner.footholds import StepTimes
+from planner.problem import GaitOptions, Margin, Obstacle, Problem, RefineOptions
+from planner.robot import RobotModel, builtin_robots, get_builtin, robot_from_dict
+
+_STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+
+def _m(desc: str, **kw: Any) -> Any:
+    return Field(description=desc, **kw)
+
+
+class ObstacleIn(BaseModel):
+    model_config = _STRICT
+    height: float = _m("O_h: obstacle height, m", gt=0.0, le=2.0)
+    width: float = _m("O_w: extent along the walking direction, m", gt=0.0, le=2.0)
+    distance: float = _m("from x = 0 to the obstacle's near face, m", ge=0.0, le=50.0)
+
+
+class SafetyMarginIn(BaseModel):
+    model_config = _STRICT
+    horizontal: float = _m("S_w: added on both vertical faces, m", default=0.03, ge=0.0, le=0.5)
+    vertical: float = _m("S_h: added on top, m", default=0.03, ge=0.0, le=0.5)
+
+
+class RefineIn(BaseModel):
+    model_config = _STRICT
+    enabled: bool = _m("run the CasADi/Ipopt refinement", default=False)
+    max_wall_time: float = _m("Ipopt wall-time limit, s", default=5.0, gt=0.0, le=60.0)
+
+
+_t = StepTimes()
+
+
+class StepTimesIn(BaseModel):
+    model_config = _STRICT
+    normal_single: float = _m(
+        "single support of a normal step, s", default=_t.normal_single, ge=0.3, le=5.0
+    )
+    normal_double: float = _m(
+        "double support of a normal step, s", default=_t.normal_double, ge=0.005, le=2.0
+    )
+    over_single: float = _m(
+        "single support of the step before, both crossing steps and the step after, s",
+        default=_t.over_single,
+        ge=0.5,
+        le=5.0,
+    )
+    over_double: float = _m(
+        "double supports of the step-over steps (the straddle), s",
+        default=_t.over_double,
+        ge=0.005,
+        le=2.0,
+    )
+    start: float = _m("standing still before the first step, s", default=_t.start, ge=0.2, le=10.0)
+    end: float = _m("standing still after the last step, s", default=_t.end, ge=0.5, le=10.0)
+
+
+_g = GaitOptions()
+
+
+class GaitIn(BaseModel):
+    model_config = _STRICT
+    nominal_step: float = _m(
+        "longest approach step (foothold to foothold), m", default=_g.nominal_step, ge=0.05, le=0.4
+    )
+    swing_height: float = _m(
+        "apex of a normal swing foot above the floor, m", default=_g.swing_height, ge=0.01, le=0.2
+    )
+    apex_clearance: float = _m(
+        "leading-foot sole apex above the safety boundary, m",
+        default=_g.apex_clearance,
+        ge=0.0,
+        le=0.2,
+    )
+    hip_tolerance: float = _m(
+        "double-support hip x uncertainty the straddle must tolerate, m",
+        default=_g.hip_tolerance,
+        ge=0.0,
+        le=0.1,
+    )
+    step_times: StepTimesIn = Field(default_factory=StepTimesIn)
+
+
+Point = Annotated[list[float], Field(min_length=2, max_length=2)]
+
+
+class LinkIn(BaseModel):
+    model_config = _STRICT
+    mass: float = _m("kg", gt=0.0, le=1000.0)
+    com: Point = _m("CoM [x, z] in the link frame, m")
+    inertia: float = _m("about the CoM, sagittal rotation, kg m²", ge=0.0, le=100.0)
+
+
+class LinksIn(BaseModel):
+    model_config = _STRICT
+    trunk: LinkIn
+    thigh: LinkIn
+    shank: LinkIn
+    foot: LinkIn
+
+
+class FootIn(BaseModel):
+    model_config = _STRICT
+    heel: float = _m("ankle to heel, horizontal, m", gt=0.0, le=1.0)
+    toe: float = _m("ankle to toe tip, horizontal, m", gt=0.0, le=1.0)
+
+
+class OutlinesIn(BaseModel):
+    model_config = _STRICT
+    thigh: list[Point] = _m("thigh outline in its frame, m", min_length=2, max_length=64)
+    shank: list[Point] = _m("shank outline l1..l7 in its frame, m", min_length=2, max_length=64)
+    foot: list[Point] = _m("foot outline in its frame, m", min_length=2, max_length=64)
+
+
+class JointLimitsIn(BaseModel):
+    model_config = _STRICT
+    hip: Point = _m("[low, high] hip pitch, rad")
+    knee: Point = _m("[low, high] knee, rad")
+    ankle: Point = _m("[low, high] ankle pitch, rad")
+
+
+class RobotModelIn(BaseModel):
+    """A full planar robot model (the contract's robot model)."""
+
+    model_config = _STRICT
+    name: str = _m("model name", min_length=1, max_length=64)
+    thigh_length: float = _m("hip pitch axis to knee, m", gt=0.0, le=2.0)
+    shank_length: float = _m("knee to ankle, m", gt=0.0, le=2.0)
+    ankle_height: float = _m("ankle above the sole, m", gt=0.0, le=2.0)
+    foot: FootIn
+    hip_height_nominal: float = _m("walking hip height, m", gt=0.0, le=5.0)
+    knee_min: float = _m("q_min: minimal knee flexion, rad", ge=0.0, le=1.5)
+    links: LinksIn
+    outlines: OutlinesIn
+    joint_limits: JointLimitsIn | None = _m("pitch joint limits (default: HRP-2's)", default=None)
+    notes: dict[str, str] | None = _m("sources and stand-in marks", default=None)
+
+
+class PlanRequest(BaseModel):
+    """The request shared by ``POST /v1/plan``, ``stepover plan`` and ``planner.plan``."""
+
+    model_config = _STRICT
+    obstacle: ObstacleIn
+    safety_margin: SafetyMarginIn = Field(default_factory=SafetyMarginIn)
+    robot: str | RobotModelIn = _m("a built-in model name or a full robot model", default="hrp2")
+    first_leg: Literal["left", "right"] = _m("the leg that crosses first", default="right")
+    sample_time: float = _m("output sample time, s", default=0.005, ge=0.002, le=0.02)
+    gait: GaitIn = Field(default_factory=GaitIn)
+    refine: RefineIn = Field(default_factory=RefineIn)
+
+    @field_validator("robot")
+    @classmethod
+    def _known_robot(cls, v: str | RobotModelIn) -> str | RobotModelIn:
+        if isinstance(v, str) and v not in builtin_robots():
+            raise ValueError(f"unknown robot {v!r}; built-in: {sorted(builtin_robots())}")
+        return v
+
+
+def resolve_robot(robot: str | RobotModelIn) -> RobotModel:
+    """The core model (raises ``RobotModelError`` for an invalid mechanism)."""
+    if isinstance(robot, str):
+        return get_builtin(robot)
+    return robot_from_dict(robot.model_dump(exclude_none=True))
+
+
+def to_problem(req: PlanRequest) -> Problem:
+    """The one conversion from the boundary's models to the core's dataclasses."""
+    st = req.gait.step_times
+    return Problem(
+        obstacle=Obstacle(req.obstacle.height, req.obstacle.width, req.obstacle.distance),
+        margin=Margin(req.safety_margin.horizontal, req.safety_margin.vertical),
+        robot=resolve_robot(req.robot),
+        first_leg=req.first_leg,
+        sample_time=req.sample_time,
+        gait=GaitOptions(
+            nominal_step=req.gait.nominal_step,
+            swing_height=req.gait.swing_height,
+            apex_clearance=req.gait.apex_clearance,
+            hip_tolerance=req.gait.hip_tolerance,
+            times=StepTimes(**st.model_dump()),
+        ),
+        refine=RefineOptions(req.refine.enabled, req.refine.max_wall_time),
+    )
+
+
+def filled_request(req: PlanRequest) -> dict[str, Any]:
+    """The request with every default filled in (the plan document's ``request``)."""
+    return req.model_dump(mode="json")
