@@ -59,6 +59,7 @@ class Step:
     t_land: float  # s, touch-down
     double: float  # s, the double support that precedes the lift-off
     kind: Kind = "approach"
+    roll: float = 0.0  # m, ZMP travel heel-to-toe over the stance sole during the swing
 
 
 @dataclass(frozen=True)
@@ -68,6 +69,7 @@ class Gait:
     x0_left: float  # m, initial ankle x
     x0_right: float  # m
     zmp_offset: float  # m, ZMP reference in front of the stance ankle
+    end_double: float = 0.1  # s, the final transfer to both feet
 
     def final_x(self, side: Side) -> float:
         x = self.x0_left if side == "left" else self.x0_right
@@ -82,8 +84,14 @@ def build_gait(
     times: StepTimes,
     zmp_offset: float,
     x0: float = 0.0,
+    roll: float = 0.0,
 ) -> Gait:
-    """Time the steps: each (foot, target ankle x, kind) becomes a step in order."""
+    """Time the steps: each (foot, target ankle x, kind) becomes a step in order.
+
+    ``roll`` (m) is the ZMP's heel-to-toe travel over the stance sole during the slow
+    step-over steps: it spreads the CoG's advance over the long single supports instead
+    of concentrating it around the short straddle (the cart-table's CoG otherwise waits
+    over the stance foot and then runs)."""
     pos: dict[Side, float] = {"left": x0, "right": x0}
     t = times.start
     steps = []
@@ -94,10 +102,13 @@ def build_gait(
         if kind == "approach" or kind == "closing":
             ds = times.normal_double
         t_lift = t + ds
-        steps.append(Step(foot, pos[foot], x_to, t_lift, t_lift + ss, ds, kind))
+        steps.append(
+            Step(foot, pos[foot], x_to, t_lift, t_lift + ss, ds, kind, roll if slow else 0.0)
+        )
         pos[foot] = x_to
         t = t_lift + ss
-    return Gait(tuple(steps), t + times.normal_double + times.end, x0, x0, zmp_offset)
+    end = times.normal_double
+    return Gait(tuple(steps), t + end + times.end, x0, x0, zmp_offset, end)
 
 
 def sample_times(t_end: float, T: float) -> np.ndarray:
@@ -105,7 +116,8 @@ def sample_times(t_end: float, T: float) -> np.ndarray:
 
 
 def zmp_reference(gait: Gait, t: np.ndarray) -> np.ndarray:
-    """Piecewise-linear ZMP reference x (m) at the sample times ``t``."""
+    """Piecewise-linear ZMP reference x (m) at the sample times ``t``: at the stance sole's
+    centre (rolling ``Step.roll`` heel to toe) in single support, linear in between."""
     pos: dict[Side, float] = {"left": gait.x0_left, "right": gait.x0_right}
     off = gait.zmp_offset
     knots_t = [0.0]
@@ -113,12 +125,12 @@ def zmp_reference(gait: Gait, t: np.ndarray) -> np.ndarray:
     for s in gait.steps:
         stance = pos[other(s.foot)] + off
         knots_t += [s.t_lift - s.double, s.t_lift, s.t_land]
-        knots_p += [knots_p[-1], stance, stance]
+        knots_p += [knots_p[-1], stance - 0.5 * s.roll, stance + 0.5 * s.roll]
         pos[s.foot] = s.x_to
     last = gait.steps[-1].t_land if gait.steps else 0.0
     end = 0.5 * (pos["left"] + pos["right"]) + off
-    knots_t += [last + 1e-9, last + (gait.t_end - last) * 0.0 + 0.02, gait.t_end]
-    knots_p += [knots_p[-1], end, end]
+    knots_t += [last + gait.end_double, gait.t_end]
+    knots_p += [end, end]
     return np.interp(t, np.asarray(knots_t), np.asarray(knots_p))
 
 

@@ -85,20 +85,30 @@ def angles_from_joints(trunk: Num, j: LegJoints) -> LegAngles:
 
 
 def leg_ik(
-    robot: RobotModel, hip_x: Num, hip_z: Num, ankle_x: Num, ankle_z: Num, foot: Num
+    robot: RobotModel,
+    hip_x: Num,
+    hip_z: Num,
+    ankle_x: Num,
+    ankle_z: Num,
+    foot: Num,
+    clip: bool = False,
 ) -> LegAngles:
     """Hip and ankle positions (m) and foot pitch (rad) -> absolute leg angles, knee forward.
 
     Law of cosines in the hip-ankle triangle: with the hip-to-ankle direction
     d = D (sin a, -cos a), the thigh sits at a + beta and the shank at a - gamma, so the
     knee (beta + gamma) always bends forward. Raises KinematicsError (numeric input) when
-    the ankle is farther than the leg's reach or closer than |L_u - L_l|.
+    the ankle is farther than the leg's reach or closer than |L_u - L_l|, unless ``clip``
+    (searches that mask such candidates themselves): then the leg is solved at the
+    nearest reachable distance.
     """
     b = backend_for(hip_x, hip_z, ankle_x, ankle_z, foot)
     lu, ll = robot.thigh_length, robot.shank_length
     dx, dz = ankle_x - hip_x, ankle_z - hip_z
     d2 = dx * dx + dz * dz
-    if not b.symbolic:
+    if not b.symbolic and clip:
+        d2 = np.clip(d2, (abs(lu - ll) + 1e-9) ** 2, (lu + ll) ** 2)
+    elif not b.symbolic:
         d = np.sqrt(np.asarray(d2, dtype=float))
         bad = (d > lu + ll + 1e-12) | (d < abs(lu - ll) + 1e-9)
         if np.any(bad):

@@ -1,0 +1,208 @@
+"""The online collision-free trajectory adapter (paper §IV.C, eqs. 7-9, Fig. 6).
+
+Per phase of a crossing swing (lift-off→P1, P1→P2, P2→touch-down) the ankle X and Z
+are refitted by 6th-order polynomials: first on the base polynomial (position,
+velocity, acceleration at both ends and one position in between). At each sample n the
+adapter looks ``n_cd − n`` samples ahead; when the leg outline at n_cd meets the safety
+boundary, the intersection point s must move by δs to leave it, the ankle by
+δp = J_p J_s⁻¹ δs (eqs. 8-9: the swing leg's Jacobians, the hip held), and the
+polynomial is refitted (eq. 7) with begin conditions at t_n from the previous
+polynomial, end conditions of the base polynomial at the phase end, and the position
+P(t_ncd) + δp in between. Corrections are thus remembered from sample to sample.
+
+Samples at which nothing is predicted leave the polynomial unchanged (a refit on its
+own values reproduces it exactly), so instead of visiting every sample in Python the
+adapter evaluates the current polynomial on the whole remaining phase at once and jumps
+to the first sample whose prediction collides: the same corrections, one numpy call per
+correction. δs: the shortest exit of the penetrating leg part — backwards or up while
+the foot is still in front of the obstacle, up over the top, forwards or up once past it.
+The same mechanism keeps the swing leg within reach (knee bent at least q_min): an
+ankle predicted out of reach is pulled towards the hip.
+Jacobians are written for our absolute angles (eq. 8 is the same relation with the
+paper's angles measured from the horizontal).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.collision import leg_segments, segments_hit_box
+from planner.feasibility import knee_reach
+from planner.kinematics import LegAngles, leg_ik
+from planner.polynomials import Condition, Poly, fit
+from planner.problem import Boundary
+from planner.robot import RobotModel
+from planner.swing import Swing
+
+_DEBUG = False
+LOOKAHEAD = 0.1  # s, n_cd − n: half the width of a correction
+MIN_HALF = 4  # samples: a narrower correction would need too large accelerations
+MAX_RETRIES = 5  # corrections of one sample that still collides
+DAMPING = 0.05  # m, of the damped inverse of J_s
+EXIT_MARGIN = 0.004  # m, how far past the boundary a correction aims
+MAX_SHIFT = 0.03  # m, largest single ankle correction (eq. 9 is a linearisation)
+MAX_CORRECTIONS = 400  # per phase; a bound, not a tuning knob
+
+
+@dataclass(frozen=True)
+class Adapted:
+    x: np.ndarray  # m, ankle x over the swing samples
+    z: np.ndarray  # m, ankle z (without ΔZ_h)
+    corrections: int
+
+
+def _refit(
+    t0: float, t1: float, begin: tuple[float, float, float], end: Poly, tm: float, pm: float
+) -> Poly:
+    conds = [Condition(t0, i, begin[i]) for i in range(3)]
+    conds += [Condition(t1, i, float(end(t1, i))) for i in range(3)]
+    return fit(t0, t1, [*conds, Condition(tm, 0, pm)])
+
+
+def _clip_to_box(
+    p: np.ndarray, q: np.ndarray, b: Boundary
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Liang-Barsky: parameter range [ta, tb] of each segment inside the box, and a mask."""
+    d = q - p
+    ta = np.zeros(p.shape[0])
+    tb = np.ones(p.shape[0])
+    for axis, lo, hi in ((0, b.x0, b.x1), (1, 0.0, b.top)):
+        dd = d[:, axis]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_lo = (lo - p[:, axis]) / dd
+            t_hi = (hi - p[:, axis]) / dd
+        par = np.abs(dd) < 1e-15
+        inside = (p[:, axis] >= lo) & (p[:, axis] <= hi)
+        t_enter = np.where(par, np.where(inside, 0.0, 2.0), np.minimum(t_lo, t_hi))
+        t_exit = np.where(par, np.where(inside, 1.0, -1.0), np.maximum(t_lo, t_hi))
+        ta = np.maximum(ta, t_enter)
+        tb = np.minimum(tb, t_exit)
+    return ta, tb, tb >= ta
+
+
+def ankle_shift(
+    robot: RobotModel, b: Boundary, hip: tuple[float, float], leg: LegAngles, phase: int
+) -> np.ndarray | None:
+    """δp (m) that moves the leg's deepest penetrating point out (eqs. 8-9), or None."""
+    s = leg_segments(robot, hip[0], hip[1], leg)
+    ta, tb, m = _clip_to_box(s.p, s.q, b)
+    if not m.any():
+        return None
+    idx = np.flatnonzero(m)
+    tt = np.concatenate([ta[idx], tb[idx]])
+    seg = np.concatenate([idx, idx])
+    pts = s.p[seg] + tt[:, None] * (s.q[seg] - s.p[seg])
+    local = s.local_p[seg] + tt[:, None] * (s.local_q[seg] - s.local_p[seg])
+    exits = []  # (|δs|, δs, point index)
+    if phase == 0:  # still in front: back towards the near face
+        i = int(np.argmax(pts[:, 0]))
+        exits.append((b.x0 - EXIT_MARGIN - pts[i, 0], 0, i))
+    i = int(np.argmin(pts[:, 1]))  # up over the top, in every phase
+    exits.append((b.top + EXIT_MARGIN - pts[i, 1], 1, i))
+    if phase == 2:  # already past: on towards the far face
+        i = int(np.argmin(pts[:, 0]))
+        exits.append((b.x1 + EXIT_MARGIN - pts[i, 0], 0, i))
+    amount, axis, i = min(exits, key=lambda e: abs(e[0]))
+    ds = np.zeros(2)
+    ds[axis] = amount
+    link = int(s.link[seg[i]])
+    if link == 2:  # the foot moves rigidly with the ankle (its pitch is planned apart)
+        return ds
+    lu, ll = robot.thigh_length, robot.shank_length
+    ft, fs = float(leg.thigh), float(leg.shank)
+    Jp = np.array([[lu * np.cos(ft), ll * np.cos(fs)], [lu * np.sin(ft), ll * np.sin(fs)]])
+    px, pz = local[i]
+    if link == 1:  # shank point: moves with both angles
+        Js = np.array(
+            [
+                [lu * np.cos(ft), -np.sin(fs) * px - np.cos(fs) * pz],
+                [lu * np.sin(ft), np.cos(fs) * px - np.sin(fs) * pz],
+            ]
+        )
+    else:  # thigh point: only the thigh angle moves it
+        Js = np.array(
+            [[-np.sin(ft) * px - np.cos(ft) * pz, 0.0], [np.cos(ft) * px - np.sin(ft) * pz, 0.0]]
+        )
+    # J_s is near-singular for points close to the knee (the knee cap) or on the thigh:
+    # a damped inverse keeps δq, and so δp, bounded where eq. 9 would blow up.
+    dq = Js.T @ np.linalg.solve(Js @ Js.T + DAMPING**2 * np.eye(2), ds)
+    return Jp @ dq
+
+
+def bump(s: np.ndarray) -> np.ndarray:
+    """The eq. 7 correction on [t_n, t_e] with the collision time at its middle.
+
+    Refitting a 6th-order polynomial with position, velocity and acceleration of the
+    previous one at both t_n and t_e and P(t_cd) + δp in between changes it by exactly
+    Δ(t) = δp · 64 s³ (1 − s)³, s = (t − t_n)/(t_e − t_n): the corrections are these bumps,
+    added to the trajectory (so every later prediction sees, and remembers, them)."""
+    s = np.clip(s, 0.0, 1.0)
+    return 64.0 * s**3 * (1.0 - s) ** 3
+
+
+def adapt(
+    robot: RobotModel,
+    b: Boundary,
+    swing: Swing,
+    t: np.ndarray,
+    hip_x: np.ndarray,
+    hip_z: np.ndarray,
+    lift: np.ndarray,
+) -> Adapted:
+    """Run the adapter over one swing. ``t``, ``hip_*`` and ``lift`` (ΔZ_h added to the
+    ankle, eq. 6c) are the samples of the swing span [t_lift, t_land]."""
+    T = float(t[1] - t[0])
+    n_of = [int(round((tk - t[0]) / T)) for tk in swing.times]
+    n_of[-1] = len(t) - 1
+    ahead = max(MIN_HALF, int(round(LOOKAHEAD / T)))
+    pitch = swing.pitch(t)
+    X, Z = swing.x(t), swing.z(t)
+    reach = knee_reach(robot)
+    total = 0
+    for phase in range(3):
+        n0, n1 = n_of[phase], n_of[phase + 1]
+        n_last, start, retries, last_c = n0, n0 + 1, 0, -1
+        for _ in range(MAX_CORRECTIONS):
+            if start >= n1:
+                break
+            sl = slice(start, n1)
+            az = Z[sl] + lift[sl]
+            leg = leg_ik(robot, hip_x[sl], hip_z[sl], X[sl], az, pitch[sl], clip=True)
+            seg = leg_segments(robot, hip_x[sl], hip_z[sl], leg)
+            far = np.hypot(X[sl] - hip_x[sl], az - hip_z[sl]) - reach
+            bad = segments_hit_box(seg.p, seg.q, b).any(axis=-1) | (far > 0.0)
+            hits = np.flatnonzero(bad)
+            if hits.size == 0:
+                break
+            c = start + int(hits[0])
+            retries = retries + 1 if c == last_c else 0
+            last_c = c
+            # The refit starts no earlier than the previous one (the past is executed)
+            # and ends inside the phase: its end conditions are the phase's (eq. 7b).
+            h = min(ahead, c - n_last - 1, n1 - c)
+            if h < MIN_HALF or retries > MAX_RETRIES:
+                start = c + 1
+                continue
+            k = c - start
+            if far[k] > 0.0:  # out of reach: pull the ankle towards the hip
+                u = np.array([hip_x[c] - X[c], hip_z[c] - az[k]])
+                dp = u / np.hypot(*u) * (far[k] + EXIT_MARGIN)
+            else:
+                legc = LegAngles(leg.thigh[k], leg.shank[k], leg.foot[k])
+                dp = ankle_shift(robot, b, (float(hip_x[c]), float(hip_z[c])), legc, phase)
+            if dp is None:
+                start = c + 1
+                continue
+            dp *= min(1.0, MAX_SHIFT / max(float(np.hypot(*dp)), 1e-12))
+            if _DEBUG:
+                print("adapt", phase, c, h, "reach" if far[k] > 0 else "hit", dp.round(4), retries)
+            span = slice(c - h, c + h + 1)
+            shape = bump((np.arange(c - h, c + h + 1) - (c - h)) / (2.0 * h))
+            X[span] += dp[0] * shape
+            Z[span] += dp[1] * shape
+            n_last = c - h
+            total += 1
+            start = c  # check the corrected sample again
+    return Adapted(X, Z, total)

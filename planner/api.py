@@ -1,0 +1,63 @@
+"""The Python entry points shared by the CLI and the HTTP service.
+
+``plan(request) -> Plan`` and ``feasibility(request) -> FeasibilityReport`` take the
+contract's request (a :class:`~planner.schemas.PlanRequest`, a mapping, or JSON text)
+and raise :class:`~planner.errors.Problem` for anything a client sent wrong.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import orjson
+from pydantic import ValidationError
+
+from planner.errors import Problem, invalid_robot, validation_problem
+from planner.robot import RobotModelError
+from planner.schemas import PlanRequest, to_problem
+
+RequestLike = PlanRequest | Mapping[str, Any] | bytes | str
+
+
+def parse_request(data: RequestLike) -> PlanRequest:
+    """Validate a request; 422 problem on any invalid input (never echoes the input)."""
+    if isinstance(data, PlanRequest):
+        return data
+    try:
+        if isinstance(data, bytes | str):
+            return PlanRequest.model_validate_json(data)
+        return PlanRequest.model_validate(data)
+    except ValidationError as exc:
+        raise validation_problem(list(exc.errors(include_input=False))) from None
+
+
+def _problem(req: PlanRequest):
+    try:
+        return to_problem(req)
+    except RobotModelError as exc:
+        raise invalid_robot(exc.loc, exc.msg) from None
+
+
+def plan(request: RequestLike):
+    """The plan document for a request (see ``planner.pipeline.Plan.document``)."""
+    from planner.pipeline import run
+
+    req = parse_request(request)
+    return run(_problem(req), req)
+
+
+def feasibility(request: RequestLike):
+    """The double-support feasibility answer (fast; no trajectory)."""
+    from planner.pipeline import feasibility_report
+
+    req = parse_request(request)
+    return feasibility_report(_problem(req), req)
+
+
+def dumps(doc: Any) -> bytes:
+    """Compact, deterministic JSON (numpy arrays included); non-finite numbers refused."""
+    return orjson.dumps(doc, option=orjson.OPT_SERIALIZE_NUMPY)
+
+
+__all__ = ["Problem", "dumps", "feasibility", "parse_request", "plan"]

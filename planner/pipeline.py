@@ -1,0 +1,412 @@
+"""The whole chain of the foot trajectory planner (paper §IV.D, Figs. 2 and 8).
+
+feasibility (§IV.A) → footholds and ZMP reference → hip-height profile → first preview
+(cart-table) → P1/P2 and base polynomials (B2, eq. 5) → IK and collision checks →
+hip-height variation (eq. 6) → adapter (B3, eqs. 7-9) → multibody ZMP → second preview
+on ΔZMP → B2 and B3 again on the corrected hip → final IK → checks on every sample.
+
+The result is checked, not trusted: every leg outline against the safety boundary at
+every sample, the knees against q_min, the ZMP against the support region. A plan that
+fails a check is refused with the reason (HTTP 422), never returned.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from planner import delta as delta_table
+from planner.adapter import adapt
+from planner.collision import leg_segments, segments_box_distance, segments_hit_box
+from planner.errors import infeasible
+from planner.feasibility import Feasibility, knee_reach, solve
+from planner.footholds import Gait, Kind, Side, Step, build_gait, other, sample_times, zmp_reference
+from planner.kinematics import KinematicsError, LegAngles, Pose, joints_from_angles, leg_fk, leg_ik
+from planner.motion import FootTrack, Motion, legs, normal_swing_tracks, standing_cog_offset
+from planner.multibody import MultibodyMotion, multibody, second_loop
+from planner.polynomials import boundary, fit
+from planner.preview import PreviewGains, preview, preview_gains
+from planner.problem import Boundary, Problem
+from planner.robot import RobotModel, robot_to_dict
+from planner.schemas import PlanRequest, filled_request
+from planner.swing import Swing, hip_variation, lift_needed, plan_swing
+
+CHECK_TOL = 1e-9  # m
+_NARROW = False
+
+
+def gains_for(problem: Problem) -> PreviewGains:
+    pv, T = problem.preview, problem.sample_time
+    zc = round(problem.robot.com_height_nominal(), 6)
+    return preview_gains(zc, T, Qe=pv.Qe, R=pv.R, NL=max(1, round(pv.horizon / T)))
+
+
+def check_feasibility(problem: Problem) -> Feasibility:
+    """§IV.A with the δ_DS table of this robot, step times and preview settings."""
+    return solve(problem, delta_table.table_for(table_key(problem)))
+
+
+def table_key(problem: Problem) -> delta_table.TableKey:
+    g, robot = gains_for(problem), problem.robot
+    return delta_table.TableKey(
+        zc=g.zc,
+        T=g.T,
+        R=g.R,
+        c0=round(standing_cog_offset(robot), 6),
+        zmp_offset=round(0.5 * (robot.foot.toe - robot.foot.heel), 6),
+        roll=problem.gait.zmp_roll,
+        times=problem.gait.times,
+    )
+
+
+# Footholds --------------------------------------------------------------------------
+def step_over_footholds(problem: Problem, f: Feasibility) -> list[tuple[Side, float, Kind]]:
+    """Approach steps (at most nominal, evened out), then the step-over sequence."""
+    first: Side = problem.first_leg
+    second = other(first)
+    s_n = problem.gait.nominal_step
+    x_r, x_f = f.rear_ankle_x, f.front_ankle_x
+    n = math.ceil(x_r / s_n - 1e-9) if x_r > 1e-3 else 0
+    holds: list[tuple[Side, float, Kind]] = []
+    foot = first if n % 2 == 1 else second  # the last approach step is the first leg's
+    for k in range(1, n + 1):
+        holds.append((foot, x_r * k / n, "approach"))
+        foot = other(foot)
+    holds += [
+        (second, x_r, "before"),
+        (first, x_f, "first_over"),
+        (second, x_f, "second_over"),
+        (first, x_f + s_n, "after"),
+        (second, x_f + s_n, "closing"),
+    ]
+    return holds
+
+
+def hip_height_profile(robot: RobotModel, gait: Gait, t: np.ndarray, z_ds: float) -> np.ndarray:
+    """Nominal height, to Z_hDS over the step before, back over the step after (quintics
+    at rest at both ends, spread over the whole step so the ZMP is disturbed little)."""
+    zn = robot.hip_height_nominal
+    before = next(s for s in gait.steps if s.kind == "before")
+    after = next(s for s in gait.steps if s.kind == "after")
+    a0, a1 = before.t_lift - before.double, before.t_land
+    b0, b1 = after.t_lift - after.double, after.t_land
+    up = fit(a0, a1, boundary(a0, zn) + boundary(a1, z_ds))
+    down = fit(b0, b1, boundary(b0, z_ds) + boundary(b1, zn))
+    return np.select([t <= a0, t < a1, t <= b0, t < b1], [zn, up(t), z_ds, down(t)], zn)
+
+
+# The foot planner between the loops (B2, B3) ------------------------------------------
+@dataclass(frozen=True)
+class CrossingResult:
+    motion: Motion
+    swings: tuple[Swing, ...]
+    corrections: int
+    lift: float  # m, peak ΔZ_h (0 when none)
+
+
+def plan_crossings(
+    problem: Problem,
+    gait: Gait,
+    m: Motion,
+    hip_z_base: np.ndarray,
+    previous: tuple[Swing, ...] | None,
+) -> CrossingResult:
+    robot, b = problem.robot, problem.boundary
+    T = problem.sample_time
+    t = m.t
+    hip_z = hip_z_base.copy()
+    swings, total, peak = [], 0, 0.0
+    crossing = [s for s in gait.steps if s.kind in ("first_over", "second_over")]
+    tracks = {"left": m.left, "right": m.right}
+    for i, step in enumerate(crossing):
+        role = "leading" if step.kind == "first_over" else "trailing"
+        prev = previous[i] if previous and _NARROW else None
+        sw = plan_swing(robot, b, step, role, m.hip_x, t, hip_z, problem.gait.apex_clearance, prev)
+        if sw is None:
+            raise infeasible(
+                f"no collision-free intermediate posture (P1/P2, §IV.B) for the {role} "
+                f"{step.foot} leg: the obstacle is too high or too wide for the swing leg "
+                "at this hip height"
+            )
+        n0 = int(round(step.t_lift / T))
+        n3 = int(round(step.t_land / T))
+        sl = slice(n0, n3 + 1)
+        ts = t[sl]
+        lift = np.zeros(ts.shape)
+        if role == "trailing":
+            leg = leg_ik(robot, m.hip_x[sl], hip_z[sl], sw.x(ts), sw.z(ts), sw.pitch(ts), clip=True)
+            n1, n2 = int(round(sw.p1.t / T)) - n0, int(round(sw.p2.t / T)) - n0
+            need = lift_needed(robot, b, m.hip_x[sl], hip_z[sl], leg, 0.01)
+            need[:n1] = 0.0
+            need[n2 + 1 :] = 0.0
+            stance = tracks[other(step.foot)]
+            max_lift = _max_lift(robot, m.hip_x[sl], hip_z[sl], stance.x[sl], stance.z[sl])
+            var = hip_variation(step, ts, need, max_lift)
+            if var is not None:
+                poly, h = var
+                lift = poly(ts)
+                hip_z[sl] = hip_z[sl] + lift
+                peak = max(peak, h)
+        ad = adapt(robot, b, sw, ts, m.hip_x[sl], hip_z[sl], lift)
+        total += ad.corrections
+        tr = tracks[step.foot]
+        x, z, pitch = tr.x.copy(), tr.z.copy(), tr.pitch.copy()
+        x[sl], z[sl], pitch[sl] = ad.x, ad.z + lift, sw.pitch(ts)
+        tracks[step.foot] = replace(tr, x=x, z=z, pitch=pitch)
+        swings.append(sw)
+    out = replace(m, hip_z=hip_z, left=tracks["left"], right=tracks["right"])
+    return CrossingResult(out, tuple(swings), total, peak)
+
+
+def _max_lift(robot: RobotModel, hx, hz, ax, az) -> float:
+    """Largest common hip lift (m) keeping the stance knee bent at least q_min."""
+    dx = np.asarray(ax) - hx
+    room = np.sqrt(np.maximum(knee_reach(robot) ** 2 - dx**2, 0.0)) - (hz - az)
+    return float(max(room.min() - 1e-4, 0.0))
+
+
+# Checks on the final motion ---------------------------------------------------------
+def support_interval(robot: RobotModel, m: Motion) -> tuple[np.ndarray, np.ndarray]:
+    """Support region [lo, hi] (m) per sample: the stance sole or both soles' hull."""
+    heel, toe = robot.foot.heel, robot.foot.toe
+    lo = np.full(m.t.shape, np.inf)
+    hi = np.full(m.t.shape, -np.inf)
+    for f in (m.left, m.right):
+        lo = np.where(f.support, np.minimum(lo, f.x - heel), lo)
+        hi = np.where(f.support, np.maximum(hi, f.x + toe), hi)
+    return lo, hi
+
+
+def leg_clearances(
+    robot: RobotModel, pose: Pose, b: Boundary, obstacle_box: Boundary
+) -> dict[str, Any]:
+    out: dict[str, Any] = {"hits": np.zeros(pose.hip_x.shape, dtype=bool)}
+    dmin = np.inf
+    for leg in (pose.left, pose.right):
+        s = leg_segments(robot, pose.hip_x, pose.hip_z, leg)
+        out["hits"] |= segments_hit_box(s.p, s.q, b).any(axis=-1)
+        d = segments_box_distance(s.p, s.q, obstacle_box.x0, obstacle_box.x1, obstacle_box.top)
+        dmin = min(dmin, float(d.min()))
+    out["min_clearance"] = dmin
+    return out
+
+
+# The plan -----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Plan:
+    problem: Problem
+    request: PlanRequest
+    feasibility: Feasibility
+    gait: Gait
+    t: np.ndarray
+    zmp_ref: np.ndarray
+    first: Motion
+    final: Motion
+    pose: Pose
+    mb_first: MultibodyMotion
+    mb_final: MultibodyMotion
+    diagnostics: dict[str, Any]
+    refinement: dict[str, Any] = field(default_factory=lambda: {"status": "not_requested"})
+
+    def document(self) -> dict[str, Any]:
+        return plan_document(self)
+
+
+def run(problem: Problem, request: PlanRequest) -> Plan:
+    """The analytic plan (Fig. 8); raises an ``obstacle-infeasible`` Problem when refused."""
+    timings: dict[str, float] = {}
+    t_start = clock = time.perf_counter()
+
+    def lap(name: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        timings[name] = round((now - clock) * 1000, 3)
+        clock = now
+
+    robot, b = problem.robot, problem.boundary
+    gains = gains_for(problem)
+    f = check_feasibility(problem)
+    lap("feasibility")
+    if not f.feasible:
+        raise infeasible(f.reason or "infeasible")
+    holds = step_over_footholds(problem, f)
+    offset = 0.5 * (robot.foot.toe - robot.foot.heel)
+    gait = build_gait(holds, problem.gait.times, offset, roll=problem.gait.zmp_roll)
+    t = sample_times(gait.t_end, problem.sample_time)
+    zref = zmp_reference(gait, t)
+    hip_z = hip_height_profile(robot, gait, t, f.hip_height)
+    tracks = normal_swing_tracks(robot, gait, t, problem.gait.swing_height)
+    lap("footholds")
+    c0 = standing_cog_offset(robot)
+    cog1 = preview(gains, zref).x
+    base = Motion(t, cog1 - c0, hip_z, np.zeros_like(t), tracks["left"], tracks["right"])
+    lap("preview")
+    try:
+        r1 = plan_crossings(problem, gait, base, hip_z, None)
+        lap("swing_adapter")
+        mb1 = multibody(robot, legs(robot, r1.motion), problem.sample_time)
+        dx = second_loop(gains, zref, mb1.zmp)
+        lap("multibody_second_loop")
+        m2 = replace(base, hip_x=base.hip_x + dx)
+        r2 = plan_crossings(problem, gait, m2, hip_z, r1.swings)
+        pose = legs(robot, r2.motion)
+        mb2 = multibody(robot, pose, problem.sample_time)
+        lap("second_run")
+    except KinematicsError as exc:
+        raise infeasible(f"a leg cannot follow the planned motion: {exc}") from None
+    diag = verify(problem, r2.motion, pose, mb1, mb2, zref)
+    diag["adapter_corrections"] = r1.corrections + r2.corrections
+    diag["adapter_corrections_second_run"] = r2.corrections
+    diag["hip_height_raised"] = bool(f.hip_height_raised or r2.lift > 0)
+    diag["hip_lift_second_leg"] = round(r2.lift, 6)
+    lap("checks")
+    timings["total"] = round((time.perf_counter() - t_start) * 1000, 3)
+    diag["timings_ms"] = timings
+    return Plan(problem, request, f, gait, t, zref, r1.motion, r2.motion, pose, mb1, mb2, diag)
+
+
+def verify(
+    problem: Problem,
+    m: Motion,
+    pose: Pose,
+    mb1: MultibodyMotion,
+    mb2: MultibodyMotion,
+    zref: np.ndarray,
+) -> dict[str, Any]:
+    """The plan's properties on every sample; a violated one refuses the plan."""
+    robot, b, ob = problem.robot, problem.boundary, problem.obstacle
+    obstacle_box = Boundary(ob.distance, ob.distance + ob.width, ob.height)
+    cl = leg_clearances(robot, pose, b, obstacle_box)
+    knees = np.minimum(pose.left.thigh - pose.left.shank, pose.right.thigh - pose.right.shank)
+    lo, hi = support_interval(robot, m)
+    margin = np.minimum(mb2.zmp - lo, hi - mb2.zmp)
+    diag = {
+        "min_clearance": round(cl["min_clearance"], 6),
+        "min_zmp_margin": round(float(margin.min()), 6),
+        "max_zmp_error_first_loop": round(float(np.abs(mb1.zmp - zref).max()), 6),
+        "max_zmp_error": round(float(np.abs(mb2.zmp - zref).max()), 6),
+        "min_knee_angle": round(float(knees.min()), 6),
+    }
+    if cl["hits"].any():
+        k = int(np.flatnonzero(cl["hits"])[0])
+        raise infeasible(
+            f"the legs could not be kept out of the safety boundary (first contact at "
+            f"t = {m.t[k]:.3f} s): the obstacle is too large for a collision-free swing",
+            **diag,
+        )
+    if knees.min() < robot.knee_min - 1e-6:
+        k = int(np.argmin(knees))
+        raise infeasible(
+            f"a knee would stretch beyond q_min ({math.degrees(float(knees[k])):.1f} deg at "
+            f"t = {m.t[k]:.3f} s)",
+            **diag,
+        )
+    if margin.min() < 0:
+        k = int(np.argmin(margin))
+        raise infeasible(
+            f"the ZMP would leave the support region by {-margin[k]:.3f} m at t = {m.t[k]:.3f} s",
+            **diag,
+        )
+    return diag
+
+
+def _r(a: np.ndarray, nd: int = 6) -> np.ndarray:
+    return np.round(np.asarray(a, dtype=float), nd)
+
+
+def plan_document(p: Plan) -> dict[str, Any]:
+    """The contract's plan document (numpy arrays; encode with ``planner.dumps``)."""
+    robot = p.problem.robot
+    m, pose = p.final, p.pose
+    traj: dict[str, Any] = {
+        "t": _r(p.t),
+        "zmp_ref": _r(p.zmp_ref),
+        "zmp_first_loop": _r(p.mb_first.zmp),
+        "zmp": _r(p.mb_final.zmp),
+        "cog": {"x": _r(p.mb_final.cog_x), "z": _r(p.mb_final.cog_z)},
+        "hip": {"x": _r(m.hip_x), "z": _r(m.hip_z)},
+        "trunk_pitch": _r(m.trunk),
+        "joints": {},
+    }
+    for side in ("left", "right"):
+        leg: LegAngles = getattr(pose, side)
+        f: FootTrack = m.foot(side)  # type: ignore[arg-type]
+        knee, ankle = leg_fk(robot, m.hip_x, m.hip_z, leg)
+        traj[side] = {
+            "knee": {"x": _r(knee[0]), "z": _r(knee[1])},
+            "ankle": {"x": _r(ankle[0]), "z": _r(ankle[1])},
+            "foot_pitch": _r(f.pitch),
+            "support": f.support.copy(),
+        }
+        j = joints_from_angles(m.trunk, leg)
+        traj["joints"][f"{side}_hip"] = _r(j.hip)
+        traj["joints"][f"{side}_knee"] = _r(j.knee)
+        traj["joints"][f"{side}_ankle"] = _r(j.ankle)
+    f = p.feasibility
+    return {
+        "feasible": True,
+        "robot": robot_to_dict(robot),
+        "request": filled_request(p.request),
+        "step_over": {
+            "first_leg": p.problem.first_leg,
+            "step_length": round(f.step_length, 6),
+            "hip_height": round(f.hip_height, 6),
+            "rear_ankle_x": round(f.rear_ankle_x, 6),
+            "front_ankle_x": round(f.front_ankle_x, 6),
+            "hip_x_double_support": round(f.hip_x, 6),
+            "delta_ds": round(f.delta_ds, 6),
+            "standard_hip_height": f.standard_height,
+        },
+        "footholds": [_foothold(s) for s in p.gait.steps],
+        "trajectory": traj,
+        "diagnostics": p.diagnostics,
+        "refinement": p.refinement,
+    }
+
+
+def _foothold(s: Step) -> dict[str, Any]:
+    return {
+        "foot": s.foot,
+        "x": round(s.x_to, 6),
+        "from_x": round(s.x_from, 6),
+        "lift_off": round(s.t_lift, 6),
+        "touch_down": round(s.t_land, 6),
+        "kind": s.kind,
+    }
+
+
+@dataclass(frozen=True)
+class FeasibilityReport:
+    feasibility: Feasibility
+    timings_ms: dict[str, float]
+
+    def document(self) -> dict[str, Any]:
+        f = self.feasibility
+        if not f.feasible:
+            return {"feasible": False, "reason": f.reason, "timings_ms": self.timings_ms}
+        return {
+            "feasible": True,
+            "reason": None,
+            "step_length": round(f.step_length, 6),
+            "hip_height": round(f.hip_height, 6),
+            "rear_ankle_x": round(f.rear_ankle_x, 6),
+            "front_ankle_x": round(f.front_ankle_x, 6),
+            "hip_x_double_support": round(f.hip_x, 6),
+            "delta_ds": round(f.delta_ds, 6),
+            "knee_rear": round(f.knee_rear, 6),
+            "knee_front": round(f.knee_front, 6),
+            "boundary_clearance": round(f.clearance, 6),
+            "hip_height_raised": f.hip_height_raised,
+            "standard_hip_height": f.standard_height,
+            "timings_ms": self.timings_ms,
+        }
+
+
+def feasibility_report(problem: Problem, request: PlanRequest) -> FeasibilityReport:
+    t0 = time.perf_counter()
+    f = check_feasibility(problem)
+    return FeasibilityReport(f, {"total": round((time.perf_counter() - t0) * 1000, 3)})
