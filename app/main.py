@@ -1,0 +1,95 @@
+"""The application factory: ``create_app(settings)`` builds one self-contained service.
+
+Everything an app needs (its pool, metrics registry, settings) hangs off ``app.state``;
+nothing lives in module globals, so tests can build apps with different settings side by
+side. ``app_from_env`` is the factory uvicorn's ``--factory`` flag can call.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from typing import Any
+
+from fastapi import FastAPI
+from fastapi.middleware.cors import CORSMiddleware
+
+from app import errors
+from app.metrics import MetricsMiddleware
+from app.middleware import BodyLimitMiddleware
+from app.openapi import DESCRIPTION, build_openapi
+from app.pool import ExecutorFactory
+from app.routes import ops, v1
+from app.service import Service
+from app.settings import Settings
+
+log = logging.getLogger("stepover.app")
+
+VERSION = "1.0.0"
+
+
+class StepoverAPI(FastAPI):
+    """FastAPI with the OpenAPI document built by :func:`app.openapi.build_openapi`."""
+
+    settings: Settings
+
+    def openapi(self) -> dict[str, Any]:
+        if not self.openapi_schema:
+            self.openapi_schema = build_openapi(self, self.settings)
+        return self.openapi_schema
+
+
+def create_app(
+    settings: Settings | None = None, *, executor_factory: ExecutorFactory | None = None
+) -> FastAPI:
+    """A new app. ``executor_factory`` swaps the process pool (tests use threads)."""
+    settings = settings or Settings()
+    service = Service(settings, executor_factory)
+
+    @asynccontextmanager
+    async def lifespan(_: FastAPI) -> AsyncIterator[None]:
+        service.pool.start()  # workers warm up in the background; /readyz tells when done
+        log.info(
+            "stepover ready for traffic once %d workers are warm (capacity %d)",
+            settings.workers,
+            settings.capacity,
+        )
+        try:
+            yield
+        finally:
+            service.pool.shutdown()
+
+    app = StepoverAPI(
+        title="stepover",
+        version=VERSION,
+        description=DESCRIPTION,
+        lifespan=lifespan,
+        openapi_tags=[
+            {"name": "planning", "description": "plans, feasibility, robot models"},
+            {"name": "operations", "description": "health, readiness, metrics"},
+        ],
+    )
+    app.settings = settings
+    app.state.service = service
+    errors.install(app)
+    app.include_router(v1)
+    app.include_router(ops)
+    # add_middleware prepends: the last added is the outermost. Metrics outermost, so they
+    # see every answer, the body limit's 413s and CORS preflights included.
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origins,
+            allow_methods=["GET", "POST"],
+            allow_headers=["Authorization", "Content-Type"],
+            expose_headers=["Retry-After", "Server-Timing"],
+        )
+    app.add_middleware(BodyLimitMiddleware, limit=settings.max_body_bytes)
+    app.add_middleware(MetricsMiddleware, metrics=service.metrics)
+    return app
+
+
+def app_from_env() -> FastAPI:
+    """For ``uvicorn --factory app.main:app_from_env``: settings from STEPOVER_* variables."""
+    return create_app(Settings())

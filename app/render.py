@@ -1,0 +1,122 @@
+"""Turning planner documents into response bytes: finiteness check, JSON, CSV, timings.
+
+No web framework here: the pool workers and the CLI use these functions too, so the API and
+the command line give byte-identical answers.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Mapping
+from typing import Any
+
+import numpy as np
+
+from planner.api import dumps
+
+# The CSV columns: (header name with unit, path into ``trajectory``). Explicit rather than
+# derived from the document so the column order and names are a stable interface.
+_SIDE_COLUMNS = [
+    ("knee_x_m", ("knee", "x")),
+    ("knee_z_m", ("knee", "z")),
+    ("ankle_x_m", ("ankle", "x")),
+    ("ankle_z_m", ("ankle", "z")),
+    ("foot_pitch_rad", ("foot_pitch",)),
+    ("support", ("support",)),
+]
+CSV_COLUMNS: list[tuple[str, tuple[str, ...]]] = [
+    ("t_s", ("t",)),
+    ("zmp_ref_m", ("zmp_ref",)),
+    ("zmp_first_loop_m", ("zmp_first_loop",)),
+    ("zmp_m", ("zmp",)),
+    ("cog_x_m", ("cog", "x")),
+    ("cog_z_m", ("cog", "z")),
+    ("hip_x_m", ("hip", "x")),
+    ("hip_z_m", ("hip", "z")),
+    ("trunk_pitch_rad", ("trunk_pitch",)),
+    *[
+        (f"{side}_{name}", (side, *path))
+        for side in ("left", "right")
+        for name, path in _SIDE_COLUMNS
+    ],
+    *[
+        (f"joints_{side}_{joint}_rad", ("joints", f"{side}_{joint}"))
+        for side in ("left", "right")
+        for joint in ("hip", "knee", "ankle")
+    ],
+]
+
+
+def first_non_finite(doc: Any, path: str = "") -> str | None:
+    """Path of the first NaN/Infinity in a document (arrays included), or None.
+
+    orjson writes ``null`` for a NaN inside a numpy array, so a broken computation would
+    otherwise reach the client looking like valid JSON."""
+    if isinstance(doc, Mapping):
+        for k, v in doc.items():
+            hit = first_non_finite(v, f"{path}.{k}" if path else str(k))
+            if hit is not None:
+                return hit
+    elif isinstance(doc, np.ndarray):
+        if doc.dtype.kind in "fc" and not bool(np.isfinite(doc).all()):
+            return f"{path}[{int(np.flatnonzero(~np.isfinite(doc.ravel()))[0])}]"
+        if doc.dtype == object:
+            return first_non_finite(doc.tolist(), path)
+    elif isinstance(doc, list | tuple):
+        for i, v in enumerate(doc):
+            hit = first_non_finite(v, f"{path}[{i}]")
+            if hit is not None:
+                return hit
+    elif isinstance(doc, float | np.floating) and not math.isfinite(float(doc)):
+        return path
+    return None
+
+
+def without_timings(doc: dict[str, Any]) -> dict[str, Any]:
+    """The document with ``diagnostics.timings_ms`` emptied (a shallow copy, input untouched).
+
+    Timings are wall-clock measurements, the one thing that differs between identical
+    requests; with them emptied the bytes are a pure function of the request."""
+    diag = doc.get("diagnostics")
+    if not isinstance(diag, Mapping) or "timings_ms" not in diag:
+        return doc
+    return {**doc, "diagnostics": {**diag, "timings_ms": {}}}
+
+
+def timings_of(doc: Mapping[str, Any]) -> dict[str, float]:
+    diag = doc.get("diagnostics")
+    t = diag.get("timings_ms") if isinstance(diag, Mapping) else None
+    if not isinstance(t, Mapping):
+        return {}
+    return {str(k): float(v) for k, v in t.items() if isinstance(v, int | float)}
+
+
+def to_json(doc: Any) -> bytes:
+    return dumps(doc)
+
+
+def _column(traj: Mapping[str, Any], path: tuple[str, ...]) -> np.ndarray:
+    node: Any = traj
+    for key in path:
+        node = node[key]
+    arr = np.asarray(node)
+    if arr.dtype == bool:
+        return arr.astype(np.int8)  # 1 while the foot bears weight: numeric tools read it
+    return arr
+
+
+def csv_lines(doc: Mapping[str, Any]) -> Iterator[str]:
+    traj = doc["trajectory"]
+    cols = [_column(traj, path).tolist() for _, path in CSV_COLUMNS]
+    n = len(cols[0])
+    if any(len(c) != n for c in cols):
+        raise ValueError("trajectory arrays differ in length")
+    yield ",".join(name for name, _ in CSV_COLUMNS)
+    # repr() of a Python float is the shortest text that reads back to the same double, so
+    # the CSV loses nothing against the JSON and stays deterministic.
+    for row in zip(*cols, strict=True):
+        yield ",".join(map(repr, row))
+
+
+def to_csv(doc: Mapping[str, Any]) -> bytes:
+    return ("\n".join(csv_lines(doc)) + "\n").encode()

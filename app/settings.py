@@ -1,0 +1,88 @@
+"""Service settings, read from the environment (prefix ``STEPOVER_``) by pydantic-settings.
+
+Every knob of the service is here so that an instance is fully described by its environment,
+which is what lets several identical, stateless instances run behind a load balancer.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Annotated, Any
+
+from pydantic import Field, SecretStr, field_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+
+def _default_workers() -> int:
+    return os.cpu_count() or 1
+
+
+class Settings(BaseSettings):
+    """The service's configuration; see the README's settings table."""
+
+    model_config = SettingsConfigDict(env_prefix="STEPOVER_", extra="ignore", frozen=True)
+
+    workers: int = Field(
+        default_factory=_default_workers,
+        ge=1,
+        le=256,
+        description="planner processes in the pool (default: the number of CPUs)",
+    )
+    queue_depth: int = Field(
+        default=16,
+        ge=0,
+        le=10_000,
+        description="requests allowed to wait for a busy pool; beyond workers + queue_depth: 503",
+    )
+    max_body_bytes: int = Field(
+        default=64 * 1024, ge=1024, le=64 * 1024 * 1024, description="request body limit (413)"
+    )
+    time_budget_s: float = Field(
+        default=30.0, gt=0.0, le=3600.0, description="per-request time budget, s (504 past it)"
+    )
+    batch_max: int = Field(default=16, ge=1, le=1024, description="items per POST /v1/plans")
+    api_key: SecretStr | None = Field(
+        default=None, description="when set, /v1 calls need 'Authorization: Bearer <key>'"
+    )
+    cors_origins: Annotated[list[str], NoDecode] = Field(
+        default_factory=list, description="allowed CORS origins, comma-separated (none by default)"
+    )
+    retry_after_s: int = Field(default=1, ge=1, le=3600, description="Retry-After sent with 503, s")
+    test_delay_s: float = Field(
+        default=0.0,
+        ge=0.0,
+        le=600.0,
+        description="TEST ONLY: each pool task sleeps this long first (deterministic saturation)",
+    )
+
+    @field_validator("cors_origins", mode="before")
+    @classmethod
+    def _split_origins(cls, v: object) -> object:
+        # A comma-separated list reads better in an environment variable than JSON does.
+        if isinstance(v, str):
+            return [o.strip() for o in v.split(",") if o.strip()]
+        return v
+
+    @field_validator("api_key", mode="before")
+    @classmethod
+    def _empty_key_is_none(cls, v: object) -> object:
+        # STEPOVER_API_KEY= (empty) must not switch on auth with an empty key.
+        return None if v == "" else v
+
+    @property
+    def capacity(self) -> int:
+        """Requests admitted at once: one per worker plus the queue."""
+        return self.workers + self.queue_depth
+
+
+def defaults(**overrides: Any) -> Settings:
+    """The default settings with ``overrides``, ignoring the environment (validated).
+
+    Used for the committed OpenAPI spec and by tests. Init arguments outrank environment
+    variables in pydantic-settings, so passing every field explicitly shields the result from
+    ``STEPOVER_*`` variables."""
+    values = {
+        name: f.default_factory() if f.default_factory is not None else f.default  # type: ignore[call-arg]
+        for name, f in Settings.model_fields.items()
+    }
+    return Settings(**{**values, **overrides})

@@ -1,0 +1,131 @@
+"""What runs inside a planner pool process: initialisation, warm-up and the planning tasks.
+
+A task gets an already validated request and returns an :class:`Outcome` holding the final
+response bytes, so the event loop only copies bytes and the CPU-bound work (planning, JSON/CSV
+encoding, the finiteness check) stays in the worker. Nothing here imports FastAPI.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from app import render
+from app.problems import PROBLEM_MEDIA_TYPE, internal_error, time_budget_exceeded
+from planner.errors import Problem
+
+log = logging.getLogger("stepover.worker")
+
+# One BLAS/OpenMP thread per worker: the pool already uses every core, and nested thread
+# pools would only oversubscribe them. Effective only if set before numpy loads, which is
+# why the pool also puts them into the environment it spawns workers with.
+BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+Kind = Literal["plan", "feasibility"]
+Format = Literal["json", "csv"]
+
+
+@dataclass(frozen=True)
+class Options:
+    """How to run and render one task (plain data: it crosses the process boundary)."""
+
+    fmt: Format = "json"
+    timings: bool = True
+    deadline: float = float("inf")  # time.monotonic(): CLOCK_MONOTONIC is system-wide on Linux
+    delay_s: float = 0.0  # TEST ONLY (STEPOVER_TEST_DELAY_S)
+    budget_s: float = float("inf")
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """A finished task: the response status and bytes, plus what the metrics need."""
+
+    status: int
+    body: bytes
+    media_type: str
+    problem_slug: str | None = None
+    refinement: str | None = None
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+    @staticmethod
+    def of_problem(p: Problem) -> Outcome:
+        return Outcome(p.status, render.to_json(p.document()), PROBLEM_MEDIA_TYPE, p.slug)
+
+
+def pin_blas_threads() -> None:
+    for var in BLAS_THREAD_VARS:
+        os.environ[var] = "1"
+
+
+def init_worker(ready: Any) -> None:
+    """Pool initializer: pin BLAS threads, warm the planner up, then count this worker ready.
+
+    ``ready`` is a shared ``multiprocessing.Value('i')``. A failed warm-up is logged and the
+    worker stays out of the count, so /readyz keeps a broken deployment out of rotation."""
+    pin_blas_threads()
+    try:
+        import planner.api
+
+        warmup = getattr(planner.api, "warmup", None)
+        if warmup is not None:
+            warmup()
+    except Exception:
+        log.exception("planner warm-up failed in worker %d", os.getpid())
+        return
+    with ready.get_lock():
+        ready.value += 1
+
+
+def ping(ready: Any, workers: int, timeout_s: float = 60.0) -> int:
+    """Start-up task, one per worker: returns once every worker is warm (or after timeout_s).
+
+    Executors start workers on demand and hand a task to an idle worker when there is one;
+    holding each worker here until all are warm makes the executor start every worker."""
+    end = time.monotonic() + timeout_s
+    while int(ready.value) < workers and time.monotonic() < end:
+        time.sleep(0.01)
+    return os.getpid()
+
+
+def compute(kind: Kind, request: Any, opts: Options) -> Outcome:
+    """Plan (or check feasibility) and render the response; never raises."""
+    if opts.delay_s:
+        time.sleep(opts.delay_s)
+    if time.monotonic() > opts.deadline:
+        # The client has had its 504 already; skip the work instead of burning a core on it.
+        return Outcome.of_problem(time_budget_exceeded(opts.budget_s))
+    try:
+        return _compute(kind, request, opts)
+    except Problem as p:
+        return Outcome.of_problem(p)
+    except Exception:
+        log.exception("%s failed", kind)
+        return Outcome.of_problem(internal_error())
+
+
+def _compute(kind: Kind, request: Any, opts: Options) -> Outcome:
+    # Looked up at call time so tests can substitute the planner functions.
+    import planner.api as api
+
+    result = api.plan(request) if kind == "plan" else api.feasibility(request)
+    doc = result.document()
+    bad = render.first_non_finite(doc)
+    if bad is not None:
+        # A non-finite number is the server's fault, never the client's: log it, answer 500.
+        log.error("%s produced a non-finite number at %s", kind, bad)
+        return Outcome.of_problem(internal_error())
+    timings = render.timings_of(doc)
+    refinement = None
+    if kind == "plan":
+        ref = doc.get("refinement")
+        refinement = str(ref.get("status")) if isinstance(ref, dict) else None
+    if not opts.timings:
+        doc = render.without_timings(doc)
+    if opts.fmt == "csv" and kind == "plan":
+        body, media = render.to_csv(doc), "text/csv; charset=utf-8"
+    else:
+        body, media = render.to_json(doc), "application/json"
+    return Outcome(200, body, media, None, refinement, timings)

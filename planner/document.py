@@ -1,0 +1,208 @@
+"""Pydantic models of the documents the planner answers with (the contract's plan document).
+
+These models describe the shape, meaning and unit of every field for readers of the API docs
+(OpenAPI/Swagger/ReDoc) and for clients that want typed access. They are *not* used to build
+or validate responses on the hot path: a plan carries tens of thousands of numbers, which are
+encoded straight from numpy arrays with orjson. Every model allows extra fields, as the
+contract does ("you may add fields").
+
+Units are SI (metres, seconds, radians); the frame is the contract's: ``x`` forward, ``z`` up,
+origin on the floor under the ankles of the initial stance.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from planner.schemas import RobotModelIn
+
+_OPEN = ConfigDict(extra="allow")
+
+Series = list[float]
+"""One value per sample of ``trajectory.t``."""
+
+
+def _f(desc: str, **kw: Any) -> Any:
+    return Field(description=desc, **kw)
+
+
+class XZ(BaseModel):
+    """A point's path in the sagittal plane, one value per sample."""
+
+    model_config = _OPEN
+    x: Series = _f("forward coordinate per sample, m")
+    z: Series = _f("height above the floor per sample, m")
+
+
+class LegTrajectory(BaseModel):
+    """One leg's joint positions, foot attitude and contact state per sample."""
+
+    model_config = _OPEN
+    knee: XZ = _f("knee joint position, m")
+    ankle: XZ = _f("ankle joint position, m")
+    foot_pitch: Series = _f("absolute foot angle (positive lifts the toe) per sample, rad")
+    support: list[bool] = _f("true while this foot bears weight, per sample")
+
+
+class Joints(BaseModel):
+    """Pitch joint angles as the robot reads them (rotation about +y, y to the robot's left)."""
+
+    model_config = _OPEN
+    left_hip: Series = _f("left hip pitch = φ_trunk − φ_thigh per sample, rad")
+    left_knee: Series = _f("left knee = φ_thigh − φ_shank per sample, rad")
+    left_ankle: Series = _f("left ankle pitch = φ_shank − φ_foot per sample, rad")
+    right_hip: Series = _f("right hip pitch = φ_trunk − φ_thigh per sample, rad")
+    right_knee: Series = _f("right knee = φ_thigh − φ_shank per sample, rad")
+    right_ankle: Series = _f("right ankle pitch = φ_shank − φ_foot per sample, rad")
+
+
+class Trajectory(BaseModel):
+    """The whole motion sampled uniformly at ``sample_time``; every array has len(t) values."""
+
+    model_config = _OPEN
+    t: Series = _f("sample times from the start of the motion, s")
+    zmp_ref: Series = _f("reference ZMP x given to the preview controller, m")
+    zmp_first_loop: Series = _f("multibody ZMP x of the motion after the first preview loop, m")
+    zmp: Series = _f("multibody ZMP x of the final motion, m")
+    cog: XZ = _f("multibody centre of gravity of the final motion, m")
+    hip: XZ = _f("hip joint position, m")
+    trunk_pitch: Series = _f("absolute trunk angle (positive leans backwards), rad")
+    left: LegTrajectory = _f("left leg")
+    right: LegTrajectory = _f("right leg")
+    joints: Joints = _f("joint angles, rad")
+
+
+class StepOver(BaseModel):
+    """The double-support configuration straddling the obstacle."""
+
+    model_config = _OPEN
+    first_leg: Literal["left", "right"] = _f("the leg that crosses first")
+    step_length: float = _f("rear ankle to front ankle while straddling the obstacle, m")
+    hip_height: float = _f("hip height while straddling the obstacle, m")
+    rear_ankle_x: float = _f("x of the rear ankle (before the obstacle), m")
+    front_ankle_x: float = _f("x of the front ankle (after the obstacle), m")
+
+
+class Foothold(BaseModel):
+    """Where a foot is placed, and when it leaves and reaches that place."""
+
+    model_config = _OPEN
+    foot: Literal["left", "right"] = _f("which foot")
+    x: float = _f("ankle x of the foothold, m")
+    lift_off: float | None = _f("time the foot leaves the previous foothold, s (null: initial)")
+    touch_down: float | None = _f("time the foot lands on this foothold, s (null: initial)")
+    kind: str | None = _f("role of this step (e.g. approach, step-over, final)", default=None)
+
+
+class Diagnostics(BaseModel):
+    """Margins and checks of the final motion, and where the time went."""
+
+    model_config = _OPEN
+    min_clearance: float = _f(
+        "smallest distance between any leg link outline and the obstacle itself, m"
+    )
+    min_zmp_margin: float = _f(
+        "smallest signed distance of the ZMP inside the support region (negative: outside), m"
+    )
+    max_zmp_error_first_loop: float = _f("largest |zmp_first_loop − zmp_ref|, m")
+    max_zmp_error: float = _f("largest |zmp − zmp_ref| of the final motion, m")
+    min_knee_angle: float = _f("smallest knee flexion over the motion, rad")
+    hip_height_raised: bool = _f("true if the hip was raised above nominal to clear the obstacle")
+    adapter_corrections: int = _f("samples the trajectory adapter had to correct (count)")
+    timings_ms: dict[str, float] = _f(
+        "wall-clock time per planning stage, ms. The only part of a plan that varies between "
+        "identical requests; empty when the request asked for ?timings=false"
+    )
+
+
+class Refinement(BaseModel):
+    """Outcome of the optional CasADi/Ipopt refinement."""
+
+    model_config = _OPEN
+    status: Literal["not_requested", "solved", "max_time", "infeasible", "failed"] = _f(
+        "not_requested, or the Ipopt outcome"
+    )
+    iterations: int | None = _f("Ipopt iterations (count)", default=None)
+    solve_time: float | None = _f("Ipopt wall time, s", default=None)
+
+
+class RobotDocument(RobotModelIn):
+    """The full robot model used (the contract's robot model); lengths in m, masses in kg."""
+
+    model_config = ConfigDict(extra="allow", strict=True)
+
+
+class PlanDocument(BaseModel):
+    """The plan: footholds, the sampled whole-body motion and its diagnostics."""
+
+    model_config = _OPEN
+    feasible: bool = _f("always true for a plan (an infeasible obstacle is a 422 problem)")
+    robot: RobotDocument = _f("the full robot model used")
+    request: dict[str, Any] = _f(
+        "the request with every default filled in (the PlanRequest shape; units as there)"
+    )
+    step_over: StepOver = _f("the straddle configuration")
+    footholds: list[Foothold] = _f("every foothold in time order")
+    trajectory: Trajectory = _f("the sampled motion")
+    diagnostics: Diagnostics = _f("margins and timings")
+    refinement: Refinement = _f("the optional optimisation's outcome")
+
+
+class FeasibilityDocument(BaseModel):
+    """Whether the obstacle can be stepped over, and the straddle configuration if so.
+
+    When ``feasible`` is false only ``reason`` is guaranteed; the configuration fields may be
+    absent or null."""
+
+    model_config = _OPEN
+    feasible: bool = _f("true if a double-support straddle over the obstacle exists")
+    reason: str | None = _f("why not, in words a person can act on (null when feasible)")
+    step_length: float | None = _f("rear ankle to front ankle while straddling, m", default=None)
+    hip_height: float | None = _f("hip height while straddling, m", default=None)
+    rear_ankle_x: float | None = _f("x of the rear ankle, m", default=None)
+    front_ankle_x: float | None = _f("x of the front ankle, m", default=None)
+    hip_x_double_support: float | None = _f("hip x in the straddle, m", default=None)
+    delta_ds: float | None = _f(
+        "admissible hip x range in the straddle (Δ_ds of the paper), m", default=None
+    )
+    timings_ms: dict[str, float] | None = _f("wall-clock time of the check, ms", default=None)
+
+
+class ErrorItem(BaseModel):
+    """One invalid input."""
+
+    model_config = _OPEN
+    loc: list[str | int] = _f("path to the offending field (object keys and list indices)")
+    msg: str = _f("what is wrong with it")
+
+
+class ProblemDocument(BaseModel):
+    """An error (RFC 9457 problem details, media type application/problem+json)."""
+
+    model_config = _OPEN
+    type: str = _f("URI identifying the problem kind; ends with a stable slug")
+    title: str = _f("short summary of the problem kind")
+    status: int = _f("the HTTP status code")
+    detail: str = _f("what went wrong with this request")
+    errors: list[ErrorItem] | None = _f("for validation errors: every invalid input", default=None)
+    reason: str | None = _f(
+        "for obstacle-infeasible: why the obstacle cannot be stepped over", default=None
+    )
+
+
+__all__ = [
+    "Diagnostics",
+    "ErrorItem",
+    "FeasibilityDocument",
+    "Foothold",
+    "Joints",
+    "LegTrajectory",
+    "PlanDocument",
+    "ProblemDocument",
+    "Refinement",
+    "RobotDocument",
+    "StepOver",
+    "Trajectory",
+]

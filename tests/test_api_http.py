@@ -1,0 +1,413 @@
+"""The real service over HTTP: uvicorn subprocesses on free 127.0.0.1 ports, process pool,
+real planner.
+
+Two servers per module: ``server`` with the default configuration (2 workers, no auth), and
+``tight``, a deliberately small one (1 worker, no queue, an API key, and the test-only delay
+STEPOVER_TEST_DELAY_S making every task slow) for saturation (503), time budget (504),
+auth (401) and health-under-load checks.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import httpx
+import orjson
+import pytest
+
+from app.localserver import LocalServer
+from app.render import CSV_COLUMNS
+from planner.robot import builtin_robots, robot_to_dict
+
+PAPER = {"obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0}}
+TALL = {"obstacle": {"height": 0.60, "width": 0.30, "distance": 1.0}}
+PROBLEM = "application/problem+json"
+KEY = "test-key-123"
+
+
+@pytest.fixture(scope="module")
+def server() -> Iterator[LocalServer]:
+    with LocalServer({"STEPOVER_WORKERS": "2"}) as s:
+        yield s
+
+
+@pytest.fixture(scope="module")
+def http(server: LocalServer) -> Iterator[httpx.Client]:
+    with httpx.Client(base_url=server.url, timeout=60.0) as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def tight() -> Iterator[LocalServer]:
+    env = {
+        "STEPOVER_WORKERS": "1",
+        "STEPOVER_QUEUE_DEPTH": "0",
+        "STEPOVER_TEST_DELAY_S": "1.5",
+        "STEPOVER_TIME_BUDGET_S": "1.0",
+        "STEPOVER_API_KEY": KEY,
+    }
+    with LocalServer(env) as s:
+        yield s
+
+
+def assert_problem(r: httpx.Response, status: int, slug: str | None = None) -> dict[str, Any]:
+    assert r.status_code == status, r.text[:500]
+    assert r.headers["content-type"] == PROBLEM
+    doc = r.json()
+    assert {"type", "title", "status", "detail"} <= doc.keys()
+    assert doc["status"] == status
+    if slug is not None:
+        assert doc["type"] == f"https://stepover.dev/problems/{slug}"
+    return doc
+
+
+def _all_numbers_finite(node: Any) -> bool:
+    if isinstance(node, dict):
+        return all(_all_numbers_finite(v) for v in node.values())
+    if isinstance(node, list):
+        return all(_all_numbers_finite(v) for v in node)
+    if isinstance(node, float):
+        return math.isfinite(node)
+    return True
+
+
+# The plan ----------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def paper_plan(http: httpx.Client) -> httpx.Response:
+    return http.post("/v1/plan", json=PAPER)
+
+
+def test_paper_case_plan_follows_the_contract(paper_plan: httpx.Response) -> None:
+    r = paper_plan
+    assert r.status_code == 200, r.text[:1000]
+    assert r.headers["content-type"] == "application/json"
+    doc = r.json()
+    assert doc["feasible"] is True
+    assert doc["robot"]["name"] == "hrp2"
+    assert doc["request"]["obstacle"] == PAPER["obstacle"]
+    assert doc["request"]["first_leg"] == "right" and doc["request"]["sample_time"] == 0.005
+    so = doc["step_over"]
+    assert {"first_leg", "step_length", "hip_height", "rear_ankle_x", "front_ankle_x"} <= so.keys()
+    assert so["rear_ankle_x"] < 1.0 and so["front_ankle_x"] > 1.05
+    assert all(
+        {"foot", "x", "lift_off", "touch_down", "kind"} <= f.keys() for f in doc["footholds"]
+    )
+    tr = doc["trajectory"]
+    n = len(tr["t"])
+    assert n > 100
+    assert tr["t"][1] - tr["t"][0] == pytest.approx(0.005)
+    series = [tr["zmp_ref"], tr["zmp_first_loop"], tr["zmp"], tr["trunk_pitch"]]
+    series += [tr[k][a] for k in ("cog", "hip") for a in ("x", "z")]
+    for side in ("left", "right"):
+        leg = tr[side]
+        series += [leg["knee"]["x"], leg["knee"]["z"], leg["ankle"]["x"], leg["ankle"]["z"]]
+        series += [leg["foot_pitch"], leg["support"]]
+    series += list(tr["joints"].values())
+    assert len(tr["joints"]) == 6
+    assert all(len(s) == n for s in series)
+    assert all(isinstance(v, bool) for v in tr["left"]["support"])
+    diag = doc["diagnostics"]
+    for key in (
+        "min_clearance",
+        "min_zmp_margin",
+        "max_zmp_error_first_loop",
+        "max_zmp_error",
+        "min_knee_angle",
+        "hip_height_raised",
+        "adapter_corrections",
+        "timings_ms",
+    ):
+        assert key in diag
+    assert diag["min_clearance"] > 0
+    assert doc["refinement"]["status"] == "not_requested"
+    assert _all_numbers_finite(doc)
+    assert b"null" not in r.content.split(b'"trajectory"')[1]  # no numpy NaN written as null
+
+
+def test_plan_as_csv(http: httpx.Client, paper_plan: httpx.Response) -> None:
+    r = http.post("/v1/plan", params={"format": "csv", "timings": "false"}, json=PAPER)
+    assert r.status_code == 200
+    assert r.headers["content-type"] == "text/csv; charset=utf-8"
+    lines = r.text.splitlines()
+    assert lines[0] == ",".join(name for name, _ in CSV_COLUMNS)
+    assert lines[0].startswith("t_s,zmp_ref_m,")
+    assert "left_knee_x_m" in lines[0] and lines[0].endswith("joints_right_ankle_rad")
+    doc = paper_plan.json()
+    assert len(lines) - 1 == len(doc["trajectory"]["t"])
+    first = [float(v) for v in lines[1].split(",")]
+    assert first[0] == doc["trajectory"]["t"][0]
+    assert first[1] == doc["trajectory"]["zmp_ref"][0]
+
+
+def test_same_request_same_bytes(http: httpx.Client, paper_plan: httpx.Response) -> None:
+    a = http.post("/v1/plan", json=PAPER, params={"timings": "false"})
+    b = http.post("/v1/plan", json=PAPER, params={"timings": "false"})
+    assert a.status_code == 200 and a.content == b.content
+    assert a.json()["diagnostics"]["timings_ms"] == {}
+    # Without the flag only the timings differ.
+    full = paper_plan.json()
+    assert full["diagnostics"]["timings_ms"]
+    full["diagnostics"]["timings_ms"] = {}
+    assert orjson.dumps(full) == a.content
+
+
+def test_feasibility(http: httpx.Client) -> None:
+    r = http.post("/v1/feasibility", json=PAPER)
+    assert r.status_code == 200
+    doc = r.json()
+    assert doc["feasible"] is True and doc["reason"] is None
+    assert {"step_length", "hip_height", "rear_ankle_x", "front_ankle_x"} <= doc.keys()
+    r = http.post("/v1/feasibility", json=TALL)
+    assert r.status_code == 200
+    doc = r.json()
+    assert doc["feasible"] is False and len(doc["reason"]) > 20
+
+
+def test_infeasible_plan_is_422_with_reason(http: httpx.Client) -> None:
+    doc = assert_problem(http.post("/v1/plan", json=TALL), 422, "obstacle-infeasible")
+    assert doc["reason"]
+
+
+def test_batch(http: httpx.Client, paper_plan: httpx.Response) -> None:
+    items = [PAPER, {"obstacle": {"height": -1, "width": 0.05, "distance": 1}}, TALL, PAPER]
+    r = http.post("/v1/plans", json=items, params={"timings": "false"})
+    assert r.status_code == 200
+    out = r.json()
+    assert len(out) == 4
+    assert out[0]["feasible"] is True and out[3] == out[0]
+    assert out[1]["status"] == 422 and out[1]["type"].endswith("/validation-error")
+    assert out[2]["status"] == 422 and out[2]["type"].endswith("/obstacle-infeasible")
+    assert out[0]["trajectory"]["t"] == paper_plan.json()["trajectory"]["t"]
+
+
+def test_robots(http: httpx.Client) -> None:
+    robots = http.get("/v1/robots").json()["robots"]
+    assert robots == [robot_to_dict(builtin_robots()["hrp2"])]
+    assert http.get("/v1/robots/hrp2").json() == robots[0]
+    assert_problem(http.get("/v1/robots/asimo"), 404, "robot-not-found")
+
+
+# Bad input ---------------------------------------------------------------------------------------
+# Raw JSON tokens (NaN and Infinity are not JSON, but Python's json module would accept them).
+BAD_NUMBERS = [
+    "NaN",
+    "Infinity",
+    "-Infinity",
+    "1e308",
+    "-1e308",
+    "1e999",
+    "true",
+    "false",
+    '"0.2"',
+    "null",
+    "[]",
+    "{}",
+]
+_HRP2 = robot_to_dict(builtin_robots()["hrp2"])
+
+
+def _requests_with(token: str) -> list[bytes]:
+    """The paper request with ``token`` put, in turn, where each of several numbers goes."""
+    robot = json.loads(json.dumps(_HRP2))
+    robot.pop("notes")
+    templates: list[dict[str, Any]] = []
+    for field in ("height", "width", "distance"):
+        templates.append({"obstacle": {**PAPER["obstacle"], field: "@X@"}})
+    templates.append({**PAPER, "safety_margin": {"horizontal": "@X@"}})
+    templates.append({**PAPER, "sample_time": "@X@"})
+    templates.append({**PAPER, "refine": {"enabled": False, "max_wall_time": "@X@"}})
+    templates.append({**PAPER, "gait": {"step_times": {"start": "@X@"}}})
+    r1 = json.loads(json.dumps(robot))
+    r1["links"]["trunk"]["mass"] = "@X@"
+    r2 = json.loads(json.dumps(robot))
+    r2["outlines"]["shank"][0][1] = "@X@"
+    templates += [{**PAPER, "robot": r1}, {**PAPER, "robot": r2}]
+    return [json.dumps(t).replace('"@X@"', token).encode() for t in templates]
+
+
+@pytest.mark.parametrize("token", BAD_NUMBERS)
+def test_bad_numbers_are_422_never_500(http: httpx.Client, token: str) -> None:
+    bodies = _requests_with(token)
+    for body in bodies:
+        for path in ("/v1/plan", "/v1/feasibility"):
+            r = http.post(path, content=body, headers={"content-type": "application/json"})
+            doc = assert_problem(r, 422)
+            # Schema violations, or (huge robot coordinates) the mechanism check.
+            assert doc["type"].rsplit("/", 1)[1] in ("validation-error", "invalid-robot")
+            assert doc["errors"] and all(set(e) == {"loc", "msg"} for e in doc["errors"])
+            assert "NaN" not in r.text and "Infinity" not in r.text
+    # The same requests as batch items: 200, one problem per item. NaN/Infinity make the
+    # whole array invalid JSON, which is a 422 for the batch.
+    batch = b"[" + b",".join(bodies) + b"]"
+    r = http.post("/v1/plans", content=batch, headers={"content-type": "application/json"})
+    if token in ("NaN", "Infinity", "-Infinity", "1e999"):
+        assert_problem(r, 422, "validation-error")
+    else:
+        assert r.status_code == 200
+        items = r.json()
+        assert len(items) == len(bodies)
+        assert all(i["status"] == 422 for i in items)
+
+
+def test_bad_numbers_inside_an_otherwise_good_batch(http: httpx.Client) -> None:
+    bad = _requests_with("true")[0]
+    batch = b"[" + bad + b"," + json.dumps(TALL).encode() + b"," + bad + b"]"
+    r = http.post("/v1/plans", content=batch)
+    assert r.status_code == 200
+    assert [i["status"] for i in r.json()] == [422, 422, 422]
+    assert r.json()[1]["type"].endswith("/obstacle-infeasible")
+
+
+@pytest.mark.parametrize(
+    "body",
+    [
+        {},
+        {"obstacle": {"height": 0.2, "width": 0.05}},
+        {**PAPER, "unexpected": 1},
+        {"obstacle": {**PAPER["obstacle"], "colour": "red"}},
+        {"obstacle": {"height": 1e6, "width": 0.05, "distance": 1.0}},
+        {"obstacle": {"height": -0.2, "width": 0.05, "distance": 1.0}},
+        {**PAPER, "sample_time": 1e-9},
+        {**PAPER, "robot": "asimo"},
+        {**PAPER, "robot": 7},
+        {**PAPER, "first_leg": "middle"},
+        {
+            **PAPER,
+            "robot": {**_HRP2, "outlines": {**_HRP2["outlines"], "shank": [[0.0, 0.0]] * 100}},
+        },
+    ],
+)
+def test_invalid_requests_are_422(http: httpx.Client, body: dict[str, Any]) -> None:
+    for path in ("/v1/plan", "/v1/feasibility"):
+        assert_problem(http.post(path, json=body), 422, "validation-error")
+
+
+def test_invalid_robot_mechanism_is_422(http: httpx.Client) -> None:
+    robot = {**_HRP2, "name": "short-thigh", "thigh_length": 0.05}
+    for path in ("/v1/plan", "/v1/feasibility"):
+        doc = assert_problem(http.post(path, json={**PAPER, "robot": robot}), 422, "invalid-robot")
+        assert doc["errors"]
+
+
+def test_body_over_the_limit_is_413(http: httpx.Client) -> None:
+    body = json.dumps({**PAPER, "pad": "x" * 70_000}).encode()
+    assert_problem(http.post("/v1/plan", content=body), 413, "body-too-large")
+    # Without Content-Length (chunked) the limit holds while reading.
+    r = http.post("/v1/plan", content=iter([body[:40_000], body[40_000:]]))
+    assert_problem(r, 413, "body-too-large")
+    assert http.post("/v1/feasibility", json=PAPER).status_code == 200  # server fine after
+
+
+def test_unknown_routes_and_methods_are_problems(http: httpx.Client) -> None:
+    assert_problem(http.get("/v2/plan"), 404, "not-found")
+    r = http.put("/v1/plan", json=PAPER)
+    assert_problem(r, 405, "method-not-allowed")
+    assert r.headers["allow"] == "POST"
+
+
+def test_no_auth_configured_means_open(http: httpx.Client) -> None:
+    assert http.get("/v1/robots").status_code == 200
+
+
+# Operations ----------------------------------------------------------------------------------
+def test_health_ready_metrics_docs(http: httpx.Client, paper_plan: httpx.Response) -> None:
+    assert http.get("/healthz").json() == {"status": "ok"}
+    ready = http.get("/readyz").json()
+    assert ready["ready"] is True and ready["ready_workers"] == 2
+    text = http.get("/metrics").text
+    assert 'stepover_http_requests_total{method="POST",route="/v1/plan",status="200"}' in text
+    assert 'stepover_refinement_outcomes_total{status="not_requested"}' in text
+    assert "stepover_http_request_duration_seconds_bucket" in text
+    for path in ("/docs", "/redoc"):
+        assert http.get(path).status_code == 200
+    assert http.get("/openapi.json").json()["info"]["title"] == "stepover"
+
+
+def test_healthz_stays_fast_while_the_pool_computes(
+    http: httpx.Client, server: LocalServer
+) -> None:
+    stop = threading.Event()
+
+    def load() -> None:
+        with httpx.Client(base_url=server.url, timeout=60.0) as c:
+            while not stop.is_set():
+                c.post("/v1/plan", json=PAPER)
+
+    threads = [threading.Thread(target=load) for _ in range(3)]
+    for t in threads:
+        t.start()
+    try:
+        time.sleep(0.5)
+        latencies = []
+        for _ in range(10):
+            t0 = time.perf_counter()
+            assert http.get("/healthz").status_code == 200
+            latencies.append(time.perf_counter() - t0)
+            time.sleep(0.05)
+        in_flight = http.get("/readyz").json()["in_flight"]
+    finally:
+        stop.set()
+        for t in threads:
+            t.join()
+    assert in_flight >= 1
+    assert max(latencies) < 0.1, latencies
+
+
+# Saturation, budget, auth (the tight server) ----------------------------------------------------
+def test_auth_on(tight: LocalServer) -> None:
+    with httpx.Client(base_url=tight.url, timeout=10.0) as c:
+        r = c.post("/v1/plan", json=PAPER)
+        assert_problem(r, 401, "unauthorized")
+        assert r.headers["www-authenticate"].startswith("Bearer")
+        assert_problem(c.get("/v1/robots", headers={"Authorization": "Bearer nope"}), 401)
+        ok = {"Authorization": f"Bearer {KEY}"}
+        assert c.get("/v1/robots", headers=ok).status_code == 200
+        assert_problem(c.post("/v1/plan", json={}, headers=ok), 422)  # past auth, no pool
+        for path in ("/healthz", "/readyz", "/metrics", "/docs", "/redoc", "/openapi.json"):
+            assert c.get(path).status_code == 200, path
+
+
+def test_saturation_503_budget_504_and_fast_health(tight: LocalServer) -> None:
+    auth = {"Authorization": f"Bearer {KEY}"}
+    results: dict[str, Any] = {}
+
+    def slow() -> None:
+        with httpx.Client(base_url=tight.url, timeout=30.0, headers=auth) as c:
+            t0 = time.perf_counter()
+            results["first"] = c.post("/v1/feasibility", json=PAPER)
+            results["first_s"] = time.perf_counter() - t0
+
+    with httpx.Client(base_url=tight.url, timeout=10.0, headers=auth) as c:
+        worker = threading.Thread(target=slow)
+        worker.start()
+        time.sleep(0.3)  # the first request now holds the only slot
+        t0 = time.perf_counter()
+        r = c.post("/v1/feasibility", json=PAPER)
+        took = time.perf_counter() - t0
+        assert_problem(r, 503, "overloaded")
+        assert r.headers["retry-after"] == "1"
+        assert took < 0.2
+        health = []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            assert c.get("/healthz").status_code == 200
+            health.append(time.perf_counter() - t0)
+        assert max(health) < 0.1, health
+        worker.join()
+        assert_problem(results["first"], 504, "time-budget-exceeded")
+        assert 0.9 < results["first_s"] < 1.4
+        # The worker is still busy with the timed-out task: the slot is still taken.
+        assert_problem(c.post("/v1/feasibility", json=PAPER), 503, "overloaded")
+        for _ in range(50):
+            if c.get("/readyz").json()["in_flight"] == 0:
+                break
+            time.sleep(0.05)
+        assert c.get("/readyz").json()["in_flight"] == 0
+        text = c.get("/metrics").text
+        assert "stepover_rejected_saturated_total 2.0" in text
+        assert 'route="/v1/feasibility",status="504"' in text

@@ -1,0 +1,85 @@
+"""Property-based API tests with schemathesis against the app's own OpenAPI document.
+
+A real server (uvicorn, process pool, real planner) is fuzzed with every schemathesis check,
+a fixed seed and a bounded number of examples per operation. Two adjustments, both for
+reasons the schema cannot express:
+
+- positive_data_acceptance also accepts 422: a schema-valid request can still describe an
+  obstacle that cannot be stepped over, or a robot model that is not a valid mechanism
+  (the contract makes both 422s);
+- to keep the run time bounded, valid generated requests asking for the Ipopt refinement get
+  at most 2 s of solver time, valid batches are cut to 3 items, and the coverage phase
+  (which max-examples does not bound) generates invalid data only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+import schemathesis
+from hypothesis import HealthCheck
+
+from app.localserver import LocalServer
+from app.main import create_app
+from app.settings import defaults
+
+SEED = 20240613
+MAX_EXAMPLES = 30
+MAX_REFINE_S = 2.0
+MAX_BATCH = 3
+
+CONFIG = {
+    "seed": SEED,
+    "suppress-health-check": [
+        h.name
+        for h in (HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.data_too_large)
+    ],
+    "generation": {"max-examples": MAX_EXAMPLES, "database": "none"},
+    # The coverage phase enumerates boundary values and is not bounded by max-examples;
+    # restricted to invalid data it stays cheap (answered before the planner runs), while
+    # valid data comes from the examples and the bounded fuzzing phase.
+    "phases": {"coverage": {"generation": {"mode": "negative"}}},
+    "checks": {
+        "positive_data_acceptance": {
+            "expected-statuses": ["2xx", "3xx", "401", "403", "404", "409", "422", "429", "5xx"]
+        },
+    },
+}
+
+
+@pytest.fixture(scope="module")
+def live() -> Iterator[LocalServer]:
+    with LocalServer({"STEPOVER_WORKERS": "2", "STEPOVER_TIME_BUDGET_S": "120"}) as s:
+        yield s
+
+
+def _bounded(body: Any) -> Any:
+    """A schema-valid body made cheaper: refinement capped, batches cut to MAX_BATCH items."""
+    if isinstance(body, list):
+        body = body[:MAX_BATCH]
+    for item in body if isinstance(body, list) else [body]:
+        refine = item.get("refine") if isinstance(item, dict) else None
+        if isinstance(refine, dict):
+            t = refine.get("max_wall_time")
+            if isinstance(t, int | float) and not isinstance(t, bool) and t > MAX_REFINE_S:
+                refine["max_wall_time"] = MAX_REFINE_S
+    return body
+
+
+# The document the app generates (the same one the live server serves, and the committed
+# openapi/openapi.json: test_api_unit checks both). Built in-process at import so that pytest
+# can parametrize over its operations; schemathesis's fixture-based lazy loading does not
+# work with this pytest version (it reads the removed Function._nodeid).
+schema = schemathesis.openapi.from_dict(
+    create_app(defaults()).openapi(), config=schemathesis.Config.from_dict(CONFIG)
+)
+
+
+@schema.parametrize()
+def test_api_conforms_to_its_openapi(case: Any, live: LocalServer) -> None:
+    if case.meta is not None and case.meta.generation.mode.is_positive:
+        # Only valid data is trimmed, and it stays valid: an invalid body must stay invalid.
+        case.body = _bounded(case.body)
+    case.call_and_validate(base_url=live.url, timeout=180)

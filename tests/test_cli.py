@@ -1,0 +1,176 @@
+"""The ``stepover`` command line, and the Dockerfile's start command.
+
+The CLI must print what the API answers: the same plan document on stdout, and for bad input
+exit status 2 with the API's problem document on stderr.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from app.cli import main
+from app.localserver import LocalServer, free_port
+from app.main import create_app
+from app.render import CSV_COLUMNS
+from app.settings import defaults
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")  # starlette's httpx2 nudge
+    from fastapi.testclient import TestClient
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = {"obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0}}
+TALL = {"obstacle": {"height": 0.60, "width": 0.30, "distance": 1.0}}
+
+
+def run_cli(capsysbinary: Any, *args: str) -> tuple[int, bytes, bytes]:
+    code = main(list(args))
+    out, err = capsysbinary.readouterr()
+    return code, out, err
+
+
+@pytest.fixture
+def request_file(tmp_path: Path) -> Any:
+    def write(body: Any, name: str = "req.json") -> str:
+        p = tmp_path / name
+        p.write_bytes(body if isinstance(body, bytes) else json.dumps(body).encode())
+        return str(p)
+
+    return write
+
+
+@pytest.fixture(scope="module")
+def api() -> Any:
+    # No lifespan and so no pool: enough for answers that never reach the planner workers.
+    return TestClient(create_app(defaults(workers=1)))
+
+
+BAD = [
+    b'{"obstacle": {"height": NaN, "width": 0.05, "distance": 1.0}}',
+    b'{"obstacle": {"height": true, "width": 0.05, "distance": 1.0}}',
+    b'{"obstacle": {"height": 0.2, "width": 0.05, "distance": 1.0}, "robot": "asimo"}',
+    b'{"obstacle": {"height": 0.2}}',
+    b"[]",
+    b"",
+]
+
+
+@pytest.mark.parametrize("body", BAD)
+def test_bad_input_exits_2_with_the_apis_problem(
+    capsysbinary: Any, request_file: Any, api: Any, body: bytes
+) -> None:
+    for command, path in (("plan", "/v1/plan"), ("feasibility", "/v1/feasibility")):
+        code, out, err = run_cli(capsysbinary, command, request_file(body))
+        assert code == 2
+        assert out == b""
+        expected = api.post(path, content=body)
+        assert expected.status_code == 422
+        assert err.rstrip(b"\n") == expected.content
+
+
+def test_infeasible_plan_exits_2_feasibility_exits_0(capsysbinary: Any, request_file: Any) -> None:
+    path = request_file(TALL)
+    code, out, err = run_cli(capsysbinary, "plan", path)
+    assert code == 2 and out == b""
+    problem = json.loads(err)
+    assert problem["type"].endswith("/obstacle-infeasible") and problem["reason"]
+    code, out, err = run_cli(capsysbinary, "feasibility", path)
+    assert code == 0
+    assert json.loads(out)["feasible"] is False
+
+
+def test_plan_prints_the_plan_document(capsysbinary: Any, request_file: Any) -> None:
+    code, out, err = run_cli(capsysbinary, "plan", "--no-timings", request_file(PAPER))
+    assert code == 0, err.decode()
+    doc = json.loads(out)
+    assert doc["feasible"] is True and doc["diagnostics"]["timings_ms"] == {}
+    _code2, out2, _ = run_cli(capsysbinary, "plan", "--no-timings", request_file(PAPER))
+    assert out2 == out  # deterministic
+    code, csv, _ = run_cli(capsysbinary, "plan", "--format", "csv", request_file(PAPER))
+    assert code == 0
+    lines = csv.decode().splitlines()
+    assert lines[0] == ",".join(n for n, _ in CSV_COLUMNS)
+    assert len(lines) - 1 == len(doc["trajectory"]["t"])
+
+
+def test_unreadable_file_exits_2(capsysbinary: Any, tmp_path: Path) -> None:
+    code, _out, err = run_cli(capsysbinary, "plan", str(tmp_path / "missing.json"))
+    assert code == 2 and b"cannot read" in err
+
+
+def test_console_script_reads_stdin() -> None:
+    exe = Path(sys.executable).with_name("stepover")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "app.cli"]
+    p = subprocess.run(
+        [*cmd, "feasibility", "-"],
+        input=json.dumps(PAPER).encode(),
+        capture_output=True,
+        timeout=120,
+    )
+    assert p.returncode == 0, p.stderr.decode()
+    assert json.loads(p.stdout)["feasible"] is True
+    p = subprocess.run([*cmd, "plan", "-"], input=b"{", capture_output=True, timeout=120)
+    assert p.returncode == 2
+    assert json.loads(p.stderr)["status"] == 422
+
+
+# The Dockerfile ------------------------------------------------------------------------------
+def _dockerfile() -> dict[str, Any]:
+    text = (ROOT / "Dockerfile").read_text()
+    joined = re.sub(r"\\\n", " ", text)  # line continuations
+    lines = [ln.strip() for ln in joined.splitlines() if ln.strip() and not ln.startswith("#")]
+    env: dict[str, str] = {}
+    found: dict[str, Any] = {"env": env}
+    for ln in lines:
+        word, _, rest = ln.partition(" ")
+        if word == "ENV":
+            env.update(dict(re.findall(r"(\w+)=(\S+)", rest)))
+        elif word == "CMD":
+            found["cmd"] = json.loads(rest)
+        elif word == "HEALTHCHECK":
+            found["healthcheck"] = json.loads(rest.split(" CMD ", 1)[1])
+        elif word in ("FROM", "USER"):
+            found[word.lower()] = rest.strip()
+    return found
+
+
+def test_dockerfile_shape() -> None:
+    d = _dockerfile()
+    assert d["from"] == "python:3.11-slim"
+    assert d["user"] not in ("root", "0")
+    assert d["cmd"] == ["stepover", "serve", "--host", "0.0.0.0", "--port", "8000"]
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        assert d["env"][var] == "1"
+    assert d["healthcheck"][0] == "python" and "/healthz" in d["healthcheck"][-1]
+    ignored = (ROOT / ".dockerignore").read_text().split()
+    assert ".venv" in ignored and ".git" in ignored
+
+
+def test_dockerfile_cmd_starts_the_service() -> None:
+    """Run the image's CMD as it is, with only the host and port swapped (no Docker here)."""
+    d = _dockerfile()
+    port = free_port()
+    cmd = list(d["cmd"])
+    cmd[cmd.index("--host") + 1] = "127.0.0.1"
+    cmd[cmd.index("--port") + 1] = str(port)
+    exe = Path(sys.executable).with_name(cmd[0])
+    resolved = str(exe) if exe.exists() else shutil.which(cmd[0])
+    assert resolved, f"{cmd[0]} is not installed (pip install -e .)"
+    cmd[0] = resolved
+    env = {**d["env"], "STEPOVER_WORKERS": "1"}
+    with LocalServer(env, command=cmd, port=port, wait_ready=False, cwd="/") as server:
+        assert httpx.get(server.url + "/healthz", timeout=5).json() == {"status": "ok"}
+        check = [sys.executable, *d["healthcheck"][1:]]
+        check[-1] = check[-1].replace("8000", str(port))
+        assert subprocess.run(check, timeout=30, env={**os.environ, **d["env"]}).returncode == 0
