@@ -20,8 +20,16 @@ from typing import BinaryIO
 EXIT_OK, EXIT_SERVER_FAULT, EXIT_BAD_INPUT = 0, 1, 2
 
 
+LOG_FORMAT = "%(asctime)s %(levelname)s %(name)s[%(process)d]: %(message)s"
+
+
 def _serve(args: argparse.Namespace) -> int:
+    import logging
+
     import uvicorn
+
+    # uvicorn configures only its own loggers; the service's (stepover.*) go to the root.
+    logging.basicConfig(level=args.log_level.upper(), format=LOG_FORMAT)
 
     from app.main import create_app
     from app.settings import Settings

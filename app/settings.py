@@ -6,6 +6,7 @@ which is what lets several identical, stateless instances run behind a load bala
 
 from __future__ import annotations
 
+import math
 import os
 from typing import Annotated, Any
 
@@ -13,8 +14,22 @@ from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 
+def available_cpus() -> int:
+    """CPUs this process may use: os.cpu_count(), narrowed by CPU affinity and by a cgroup v2
+    CPU quota (``docker run --cpus``), which os.cpu_count() alone ignores in a container."""
+    n = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    try:
+        with open("/sys/fs/cgroup/cpu.max") as f:
+            quota, period = f.read().split()[:2]
+        if quota != "max":
+            n = min(n, max(1, math.ceil(int(quota) / int(period))))
+    except (OSError, ValueError):
+        pass  # no cgroup v2 quota visible: no limit beyond affinity
+    return max(1, n)
+
+
 def _default_workers() -> int:
-    return os.cpu_count() or 1
+    return available_cpus()
 
 
 class Settings(BaseSettings):
@@ -26,7 +41,7 @@ class Settings(BaseSettings):
         default_factory=_default_workers,
         ge=1,
         le=256,
-        description="planner processes in the pool (default: the number of CPUs)",
+        description="planner processes in the pool (default: the CPUs available to the process)",
     )
     queue_depth: int = Field(
         default=16,

@@ -66,6 +66,8 @@ def init_worker(ready: Any) -> None:
     ``ready`` is a shared ``multiprocessing.Value('i')``. A failed warm-up is logged and the
     worker stays out of the count, so /readyz keeps a broken deployment out of rotation."""
     pin_blas_threads()
+    # A spawned worker starts with logging unconfigured; no-op where a handler exists.
+    logging.basicConfig(format="%(asctime)s %(levelname)s %(name)s[%(process)d]: %(message)s")
     try:
         import planner.api
 
