@@ -36,13 +36,14 @@ from planner.problem import Boundary
 from planner.robot import RobotModel
 from planner.swing import Swing
 
-_DEBUG = False
 LOOKAHEAD = 0.1  # s, n_cd − n: half the width of a correction
 MIN_HALF = 4  # samples: a narrower correction would need too large accelerations
 MAX_RETRIES = 5  # corrections of one sample that still collides
 DAMPING = 0.05  # m, of the damped inverse of J_s
 EXIT_MARGIN = 0.004  # m, how far past the boundary a correction aims
+MAX_ACC = 20.0  # m/s², peak ankle acceleration a single correction may add
 MAX_SHIFT = 0.03  # m, largest single ankle correction (eq. 9 is a linearisation)
+PASSES = 3
 MAX_CORRECTIONS = 400  # per phase; a bound, not a tuning knob
 
 
@@ -150,19 +151,25 @@ def adapt(
     hip_x: np.ndarray,
     hip_z: np.ndarray,
     lift: np.ndarray,
+    seed: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Adapted:
     """Run the adapter over one swing. ``t``, ``hip_*`` and ``lift`` (ΔZ_h added to the
-    ankle, eq. 6c) are the samples of the swing span [t_lift, t_land]."""
+    ankle, eq. 6c) are the samples of the swing span [t_lift, t_land]. ``seed``: the
+    corrections of an earlier run, added to the base polynomials first."""
     T = float(t[1] - t[0])
-    n_of = [int(round((tk - t[0]) / T)) for tk in swing.times]
+    n_of = [round((tk - t[0]) / T) for tk in swing.times]
     n_of[-1] = len(t) - 1
-    ahead = max(MIN_HALF, int(round(LOOKAHEAD / T)))
+    ahead = max(MIN_HALF, round(LOOKAHEAD / T))
     pitch = swing.pitch(t)
-    X, Z = swing.x(t), swing.z(t)
+    X, Z = swing.ankle(t, hip_x, hip_z - lift)
+    if seed is not None and seed[0].shape == X.shape:
+        X, Z = X + seed[0], Z + seed[1]
     reach = knee_reach(robot)
+    fold = knee_reach(robot, robot.joint_limits.knee[1])
     total = 0
-    for phase in range(3):
-        n0, n1 = n_of[phase], n_of[phase + 1]
+    # Later passes start again from each phase's beginning: a correction of one
+    # constraint (reach) can create a violation of the other (clearance) earlier on.
+    for n0, n1, online in [(n_of[p], n_of[p + 1], k == 0) for k in range(PASSES) for p in range(3)]:
         n_last, start, retries, last_c = n0, n0 + 1, 0, -1
         for _ in range(MAX_CORRECTIONS):
             if start >= n1:
@@ -171,7 +178,10 @@ def adapt(
             az = Z[sl] + lift[sl]
             leg = leg_ik(robot, hip_x[sl], hip_z[sl], X[sl], az, pitch[sl], clip=True)
             seg = leg_segments(robot, hip_x[sl], hip_z[sl], leg)
-            far = np.hypot(X[sl] - hip_x[sl], az - hip_z[sl]) - reach
+            dist = np.hypot(X[sl] - hip_x[sl], az - hip_z[sl])
+            # Out of reach (knee straighter than q_min) or folded past the knee limit:
+            # both are distances from the hip, fixed by moving the ankle along that line.
+            far = np.maximum(dist - reach, fold - dist)
             bad = segments_hit_box(seg.p, seg.q, b).any(axis=-1) | (far > 0.0)
             hits = np.flatnonzero(bad)
             if hits.size == 0:
@@ -179,25 +189,32 @@ def adapt(
             c = start + int(hits[0])
             retries = retries + 1 if c == last_c else 0
             last_c = c
-            # The refit starts no earlier than the previous one (the past is executed)
-            # and ends inside the phase: its end conditions are the phase's (eq. 7b).
-            h = min(ahead, c - n_last - 1, n1 - c)
+            # The first pass is the online adapter: a refit starts no earlier than the
+            # previous one (the past is executed). Later passes repair what it left, as
+            # the planner may (it knows the whole buffer): wider corrections on a retry.
+            # Corrections end inside the swing; they may reach a little past P1/P2 (clear
+            # with a margin) when the violation sits right before them.
+            lo = n_last + 1 if online else n_of[0] + 1
+            h = min(ahead * (1 + (0 if online else retries)), c - lo, n_of[3] - c)
             if h < MIN_HALF or retries > MAX_RETRIES:
                 start = c + 1
                 continue
             k = c - start
-            if far[k] > 0.0:  # out of reach: pull the ankle towards the hip
+            phase = int(np.searchsorted(n_of[1:3], c, side="right"))
+            if far[k] > 0.0:  # pull the ankle towards the hip, or push it away
                 u = np.array([hip_x[c] - X[c], hip_z[c] - az[k]])
-                dp = u / np.hypot(*u) * (far[k] + EXIT_MARGIN)
+                sign = 1.0 if dist[k] > reach else -1.0
+                dp = sign * u / np.hypot(*u) * (far[k] + EXIT_MARGIN)
             else:
                 legc = LegAngles(leg.thigh[k], leg.shank[k], leg.foot[k])
                 dp = ankle_shift(robot, b, (float(hip_x[c]), float(hip_z[c])), legc, phase)
             if dp is None:
                 start = c + 1
                 continue
-            dp *= min(1.0, MAX_SHIFT / max(float(np.hypot(*dp)), 1e-12))
-            if _DEBUG:
-                print("adapt", phase, c, h, "reach" if far[k] > 0 else "hit", dp.round(4), retries)
+            # A bump of half-width h samples peaks at |δp| · 24 / (2 h T)² of acceleration:
+            # bound it, or a late, narrow correction would wreck the ZMP.
+            cap = min(MAX_SHIFT, MAX_ACC * (2 * h * T) ** 2 / 24.0)
+            dp *= min(1.0, cap / max(float(np.hypot(*dp)), 1e-12))
             span = slice(c - h, c + h + 1)
             shape = bump((np.arange(c - h, c + h + 1) - (c - h)) / (2.0 * h))
             X[span] += dp[0] * shape

@@ -44,7 +44,7 @@ class StepTimes:
 
     normal_single: float = 0.7
     normal_double: float = 0.1
-    over_single: float = 1.5  # the step before, both crossing steps, the step after
+    over_single: float = 2.0  # the step before, both crossing steps, the step after
     over_double: float = 0.04  # the double supports around and between crossing steps
     start: float = 2.0  # standing still before the first step
     end: float = 1.5  # standing still after the last step (lets the preview settle)

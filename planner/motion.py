@@ -55,7 +55,10 @@ def legs(robot: RobotModel, m: Motion) -> Pose:
     """Leg inverse kinematics of both legs over all samples."""
 
     def leg(f: FootTrack) -> LegAngles:
-        return leg_ik(robot, m.hip_x, m.hip_z, f.x, f.z, f.pitch)
+        a = leg_ik(robot, m.hip_x, m.hip_z, f.x, f.z, f.pitch)
+        # A folded leg can point its shank above the horizontal: keep the angles
+        # continuous in time (atan2 would wrap at ±π and break the finite differences).
+        return LegAngles(np.unwrap(a.thigh), np.unwrap(a.shank), a.foot)
 
     return Pose(m.hip_x, m.hip_z, m.trunk, leg(m.left), leg(m.right))
 

@@ -33,10 +33,9 @@ from planner.preview import PreviewGains, preview, preview_gains
 from planner.problem import Boundary, Problem
 from planner.robot import RobotModel, robot_to_dict
 from planner.schemas import PlanRequest, filled_request
-from planner.swing import Swing, hip_variation, lift_needed, plan_swing
+from planner.swing import HipPath, Swing, hip_variation, lift_needed, plan_swing
 
 CHECK_TOL = 1e-9  # m
-_NARROW = False
 
 
 def gains_for(problem: Problem) -> PreviewGains:
@@ -106,6 +105,7 @@ class CrossingResult:
     swings: tuple[Swing, ...]
     corrections: int
     lift: float  # m, peak ΔZ_h (0 when none)
+    offsets: tuple[tuple[np.ndarray, np.ndarray], ...]  # m, adapter corrections per swing
 
 
 def plan_crossings(
@@ -113,19 +113,23 @@ def plan_crossings(
     gait: Gait,
     m: Motion,
     hip_z_base: np.ndarray,
-    previous: tuple[Swing, ...] | None,
+    previous: CrossingResult | None,
 ) -> CrossingResult:
+    """B2 and B3 of Fig. 8 for both crossing swings. ``previous`` (the run before the
+    second preview loop) centres the P1/P2 search and seeds the adapter with its
+    corrections: they are remembered, so the second run only adds small ones (§IV.D)."""
     robot, b = problem.robot, problem.boundary
     T = problem.sample_time
     t = m.t
     hip_z = hip_z_base.copy()
-    swings, total, peak = [], 0, 0.0
+    swings, offsets, total, peak = [], [], 0, 0.0
     crossing = [s for s in gait.steps if s.kind in ("first_over", "second_over")]
     tracks = {"left": m.left, "right": m.right}
     for i, step in enumerate(crossing):
         role = "leading" if step.kind == "first_over" else "trailing"
-        prev = previous[i] if previous and _NARROW else None
-        sw = plan_swing(robot, b, step, role, m.hip_x, t, hip_z, problem.gait.apex_clearance, prev)
+        prev = previous.swings[i] if previous else None
+        hp = HipPath(t, m.hip_x, hip_z)
+        sw = plan_swing(robot, b, step, role, hp, problem.gait.apex_clearance, prev)
         if sw is None:
             raise infeasible(
                 f"no collision-free intermediate posture (P1/P2, §IV.B) for the {role} "
@@ -138,7 +142,8 @@ def plan_crossings(
         ts = t[sl]
         lift = np.zeros(ts.shape)
         if role == "trailing":
-            leg = leg_ik(robot, m.hip_x[sl], hip_z[sl], sw.x(ts), sw.z(ts), sw.pitch(ts), clip=True)
+            bx, bz = sw.ankle(ts, m.hip_x[sl], hip_z[sl])
+            leg = leg_ik(robot, m.hip_x[sl], hip_z[sl], bx, bz, sw.pitch(ts), clip=True)
             n1, n2 = int(round(sw.p1.t / T)) - n0, int(round(sw.p2.t / T)) - n0
             need = lift_needed(robot, b, m.hip_x[sl], hip_z[sl], leg, 0.01)
             need[:n1] = 0.0
@@ -151,15 +156,18 @@ def plan_crossings(
                 lift = poly(ts)
                 hip_z[sl] = hip_z[sl] + lift
                 peak = max(peak, h)
-        ad = adapt(robot, b, sw, ts, m.hip_x[sl], hip_z[sl], lift)
+        seed = previous.offsets[i] if previous else None
+        ad = adapt(robot, b, sw, ts, m.hip_x[sl], hip_z[sl], lift, seed)
         total += ad.corrections
+        bx, bz = sw.ankle(ts, m.hip_x[sl], hip_z[sl] - lift)
+        offsets.append((ad.x - bx, ad.z - bz))
         tr = tracks[step.foot]
         x, z, pitch = tr.x.copy(), tr.z.copy(), tr.pitch.copy()
         x[sl], z[sl], pitch[sl] = ad.x, ad.z + lift, sw.pitch(ts)
         tracks[step.foot] = replace(tr, x=x, z=z, pitch=pitch)
         swings.append(sw)
     out = replace(m, hip_z=hip_z, left=tracks["left"], right=tracks["right"])
-    return CrossingResult(out, tuple(swings), total, peak)
+    return CrossingResult(out, tuple(swings), total, peak, tuple(offsets))
 
 
 def _max_lift(robot: RobotModel, hx, hz, ax, az) -> float:
@@ -252,7 +260,7 @@ def run(problem: Problem, request: PlanRequest) -> Plan:
         dx = second_loop(gains, zref, mb1.zmp)
         lap("multibody_second_loop")
         m2 = replace(base, hip_x=base.hip_x + dx)
-        r2 = plan_crossings(problem, gait, m2, hip_z, r1.swings)
+        r2 = plan_crossings(problem, gait, m2, hip_z, r1)
         pose = legs(robot, r2.motion)
         mb2 = multibody(robot, pose, problem.sample_time)
         lap("second_run")

@@ -2,19 +2,30 @@
 
 For each foot crossing the obstacle, three 7th-order polynomials (eq. 5) — ankle X_a,
 Z_a and the foot angle q_a (the sole's pitch relative to the floor) — meet position,
-velocity and acceleration at lift-off and touch-down (at rest, flat) and two
-intermediate collision-free points at t1 and t2, spread evenly over the swing:
+velocity and acceleration at lift-off and touch-down (the foot at rest, flat) and two
+intermediate collision-free points P1 at t1 and P2 at t2:
 
 - leading (first) leg: P1 with the foot entirely in front of the boundary's near face
-  and its sole ``apex_clearance`` above the boundary, P2 the same past the far face;
+  and its sole ``apex_clearance`` above the boundary, P2 above the landing, past o3;
 - trailing (second) leg, the "bent knee directed downwards" case: P1 with the foot still
   in front of the obstacle and the knee as close to o2 as the margin allows; P2 with
   the foot already past the far face, just over the far top corner o3.
 
+"The collision free calculations of the intermediate points are related to absolute
+position of the hip" (§IV.B): we write the ankle polynomials in the hip's translating
+frame, X_a(t) = X_h(t) + Σ a_i t^i (likewise Z_a), with the end conditions that make the
+foot rest on the floor. The leg's reach is then a fixed disc in the polynomial's own
+coordinates, while the cart-table's CoG (which waits over the stance foot, then runs)
+carries the foot along; absolute polynomials had to fight that motion.
+
 Each point is found by a small vectorised search over ankle positions and foot angles
 at the hip position the first preview loop gives at that time (a coarse grid, then a
-fine one around the best), keeping only configurations whose whole leg outline stays
-``point_margin`` away from the boundary, with the knee within [q_min, limit].
+fine one around the best few), keeping configurations whose whole leg outline stays
+``POINT_MARGIN`` from the boundary, with the knee within [q_min, limit], and whose
+neighbouring stretches of path stay within reach (and, next to a rest end, clear).
+t1 and t2 are tried from a short list (even spacing first, then spacing by the path's
+chord lengths, "an equal distribution of the intermediate points" read as even progress),
+and the timing whose base polynomials break the fewest constraints wins.
 
 If the trailing leg still meets the boundary between P1 and P2, the 6th-order hip-height
 variation ΔZ_h (eq. 6a) rises from and returns to zero (position, velocity and
@@ -30,7 +41,7 @@ from typing import Literal
 
 import numpy as np
 
-from planner.collision import leg_segments, segments_box_distance
+from planner.collision import leg_segments, segments_hit_box
 from planner.feasibility import knee_reach
 from planner.footholds import Step
 from planner.kinematics import leg_ik
@@ -44,18 +55,59 @@ PITCHES = np.radians([-30.0, -15.0, 0.0, 15.0])  # rad, candidate foot angles at
 POINT_MARGIN = 0.015  # m, P1/P2 distance from the safety boundary
 FLOOR_CLEARANCE = 0.01  # m, lowest foot point above the floor at P1/P2
 LAND_SHORT = 0.0  # m, leading P2 short of the landing ankle x
+# (t1, t2) as fractions of the swing, tried in order (chord-length retimings are
+# inserted as they are found) until the base polynomials are clean.
+TIMINGS = (
+    (1 / 3, 2 / 3),
+    (0.25, 0.6),
+    (0.4, 0.7),
+    (0.3, 0.75),
+    (0.2, 0.55),
+    (0.45, 0.75),
+    (0.15, 0.5),
+    (0.5, 0.85),
+    (0.6, 0.9),
+)
+GOOD_ENOUGH = 3.0  # a score the adapter fixes easily: stop trying timings
+KEEP_SCORE = 20.0  # the first run's swing is kept below this score (its adapter copes)
+ACC_SOFT = 12.0  # m/s², ankle acceleration above which a timing is penalised
+ACC_WEIGHT = 5.0  # score per m/s² above ACC_SOFT (a colliding sample scores 1)
+OVERSHOOT = 0.05  # m, tolerated overshoot of the path beyond its control points
 REACH_USE = 0.98  # share of the q_min reach the ankle path may use next to P1/P2
+CANDIDATES = 3  # P1 and P2 candidates combined per timing
+DISTINCT = 0.03  # m, how far apart candidates must be
+CHECK_BATCH = 16  # candidates whose chords are checked per numpy call
+# The frame of the ankle polynomials: the trailing foot leaves while the hip runs over the
+# front foot (hip frame: reach is a fixed disc); the leading foot lands next to the
+# boundary's far face, where a world-frame descent stays where it is put.
+FRAME: dict[str, float] = {"leading": 0.0, "trailing": 1.0}
 
 
 @dataclass(frozen=True, eq=False)
 class Chord:
-    """A stretch of the ankle path between a candidate point A and a known point: the
-    ankle at sample k is w_k A + (1 − w_k) other, the hip at (hip_x_k, hip_z_k)."""
+    """A stretch of the ankle path between a candidate point A and a known point, in the
+    hip frame: the relative ankle at sample k is w_k A_rel + (1 − w_k) other_rel."""
 
-    hip_x: np.ndarray  # m
+    hip_x: np.ndarray  # m, hip at the stretch's samples
     hip_z: np.ndarray  # m
-    other: tuple[float, float]  # m
+    other: tuple[float, float]  # m, the known point: world rest point, or P1 in the frame
     w: np.ndarray  # weights of A per sample
+    hip_a: tuple[float, float]  # m, the hip where A is (times the frame factor)
+    frame: float  # 1: polynomials in the hip frame, 0: in the world frame
+    clearance: bool  # also check the leg outline (only next to a rest end: the path
+    # between P1 and P2 arcs over the obstacle, far from its chord)
+
+    def absolute(self, ax: np.ndarray, az: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World ankle positions [candidate, sample] along the stretch."""
+        w, f = self.w[None, :], self.frame
+        # A is carried by the polynomials' frame; a rest end stays put in the world.
+        cx = f * self.hip_x[None, :] + ax[:, None] - f * self.hip_a[0]
+        cz = f * self.hip_z[None, :] + az[:, None] - f * self.hip_a[1]
+        if self.clearance:  # next to a rest end: ``other`` is the world rest point
+            return w * cx + (1 - w) * self.other[0], w * cz + (1 - w) * self.other[1]
+        ox = f * self.hip_x[None, :] + self.other[0]
+        oz = f * self.hip_z[None, :] + self.other[1]
+        return w * cx + (1 - w) * ox, w * cz + (1 - w) * oz
 
 
 def _smooth(s: np.ndarray) -> np.ndarray:
@@ -64,58 +116,122 @@ def _smooth(s: np.ndarray) -> np.ndarray:
 
 
 def _chord(
-    t: np.ndarray,
-    hx: np.ndarray,
-    hz: np.ndarray,
+    hp: HipPath,
     ta: float,
     tb: float,
     other: tuple[float, float],
     kind: str,
+    hip_a: tuple[float, float],
+    frame: float,
 ) -> Chord:
-    T = float(t[1] - t[0])
-    ks = np.unique(np.linspace(round(ta / T), round(tb / T), 9).round().astype(int))
-    s = (t[ks] - ta) / (tb - ta)
+    ks = np.unique(np.linspace(hp.k(ta), hp.k(tb), 9).round().astype(int))
+    s = (hp.t[ks] - ta) / (tb - ta)
     w = {"from_rest": _smooth(s), "to_rest": 1 - _smooth(s), "between": s}[kind]
-    return Chord(hx[ks], hz[ks], other, w)
+    ox, oz = other
+    return Chord(hp.x[ks], hp.z[ks], (ox, oz), w, hip_a, frame, kind != "between")
+
+
+@dataclass(frozen=True, eq=False)
+class HipPath:
+    """The sampled hip trajectory a swing is planned on."""
+
+    t: np.ndarray  # s
+    x: np.ndarray  # m
+    z: np.ndarray  # m
+
+    def k(self, tk: float) -> int:
+        return round((tk - float(self.t[0])) / float(self.t[1] - self.t[0]))
+
+    def at(self, tk: float) -> tuple[float, float]:
+        k = self.k(tk)
+        return float(self.x[k]), float(self.z[k])
+
+    def state(self, tk: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """(position, velocity, acceleration) of x and z at a sample (central differences)."""
+        k = min(max(self.k(tk), 1), self.t.size - 2)
+        T = float(self.t[1] - self.t[0])
+        out = []
+        for y in (self.x, self.z):
+            out.append(
+                (
+                    float(y[k]),
+                    float(y[k + 1] - y[k - 1]) / (2 * T),
+                    float(y[k + 1] - 2 * y[k] + y[k - 1]) / (T * T),
+                )
+            )
+        return out[0], out[1]
 
 
 @dataclass(frozen=True)
 class SwingPoint:
     t: float  # s
-    x: float  # m, ankle
-    z: float  # m, ankle
+    x: float  # m, ankle (world)
+    z: float  # m, ankle (world)
     pitch: float  # rad, foot angle
 
 
 @dataclass(frozen=True)
 class Swing:
-    """One crossing swing: the base polynomials of eq. 5 and their control points."""
+    """One crossing swing: the eq. 5 polynomials (ankle relative to the hip, foot angle)."""
 
     step: Step
     role: Role
     p1: SwingPoint
     p2: SwingPoint
-    x: Poly  # X_a(t), m
-    z: Poly  # Z_a(t), m
+    rx: Poly  # X_a − f X_h, m
+    rz: Poly  # Z_a − f Z_h, m
     pitch: Poly  # q_a(t), rad
+    frame: float = 1.0  # f: 1 for the hip frame, 0 for the world frame
 
     @property
     def times(self) -> tuple[float, float, float, float]:
         return (self.step.t_lift, self.p1.t, self.p2.t, self.step.t_land)
 
+    def ankle(
+        self, t: np.ndarray, hip_x: np.ndarray, hip_z: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """World ankle (m) at samples ``t`` for the hip at those samples."""
+        return self.frame * hip_x + self.rx(t), self.frame * hip_z + self.rz(t)
 
-def _polys(step: Step, za: float, p1: SwingPoint, p2: SwingPoint) -> tuple[Poly, Poly, Poly]:
+
+def _polys(
+    step: Step, za: float, hp: HipPath, p1: SwingPoint, p2: SwingPoint, f: float
+) -> tuple[Poly, Poly, Poly]:
     t0, t3 = step.t_lift, step.t_land
+    (hx0, hz0) = (tuple(f * v for v in s) for s in hp.state(t0))
+    (hx3, hz3) = (tuple(f * v for v in s) for s in hp.state(t3))
+    h1, h2 = tuple(f * v for v in hp.at(p1.t)), tuple(f * v for v in hp.at(p2.t))
 
-    def poly(a: float, b: float, c: float, d: float) -> Poly:
-        conds = boundary(t0, a) + [Condition(p1.t, 0, b), Condition(p2.t, 0, c)]
-        return fit(t0, t3, conds + boundary(t3, d))
+    def poly(
+        a: float,
+        h0: tuple[float, float, float],
+        b: float,
+        c: float,
+        d: float,
+        h3: tuple[float, float, float],
+    ) -> Poly:
+        # The foot at rest at both ends: relative velocity and acceleration are the hip's,
+        # reversed.
+        conds = [
+            *boundary(t0, a - h0[0], -h0[1], -h0[2]),
+            Condition(p1.t, 0, b),
+            Condition(p2.t, 0, c),
+        ]
+        return fit(t0, t3, conds + boundary(t3, d - h3[0], -h3[1], -h3[2]))
 
-    return (
-        poly(step.x_from, p1.x, p2.x, step.x_to),
-        poly(za, p1.z, p2.z, za),
-        poly(0.0, p1.pitch, p2.pitch, 0.0),
+    rx = poly(step.x_from, hx0, p1.x - h1[0], p2.x - h2[0], step.x_to, hx3)
+    rz = poly(za, hz0, p1.z - h1[1], p2.z - h2[1], za, hz3)
+    pitch = fit(
+        t0,
+        t3,
+        [
+            *boundary(t0, 0.0),
+            Condition(p1.t, 0, p1.pitch),
+            Condition(p2.t, 0, p2.pitch),
+            *boundary(t3, 0.0),
+        ],
     )
+    return rx, rz, pitch
 
 
 def _search(
@@ -130,7 +246,8 @@ def _search(
     step: float,
     x_land: float,
     chords: tuple[Chord, ...] = (),
-) -> tuple[float, float, float] | None:
+    top: int = 1,
+) -> list[tuple[float, float, float]]:
     """Best (ankle x, ankle z, pitch) for P1 (which=1) or P2 (which=2), or None.
 
     ``chords``: the stretches of path next to the point, along which the ankle must stay
@@ -154,20 +271,22 @@ def _search(
     d = np.hypot(AX - hx, AZ - hz)
     ok = (d <= d_max) & (d > 0.05)
     if not ok.any():
-        return None
+        return []
     for ch in chords:
-        qx = ch.w[None, :] * AX[:, None] + (1 - ch.w[None, :]) * ch.other[0]
-        qz = ch.w[None, :] * AZ[:, None] + (1 - ch.w[None, :]) * ch.other[1]
+        qx, qz = ch.absolute(AX, AZ)
         ok &= (np.hypot(qx - ch.hip_x, qz - ch.hip_z) <= REACH_USE * d_max).all(axis=1)
     if not ok.any():
-        return None
+        return []
     AX, AZ, PI = AX[ok], AZ[ok], PI[ok]
     leg = leg_ik(robot, hx, hz, AX, AZ, PI, clip=True)
     knee = leg.thigh - leg.shank
     ok = knee <= robot.joint_limits.knee[1]
     s = leg_segments(robot, np.full(AX.shape, hx), np.full(AX.shape, hz), leg)
-    clear = segments_box_distance(s.p, s.q, b.x0, b.x1, b.top).min(axis=-1)
-    ok &= clear >= POINT_MARGIN
+    # POINT_MARGIN from the boundary = out of the boundary grown by it (a cheaper test
+    # than distances; the grown box's corners are square, a little conservative).
+    m = POINT_MARGIN
+    grown = Boundary(b.x0 - m, b.x1 + m, b.top + m)
+    ok &= ~segments_hit_box(s.p, s.q, grown).any(axis=-1)
     # The foot outline in world coordinates: before / past the boundary, above the floor.
     c, sn = np.cos(PI)[:, None], np.sin(PI)[:, None]
     fx = AX[:, None] + c * foot[None, :, 0] - sn * foot[None, :, 1]
@@ -195,10 +314,42 @@ def _search(
         cost = np.hypot(AX - x_land, AZ - (b.top + za + POINT_MARGIN))  # just over o3
     # Prefer a flatter foot and a less bent knee when they cost little.
     cost = cost + 0.02 * np.abs(PI) + 0.02 * knee
-    if not ok.any():
-        return None
-    k = int(np.argmin(np.where(ok, cost, np.inf)))
-    return float(AX[k]), float(AZ[k]), float(PI[k])
+    out: list[tuple[float, float, float]] = []
+    order = np.argsort(np.where(ok, cost, np.inf))[: int(ok.sum())]
+    # The best candidates whose neighbouring stretches of path are clear too, checked in
+    # small batches in cost order (most searches stop in the first batch).
+    for i in range(0, min(order.size, 8 * CHECK_BATCH), CHECK_BATCH):
+        ks = order[i : i + CHECK_BATCH]
+        clear_ks = ks[_chords_clear(robot, b, chords, AX[ks], AZ[ks], PI[ks])]
+        for k in clear_ks:
+            if len(out) < top and all(np.hypot(AX[k] - o[0], AZ[k] - o[1]) > DISTINCT for o in out):
+                out.append((float(AX[k]), float(AZ[k]), float(PI[k])))
+        if len(out) >= top:
+            break
+    return out
+
+
+def _chords_clear(
+    robot: RobotModel,
+    b: Boundary,
+    chords: tuple[Chord, ...],
+    ax: np.ndarray,
+    az: np.ndarray,
+    pitch: np.ndarray,
+) -> np.ndarray:
+    """True per candidate where the leg stays out of the boundary along every chord."""
+    ok = np.ones(ax.shape, dtype=bool)
+    for ch in chords:
+        if not ch.clearance:
+            continue
+        w = ch.w[None, :]
+        qx, qz = ch.absolute(ax, az)
+        hx = np.broadcast_to(ch.hip_x[None, :], qx.shape)
+        hz = np.broadcast_to(ch.hip_z[None, :], qx.shape)
+        leg = leg_ik(robot, hx, hz, qx, qz, w * pitch[:, None], clip=True)
+        s = leg_segments(robot, hx, hz, leg)
+        ok &= ~segments_hit_box(s.p, s.q, b).any(axis=-1).any(axis=-1)
+    return ok
 
 
 def plan_swing(
@@ -206,69 +357,125 @@ def plan_swing(
     b: Boundary,
     step: Step,
     role: Role,
-    hip_x: Poly | np.ndarray,
-    t: np.ndarray,
-    hip_z: np.ndarray,
+    hp: HipPath,
     apex: float,
     previous: Swing | None = None,
 ) -> Swing | None:
     """P1, P2 and the eq. 5 polynomials for one crossing swing (None if no P1/P2 exists).
 
-    ``previous`` (the first run's swing) centres a narrow search on its points: after
-    the second preview loop the hip has moved only a little (paper §IV.D)."""
+    ``previous`` (the first run's swing) is kept when it still works on the new hip:
+    the second loop compensated exactly that motion (§IV.D); else its timing and points
+    are tried first."""
     za = robot.ankle_height
     span = step.t_land - step.t_lift
-    T = float(t[1] - t[0])
-    fracs = (1 / 3, 2 / 3)
+    fr = FRAME[role]
+    best: tuple[float, Swing] | None = None
+    times = list(TIMINGS)
     if previous is not None:
-        fracs = tuple((p.t - step.t_lift) / span for p in (previous.p1, previous.p2))  # type: ignore[assignment]
-    pts: list[SwingPoint] = []
-    hx_all = np.asarray(hip_x, dtype=float)
-    p0, p3 = (step.x_from, za), (step.x_to, za)
-    for _ in range(2):  # P1/P2 at even times, then again at chord-length times
-        pts = []
-        for which, frac in zip((1, 2), fracs, strict=True):
-            prev = None if previous is None else (previous.p1 if which == 1 else previous.p2)
-            # If the hip is still too far from the foot's next stretch, try the point a
-            # little later (the cart-table's CoG is slow early in a long single support).
-            best, tk = None, 0.0
-            for late in (0.0, 0.05, 0.1, 0.15) if previous is None else (0.0,):
-                f_k = min(frac + late, 0.9)
-                if which == 2 and f_k < (pts[0].t - step.t_lift) / span + 0.1:
-                    continue
-                k = int(round((step.t_lift + f_k * span) / T))
-                tk = float(t[k])
-                hip = (float(hx_all[k]), float(hip_z[k]))
-                if which == 1:
-                    chords = (_chord(t, hx_all, hip_z, step.t_lift, tk, p0, "from_rest"),)
-                else:
-                    p1 = (pts[0].x, pts[0].z)
-                    chords = (
-                        _chord(t, hx_all, hip_z, pts[0].t, tk, p1, "between"),
-                        _chord(t, hx_all, hip_z, tk, step.t_land, p3, "to_rest"),
-                    )
-                best = _point(robot, b, hip, role, which, apex, prev, step.x_to, chords)
-                if best is not None:
-                    break
-            if best is None:
-                return None
-            pts.append(SwingPoint(tk, *best))
-        if previous is not None:
-            break  # the second run keeps the first run's timing
-        chords = np.hypot(
-            np.diff([step.x_from, pts[0].x, pts[1].x, step.x_to]),
-            np.diff([za, pts[0].z, pts[1].z, za]),
-        )
-        c = np.cumsum(chords) / max(chords.sum(), 1e-9)
-        # "An equal distribution of the intermediate points" (§IV.B): even progress along
-        # the path keeps the 7th-order polynomials from ringing; kept within [0.2, 0.8].
-        fracs = (float(np.clip(c[0], 0.2, 0.6)), float(np.clip(c[1], c[0] + 0.15, 0.8)))
-        if previous is None and all(
-            abs(a - b_) < 0.02 for a, b_ in zip(fracs, (1 / 3, 2 / 3), strict=True)
-        ):
+        rx, rz, pitch = _polys(step, za, hp, previous.p1, previous.p2, fr)
+        sw = Swing(step, role, previous.p1, previous.p2, rx, rz, pitch, fr)
+        score = _score(robot, b, sw, hp)
+        if score < KEEP_SCORE:
+            return sw
+        best = (score, sw)
+        times.insert(0, tuple((p.t - step.t_lift) / span for p in (previous.p1, previous.p2)))
+    tried: set[tuple[float, float]] = set()
+    while times:
+        fracs = times.pop(0)
+        key = (round(fracs[0], 2), round(fracs[1], 2))
+        if key in tried:
+            continue
+        tried.add(key)
+        pairs = _points(robot, b, step, role, hp, apex, fracs, previous, fr)
+        if pairs and len(tried) <= len(TIMINGS):
+            times.insert(0, _chord_timing(step, za, hp, *pairs[0], fr))
+        for p1, p2 in pairs:
+            rx, rz, pitch = _polys(step, za, hp, p1, p2, fr)
+            sw = Swing(step, role, p1, p2, rx, rz, pitch, fr)
+            # Ties go to the most even timing (§IV.B).
+            score = _score(robot, b, sw, hp) + 1e-3 * (
+                abs(fracs[0] - 1 / 3) + abs(fracs[1] - 2 / 3)
+            )
+            if best is None or score < best[0]:
+                best = (score, sw)
+        if best is not None and best[0] < GOOD_ENOUGH:
             break
-    x, z, pitch = _polys(step, za, pts[0], pts[1])
-    return Swing(step, role, pts[0], pts[1], x, z, pitch)
+    return None if best is None else best[1]
+
+
+def _chord_timing(
+    step: Step, za: float, hp: HipPath, p1: SwingPoint, p2: SwingPoint, f: float
+) -> tuple[float, float]:
+    """t1, t2 spaced by the chord lengths of the path in the polynomials' frame."""
+    pts = [
+        (step.x_from - f * hp.at(step.t_lift)[0], za - f * hp.at(step.t_lift)[1]),
+        (p1.x - f * hp.at(p1.t)[0], p1.z - f * hp.at(p1.t)[1]),
+        (p2.x - f * hp.at(p2.t)[0], p2.z - f * hp.at(p2.t)[1]),
+        (step.x_to - f * hp.at(step.t_land)[0], za - f * hp.at(step.t_land)[1]),
+    ]
+    xy = np.asarray(pts)
+    c = np.cumsum(np.hypot(*np.diff(xy, axis=0).T))
+    c = c / max(float(c[-1]), 1e-9)
+    f1 = float(np.clip(c[0], 0.1, 0.6))
+    return f1, float(np.clip(c[1], f1 + 0.15, 0.9))
+
+
+def _points(
+    robot: RobotModel,
+    b: Boundary,
+    step: Step,
+    role: Role,
+    hp: HipPath,
+    apex: float,
+    fracs: tuple[float, float],
+    previous: Swing | None,
+    f: float,
+) -> list[tuple[SwingPoint, SwingPoint]]:
+    """Candidate (P1, P2) pairs at these times (P2's search depends on P1 via its chord)."""
+    za = robot.ankle_height
+    span = step.t_land - step.t_lift
+    t1 = float(hp.t[hp.k(step.t_lift + fracs[0] * span)])
+    t2 = float(hp.t[hp.k(step.t_lift + fracs[1] * span)])
+    h0, h1, h2, h3 = (hp.at(tk) for tk in (step.t_lift, t1, t2, step.t_land))
+    r0 = (step.x_from, za)  # rest ends, in the world
+    r3 = (step.x_to, za)
+    prev1 = None if previous is None else previous.p1
+    prev2 = None if previous is None else previous.p2
+    pairs = []
+    chords1 = (_chord(hp, step.t_lift, t1, r0, "from_rest", h1, f),)
+    for c1 in _point(robot, b, h1, role, 1, apex, prev1, step.x_to, chords1):
+        p1 = SwingPoint(t1, *c1)
+        r1 = (p1.x - f * h1[0], p1.z - f * h1[1])
+        chords2 = (
+            _chord(hp, t1, t2, r1, "between", h2, f),
+            _chord(hp, t2, step.t_land, r3, "to_rest", h2, f),
+        )
+        for c2 in _point(robot, b, h2, role, 2, apex, prev2, step.x_to, chords2):
+            pairs.append((p1, SwingPoint(t2, *c2)))
+    return pairs
+
+
+def _score(robot: RobotModel, b: Boundary, sw: Swing, hp: HipPath) -> float:
+    """How badly the base polynomials break the constraints: colliding samples plus
+    out-of-reach or over-folded samples (and their excess in cm), the peak ankle
+    acceleration above ACC_SOFT (m/s²), and ringing beyond the control points."""
+    sl = slice(hp.k(sw.step.t_lift), hp.k(sw.step.t_land) + 1)
+    ts, hx, hz = hp.t[sl], hp.x[sl], hp.z[sl]
+    ax, az = sw.ankle(ts, hx, hz)
+    dist = np.hypot(ax - hx, az - hz)
+    fold = knee_reach(robot, robot.joint_limits.knee[1])
+    far = np.maximum(dist - knee_reach(robot), fold - dist)
+    leg = leg_ik(robot, hx, hz, ax, az, sw.pitch(ts), clip=True)
+    s = leg_segments(robot, hx, hz, leg)
+    hits = segments_hit_box(s.p, s.q, b).any(axis=-1)
+    T = float(hp.t[1] - hp.t[0])
+    acc = np.hypot(np.diff(ax, 2), np.diff(az, 2)).max() / (T * T)
+    bad = hits.sum() + (far > 0).sum() + 100.0 * np.maximum(far, 0.0).sum()
+    z_cap = max(sw.p1.z, sw.p2.z, b.top + robot.ankle_height) + OVERSHOOT
+    ring = np.maximum(az - z_cap, 0.0).sum()
+    ring += np.maximum(sw.step.x_from - OVERSHOOT - ax, 0.0).sum()
+    ring += np.maximum(ax - sw.step.x_to - OVERSHOOT, 0.0).sum()
+    return float(bad + ACC_WEIGHT * max(float(acc) - ACC_SOFT, 0.0) + 100.0 * ring)
 
 
 def _point(
@@ -281,17 +488,16 @@ def _point(
     prev: SwingPoint | None,
     x_land: float,
     chords: tuple[Chord, ...],
-) -> tuple[float, float, float] | None:
-    """A narrow search around the previous point, else a coarse then a fine search."""
+) -> list[tuple[float, float, float]]:
+    """Candidates, best first: a narrow search around the previous point, then the
+    best few of a coarse search, each refined by a fine one."""
     args = (robot, b, hip, role, which, apex)
+    out = []
     if prev is not None:
-        best = _search(*args, (prev.x, prev.z), 0.03, 0.005, x_land, chords)
-        if best is not None:
-            return best
-    coarse = _search(*args, None, 0.35, 0.025, x_land, chords)
-    if coarse is None:
-        return None
-    return _search(*args, coarse[:2], 0.025, 0.005, x_land, chords) or coarse
+        out += _search(*args, (prev.x, prev.z), 0.03, 0.005, x_land, chords)
+    for c in _search(*args, None, 0.35, 0.025, x_land, chords, top=CANDIDATES):
+        out += _search(*args, c[:2], 0.025, 0.005, x_land, chords) or [c]
+    return out
 
 
 def lift_needed(
