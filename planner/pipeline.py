@@ -22,6 +22,7 @@ import numpy as np
 from planner import delta as delta_table
 from planner.adapter import adapt
 from planner.collision import leg_segments, segments_box_distance, segments_hit_box
+from planner.errors import Problem as ProblemError
 from planner.errors import infeasible
 from planner.feasibility import Feasibility, knee_reach, solve
 from planner.footholds import Gait, Kind, Side, Step, build_gait, other, sample_times, zmp_reference
@@ -224,8 +225,45 @@ class Plan:
         return plan_document(self)
 
 
+# rad: the straddle knee bends tried in order (45 deg first; see GaitOptions)
+STRADDLE_KNEES = (0.7854, 0.6109, 0.9599, 0.4363)
+
+
 def run(problem: Problem, request: PlanRequest) -> Plan:
-    """The analytic plan (Fig. 8); raises an ``obstacle-infeasible`` Problem when refused."""
+    """The analytic plan (Fig. 8); raises an ``obstacle-infeasible`` Problem when refused.
+
+    The chain is heuristic: when its result fails a check, the straddle is planned again
+    with another knee bend (a longer, lower or a shorter, higher straddle) and the chain
+    rerun; the first plan that passes every check is returned, else the first refusal."""
+    chain_error: ProblemError | None = None
+    straddle_error: ProblemError | None = None
+    t0 = time.perf_counter()
+    tries = []
+    for q in STRADDLE_KNEES:
+        variant = replace(problem, gait=replace(problem.gait, straddle_knee_min=q))
+        try:
+            plan = _run_once(variant, request)
+        except ProblemError as exc:
+            if exc.slug != "obstacle-infeasible":
+                raise
+            tries.append(round(math.degrees(q), 1))
+            if exc.extra.get("stage") == "straddle":
+                straddle_error = straddle_error or exc
+            else:
+                chain_error = chain_error or exc
+            continue
+        plan.diagnostics["straddle_knee_min_deg"] = round(math.degrees(q), 1)
+        plan.diagnostics["straddles_refused_deg"] = tries
+        plan.diagnostics["timings_ms"]["total_with_retries"] = round(
+            (time.perf_counter() - t0) * 1000, 3
+        )
+        return plan
+    error = chain_error or straddle_error
+    assert error is not None
+    raise error
+
+
+def _run_once(problem: Problem, request: PlanRequest) -> Plan:
     timings: dict[str, float] = {}
     t_start = clock = time.perf_counter()
 
@@ -240,7 +278,7 @@ def run(problem: Problem, request: PlanRequest) -> Plan:
     f = check_feasibility(problem)
     lap("feasibility")
     if not f.feasible:
-        raise infeasible(f.reason or "infeasible")
+        raise infeasible(f.reason or "infeasible", stage="straddle")
     holds = step_over_footholds(problem, f)
     offset = 0.5 * (robot.foot.toe - robot.foot.heel)
     gait = build_gait(holds, problem.gait.times, offset, roll=problem.gait.zmp_roll)
