@@ -68,6 +68,7 @@ TIMINGS = (
     (0.5, 0.85),
     (0.6, 0.9),
 )
+COARSE_STEP = 0.03  # m, coarse grid of the P1/P2 search (then 5 mm around the best)
 GOOD_ENOUGH = 3.0  # a score the adapter fixes easily: stop trying timings
 KEEP_SCORE = 20.0  # the first run's swing is kept below this score (its adapter copes)
 ACC_SOFT = 12.0  # m/s², ankle acceleration above which a timing is penalised
@@ -378,7 +379,9 @@ def plan_swing(
         if score < KEEP_SCORE:
             return sw
         best = (score, sw)
-        times.insert(0, tuple((p.t - step.t_lift) / span for p in (previous.p1, previous.p2)))
+        # Else the first run's timing, narrowly around its points, and two alternatives.
+        times = [tuple((p.t - step.t_lift) / span for p in (previous.p1, previous.p2))]
+        times += list(TIMINGS[:2])
     tried: set[tuple[float, float]] = set()
     while times:
         fracs = times.pop(0)
@@ -495,7 +498,7 @@ def _point(
     out = []
     if prev is not None:
         out += _search(*args, (prev.x, prev.z), 0.03, 0.005, x_land, chords)
-    for c in _search(*args, None, 0.35, 0.025, x_land, chords, top=CANDIDATES):
+    for c in _search(*args, None, 0.35, COARSE_STEP, x_land, chords, top=CANDIDATES):
         out += _search(*args, c[:2], 0.025, 0.005, x_land, chords) or [c]
     return out
 
