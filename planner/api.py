@@ -29,7 +29,8 @@ def parse_request(data: RequestLike) -> PlanRequest:
             return PlanRequest.model_validate_json(data)
         return PlanRequest.model_validate(data)
     except ValidationError as exc:
-        raise validation_problem(list(exc.errors(include_input=False))) from None
+        errors: list[dict[str, Any]] = [dict(e) for e in exc.errors(include_input=False)]
+        raise validation_problem(errors) from None
 
 
 def _problem(req: PlanRequest):

@@ -21,7 +21,7 @@ from importlib import resources
 
 import numpy as np
 
-from planner.footholds import StepTimes, build_gait, other, sample_times, zmp_reference
+from planner.footholds import Side, StepTimes, build_gait, other, sample_times, zmp_reference
 from planner.preview import preview, preview_gains
 
 LENGTHS = tuple(round(0.20 + 0.025 * i, 4) for i in range(41))  # m, 0.20 .. 1.20
@@ -53,7 +53,7 @@ class DeltaTable:
 
 def delta_at(key: TableKey, L: float) -> float:
     """δ_DS of one step length from the first preview loop (see module docstring)."""
-    first = "right"
+    first: Side = "right"
     x_r, nominal = REAR_X, 0.2
     holds = [
         (first, 0.2, "approach"),

@@ -129,7 +129,7 @@ def _swept(
     lim = knee_reach(robot)
     ok_r = _leg_ok(robot, b, x_r, rear[None, :], zs[:, None], lim, margin).all(axis=1)
     ok_f = _leg_ok(robot, b, x_f, front[None, :], zs[:, None], lim, margin).all(axis=1)
-    return ok_r & ok_f
+    return np.asarray(ok_r & ok_f)
 
 
 DeltaFn = Callable[[float], float]
@@ -158,7 +158,7 @@ def solve(problem: Problem, delta_ds: DeltaFn) -> Feasibility:
         x_h = x_r + delta * L
         xh = x_h[:, None, None] + offs[None, None, :]
         ok = _valid(robot, b, x_r[:, None, None], x_f, xh, zs[:, :, None], d_max, m).all(axis=2)
-        return ok, zs, delta
+        return np.asarray(ok), zs, delta
 
     # 1) every candidate length at a few heights below the highest hip its knees allow
     #    (where valid heights lie; lower hips bend the knees into the obstacle), hip at

@@ -48,7 +48,7 @@ class Motion:
         return self.left if side == "left" else self.right
 
     def with_foot(self, side: Side, track: FootTrack) -> Motion:
-        return replace(self, **{side: track})
+        return replace(self, left=track) if side == "left" else replace(self, right=track)
 
 
 def legs(robot: RobotModel, m: Motion) -> Pose:

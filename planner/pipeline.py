@@ -34,7 +34,7 @@ from planner.preview import PreviewGains, preview, preview_gains
 from planner.problem import Boundary, Problem
 from planner.robot import RobotModel, robot_to_dict
 from planner.schemas import PlanRequest, filled_request
-from planner.swing import HipPath, Swing, hip_variation, lift_needed, plan_swing
+from planner.swing import HipPath, Role, Swing, hip_variation, lift_needed, plan_swing
 
 CHECK_TOL = 1e-9  # m
 
@@ -127,7 +127,7 @@ def plan_crossings(
     crossing = [s for s in gait.steps if s.kind in ("first_over", "second_over")]
     tracks = {"left": m.left, "right": m.right}
     for i, step in enumerate(crossing):
-        role = "leading" if step.kind == "first_over" else "trailing"
+        role: Role = "leading" if step.kind == "first_over" else "trailing"
         prev = previous.swings[i] if previous else None
         hp = HipPath(t, m.hip_x, hip_z)
         sw = plan_swing(robot, b, step, role, hp, problem.gait.apex_clearance, prev)
@@ -392,20 +392,20 @@ def plan_document(p: Plan) -> dict[str, Any]:
         traj["joints"][f"{side}_hip"] = _r(j.hip)
         traj["joints"][f"{side}_knee"] = _r(j.knee)
         traj["joints"][f"{side}_ankle"] = _r(j.ankle)
-    f = p.feasibility
+    fz = p.feasibility
     return {
         "feasible": True,
         "robot": robot_to_dict(robot),
         "request": filled_request(p.request),
         "step_over": {
             "first_leg": p.problem.first_leg,
-            "step_length": round(f.step_length, 6),
-            "hip_height": round(f.hip_height, 6),
-            "rear_ankle_x": round(f.rear_ankle_x, 6),
-            "front_ankle_x": round(f.front_ankle_x, 6),
-            "hip_x_double_support": round(f.hip_x, 6),
-            "delta_ds": round(f.delta_ds, 6),
-            "standard_hip_height": f.standard_height,
+            "step_length": round(fz.step_length, 6),
+            "hip_height": round(fz.hip_height, 6),
+            "rear_ankle_x": round(fz.rear_ankle_x, 6),
+            "front_ankle_x": round(fz.front_ankle_x, 6),
+            "hip_x_double_support": round(fz.hip_x, 6),
+            "delta_ds": round(fz.delta_ds, 6),
+            "standard_hip_height": fz.standard_height,
         },
         "footholds": [_foothold(s) for s in p.gait.steps],
         "trajectory": traj,

@@ -196,12 +196,18 @@ def _validate(r: RobotModel) -> None:
                 if abs(c) > 2.0:
                     raise RobotModelError(("outlines", f.name, i, j), "must be within 2 m")
         arr = np.asarray(poly, dtype=float)
-        if np.any(np.linalg.norm(np.diff(arr, axis=0), axis=1) < 1e-9):
-            raise RobotModelError(("outlines", f.name), "has repeated consecutive points")
+        gaps = np.linalg.norm(arr[:, None, :] - arr[None, :, :], axis=-1)
+        if np.any(gaps[np.triu_indices(len(arr), 1)] < 1e-9):
+            # also catches a polygon closed by repeating its first point
+            raise RobotModelError(("outlines", f.name), "has repeated points")
     # The sole must contain the ankle's projection, i.e. the foot outline reaches the sole.
     foot = np.asarray(r.outlines.foot)
     if not (foot[:, 0].min() <= 0.0 <= foot[:, 0].max()):
         raise RobotModelError(("outlines", "foot"), "must contain the ankle's projection")
+    if abs(foot[:, 1].min() + r.ankle_height) > 1e-6:
+        raise RobotModelError(
+            ("outlines", "foot"), "must reach the sole, ankle_height below the ankle"
+        )
     for name in ("hip", "knee", "ankle"):
         lim = getattr(r.joint_limits, name)
         _finite(("joint_limits", name, 0), lim[0])
@@ -321,36 +327,70 @@ def robot_to_dict(r: RobotModel) -> dict[str, Any]:
     }
 
 
-def robot_from_dict(d: dict[str, Any]) -> RobotModel:
-    """Build (and validate) a model from the contract's JSON shape.
+def _num(loc: tuple[str | int, ...], v: Any) -> float:
+    # Plain JSON numbers only: a bool is not a number, a string is not one either.
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise RobotModelError(loc, f"must be a number, got {type(v).__name__}")
+    return float(v)
 
-    Missing ``joint_limits`` default to HRP-2's; ``notes`` is optional."""
-    try:
-        links = Links(
-            **{
-                k: Link(
-                    float(v["mass"]), (float(v["com"][0]), float(v["com"][1])), float(v["inertia"])
-                )
-                for k, v in d["links"].items()
-            }
+
+def _pair(loc: tuple[str | int, ...], v: Any) -> tuple[float, float]:
+    if not isinstance(v, list | tuple) or len(v) != 2:
+        raise RobotModelError(loc, "must be a pair [x, z]")
+    return _num((*loc, 0), v[0]), _num((*loc, 1), v[1])
+
+
+def _get(d: Any, loc: tuple[str | int, ...]) -> Any:
+    cur = d
+    for i, key in enumerate(loc):
+        if not isinstance(cur, dict) or key not in cur:
+            raise RobotModelError(loc[: i + 1], "is required")
+        cur = cur[key]
+    return cur
+
+
+def robot_from_dict(d: dict[str, Any]) -> RobotModel:
+    """Build (and validate) a model from the contract's JSON shape; every error names
+    its field (``RobotModelError.loc``). Missing ``joint_limits`` default to HRP-2's;
+    ``notes`` is optional."""
+    links = {}
+    for k in ("trunk", "thigh", "shank", "foot"):
+        loc = ("links", k)
+        links[k] = Link(
+            _num((*loc, "mass"), _get(d, (*loc, "mass"))),
+            _pair((*loc, "com"), _get(d, (*loc, "com"))),
+            _num((*loc, "inertia"), _get(d, (*loc, "inertia"))),
         )
-        outlines = Outlines(
-            **{k: tuple((float(p[0]), float(p[1])) for p in v) for k, v in d["outlines"].items()}
-        )
-        jl_src = d.get("joint_limits") or robot_to_dict(_hrp2())["joint_limits"]
-        jl = JointLimits(**{k: (float(v[0]), float(v[1])) for k, v in jl_src.items()})
-        return RobotModel(
-            name=str(d["name"]),
-            thigh_length=float(d["thigh_length"]),
-            shank_length=float(d["shank_length"]),
-            ankle_height=float(d["ankle_height"]),
-            foot=Foot(float(d["foot"]["heel"]), float(d["foot"]["toe"])),
-            hip_height_nominal=float(d["hip_height_nominal"]),
-            knee_min=float(d["knee_min"]),
-            links=links,
-            outlines=outlines,
-            joint_limits=jl,
-            notes=dict(d.get("notes") or {}),
-        )
-    except (KeyError, TypeError, IndexError) as exc:
-        raise RobotModelError(("robot",), f"malformed robot model: {exc!r}") from exc
+    outlines = {}
+    for k in ("thigh", "shank", "foot"):
+        pts = _get(d, ("outlines", k))
+        if not isinstance(pts, list | tuple):
+            raise RobotModelError(("outlines", k), "must be a list of [x, z] points")
+        outlines[k] = tuple(_pair(("outlines", k, i), p) for i, p in enumerate(pts))
+    jl_src = d.get("joint_limits") or robot_to_dict(_hrp2())["joint_limits"]
+    jl = {
+        k: _pair(("joint_limits", k), _get({"joint_limits": jl_src}, ("joint_limits", k)))
+        for k in ("hip", "knee", "ankle")
+    }
+    name = _get(d, ("name",))
+    if not isinstance(name, str):
+        raise RobotModelError(("name",), "must be a string")
+    notes = d.get("notes") or {}
+    if not isinstance(notes, dict):
+        raise RobotModelError(("notes",), "must be an object of strings")
+    return RobotModel(
+        name=name,
+        thigh_length=_num(("thigh_length",), _get(d, ("thigh_length",))),
+        shank_length=_num(("shank_length",), _get(d, ("shank_length",))),
+        ankle_height=_num(("ankle_height",), _get(d, ("ankle_height",))),
+        foot=Foot(
+            _num(("foot", "heel"), _get(d, ("foot", "heel"))),
+            _num(("foot", "toe"), _get(d, ("foot", "toe"))),
+        ),
+        hip_height_nominal=_num(("hip_height_nominal",), _get(d, ("hip_height_nominal",))),
+        knee_min=_num(("knee_min",), _get(d, ("knee_min",))),
+        links=Links(**links),
+        outlines=Outlines(**outlines),
+        joint_limits=JointLimits(**jl),
+        notes={str(k): str(v) for k, v in notes.items()},
+    )

@@ -195,13 +195,21 @@ class Swing:
         return self.frame * hip_x + self.rx(t), self.frame * hip_z + self.rz(t)
 
 
+State = tuple[float, float, float]
+
+
+def _scaled(s: tuple[State, State], f: float) -> tuple[State, State]:
+    (a, b, c), (d, e, g) = s
+    return (f * a, f * b, f * c), (f * d, f * e, f * g)
+
+
 def _polys(
     step: Step, za: float, hp: HipPath, p1: SwingPoint, p2: SwingPoint, f: float
 ) -> tuple[Poly, Poly, Poly]:
     t0, t3 = step.t_lift, step.t_land
-    (hx0, hz0) = (tuple(f * v for v in s) for s in hp.state(t0))
-    (hx3, hz3) = (tuple(f * v for v in s) for s in hp.state(t3))
-    h1, h2 = tuple(f * v for v in hp.at(p1.t)), tuple(f * v for v in hp.at(p2.t))
+    (hx0, hz0), (hx3, hz3) = (_scaled(hp.state(tk), f) for tk in (t0, t3))
+    h1 = (f * hp.at(p1.t)[0], f * hp.at(p1.t)[1])
+    h2 = (f * hp.at(p2.t)[0], f * hp.at(p2.t)[1])
 
     def poly(
         a: float,
@@ -380,7 +388,7 @@ def plan_swing(
             return sw
         best = (score, sw)
         # Else the first run's timing, narrowly around its points, and two alternatives.
-        times = [tuple((p.t - step.t_lift) / span for p in (previous.p1, previous.p2))]
+        times = [((previous.p1.t - step.t_lift) / span, (previous.p2.t - step.t_lift) / span)]
         times += list(TIMINGS[:2])
     tried: set[tuple[float, float]] = set()
     while times:

@@ -249,8 +249,8 @@ BAD: list[tuple[str, Mutator, tuple[str | int, ...]]] = [
         ("joint_limits", "knee"),
     ),
     ("empty name", _set(("name",), ""), ("name",)),
-    ("missing link", lambda d: d["links"].pop("foot"), ("robot",)),
-    ("missing field", lambda d: d.pop("thigh_length"), ("robot",)),
+    ("missing link", lambda d: d["links"].pop("foot"), ("links", "foot")),
+    ("missing field", lambda d: d.pop("thigh_length"), ("thigh_length",)),
 ]
 
 
@@ -282,8 +282,8 @@ def test_error_is_a_value_error() -> None:
     assert str(err) == "links.foot.mass: must be positive"
 
 
-# Known gaps (see the report that came with these tests): input that robot_from_dict should
-# refuse with a precise loc but does not. Strict xfails: when fixed, drop the marker.
+# Input that robot_from_dict once let through (gaps found by these tests, since fixed):
+# each must be refused with a precise loc.
 GAPS: list[tuple[str, Mutator, tuple[str | int, ...]]] = [
     # float("abc") raises a bare ValueError inside robot_from_dict: no loc.
     ("string mass", _set(("links", "thigh", "mass"), "abc"), ("links", "thigh", "mass")),
@@ -307,7 +307,6 @@ GAPS: list[tuple[str, Mutator, tuple[str | int, ...]]] = [
 ]
 
 
-@pytest.mark.xfail(strict=True, reason="robot_from_dict/_validate gap, reported, not fixed here")
 @pytest.mark.parametrize(("mutate", "loc"), [b[1:] for b in GAPS], ids=[b[0] for b in GAPS])
 def test_known_validation_gaps(
     hrp2: RobotModel, mutate: Mutator, loc: tuple[str | int, ...]
