@@ -137,15 +137,15 @@ def plan_crossings(
                 f"{step.foot} leg: the obstacle is too high or too wide for the swing leg "
                 "at this hip height"
             )
-        n0 = int(round(step.t_lift / T))
-        n3 = int(round(step.t_land / T))
+        n0 = round(step.t_lift / T)
+        n3 = round(step.t_land / T)
         sl = slice(n0, n3 + 1)
         ts = t[sl]
         lift = np.zeros(ts.shape)
         if role == "trailing":
             bx, bz = sw.ankle(ts, m.hip_x[sl], hip_z[sl])
             leg = leg_ik(robot, m.hip_x[sl], hip_z[sl], bx, bz, sw.pitch(ts), clip=True)
-            n1, n2 = int(round(sw.p1.t / T)) - n0, int(round(sw.p2.t / T)) - n0
+            n1, n2 = round(sw.p1.t / T) - n0, round(sw.p2.t / T) - n0
             need = lift_needed(robot, b, m.hip_x[sl], hip_z[sl], leg, 0.01)
             need[:n1] = 0.0
             need[n2 + 1 :] = 0.0
@@ -273,7 +273,7 @@ def _run_once(problem: Problem, request: PlanRequest) -> Plan:
         timings[name] = round((now - clock) * 1000, 3)
         clock = now
 
-    robot, b = problem.robot, problem.boundary
+    robot = problem.robot
     gains = gains_for(problem)
     f = check_feasibility(problem)
     lap("feasibility")

@@ -447,7 +447,7 @@ def _points(
     span = step.t_land - step.t_lift
     t1 = float(hp.t[hp.k(step.t_lift + fracs[0] * span)])
     t2 = float(hp.t[hp.k(step.t_lift + fracs[1] * span)])
-    h0, h1, h2, h3 = (hp.at(tk) for tk in (step.t_lift, t1, t2, step.t_land))
+    h1, h2 = hp.at(t1), hp.at(t2)
     r0 = (step.x_from, za)  # rest ends, in the world
     r3 = (step.x_to, za)
     prev1 = None if previous is None else previous.p1
