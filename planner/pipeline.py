@@ -432,11 +432,18 @@ class FeasibilityReport:
 
     def document(self) -> dict[str, Any]:
         f = self.feasibility
+        checked = "straddle (§IV.A) and the whole crossing chain (§IV.B-D)"
         if not f.feasible:
-            return {"feasible": False, "reason": f.reason, "timings_ms": self.timings_ms}
+            return {
+                "feasible": False,
+                "reason": f.reason,
+                "checked": checked,
+                "timings_ms": self.timings_ms,
+            }
         return {
             "feasible": True,
             "reason": None,
+            "checked": checked,
             "step_length": round(f.step_length, 6),
             "hip_height": round(f.hip_height, 6),
             "rear_ankle_x": round(f.rear_ankle_x, 6),
@@ -453,6 +460,17 @@ class FeasibilityReport:
 
 
 def feasibility_report(problem: Problem, request: PlanRequest) -> FeasibilityReport:
+    """Can it be stepped over? The straddle (§IV.A) decides most refusals in a few ms,
+    but the crossing swings can still fail their checks, so "feasible" here means the
+    whole analytic chain produced a plan that passes every check: the same answer
+    ``POST /v1/plan`` gives, at the cost of computing it."""
     t0 = time.perf_counter()
     f = check_feasibility(problem)
+    if f.feasible:
+        try:
+            f = run(problem, request).feasibility
+        except ProblemError as exc:
+            if exc.slug != "obstacle-infeasible":
+                raise
+            f = replace(f, feasible=False, reason=exc.detail)
     return FeasibilityReport(f, {"total": round((time.perf_counter() - t0) * 1000, 3)})
