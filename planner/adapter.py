@@ -42,6 +42,7 @@ MAX_RETRIES = 5  # corrections of one sample that still collides
 DAMPING = 0.05  # m, of the damped inverse of J_s
 EXIT_MARGIN = 0.004  # m, how far past the boundary a correction aims
 MAX_ACC = 8.0  # m/s², peak ankle acceleration a single correction may add
+MAX_ACC_TOTAL = 15.0  # m/s², and all corrections together, anywhere
 MAX_SHIFT = 0.03  # m, largest single ankle correction (eq. 9 is a linearisation)
 PASSES = 3
 MAX_CORRECTIONS = 400  # per phase; a bound, not a tuning knob
@@ -164,6 +165,7 @@ def adapt(
     X, Z = swing.ankle(t, hip_x, hip_z - lift)
     if seed is not None and seed[0].shape == X.shape:
         X, Z = X + seed[0], Z + seed[1]
+    X0, Z0 = X.copy(), Z.copy()
     reach = knee_reach(robot)
     fold = knee_reach(robot, robot.joint_limits.knee[1])
     total = 0
@@ -213,9 +215,15 @@ def adapt(
                 continue
             # A bump of half-width h samples peaks at |δp| · 24 / (2 h T)² of acceleration:
             # bound it, or a late, narrow correction would wreck the ZMP.
-            cap = min(MAX_SHIFT, MAX_ACC * (2 * h * T) ** 2 / 24.0)
-            dp *= min(1.0, cap / max(float(np.hypot(*dp)), 1e-12))
+            # Corrections stack (retries, passes): the budget is for their sum.
             span = slice(c - h, c + h + 1)
+            used = _acc(X[span] - X0[span], Z[span] - Z0[span], T)
+            room = MAX_ACC_TOTAL - used
+            cap = min(MAX_SHIFT, min(MAX_ACC, room) * (2 * h * T) ** 2 / 24.0)
+            if cap <= 1e-5:
+                start = c + 1
+                continue
+            dp *= min(1.0, cap / max(float(np.hypot(*dp)), 1e-12))
             shape = bump((np.arange(c - h, c + h + 1) - (c - h)) / (2.0 * h))
             X[span] += dp[0] * shape
             Z[span] += dp[1] * shape
@@ -223,3 +231,10 @@ def adapt(
             total += 1
             start = c  # check the corrected sample again
     return Adapted(X, Z, total)
+
+
+def _acc(dx: np.ndarray, dz: np.ndarray, T: float) -> float:
+    """Peak acceleration (m/s²) of a sampled correction."""
+    if dx.size < 3:
+        return 0.0
+    return float(np.hypot(np.diff(dx, 2), np.diff(dz, 2)).max()) / (T * T)

@@ -28,6 +28,9 @@ from planner.preview import PreviewGains, preview
 from planner.robot import G, RobotModel
 
 
+EDGE = 6  # samples at each end where ΔZMP is held (see second_loop)
+
+
 def second_derivative(y: np.ndarray, T: float) -> np.ndarray:
     """d²y/dt² of uniformly sampled ``y`` (along axis 0) by the scheme in the docstring."""
     y = np.asarray(y, dtype=float)
@@ -95,4 +98,8 @@ def second_loop(gains: PreviewGains, zmp_ref: np.ndarray, zmp_mb: np.ndarray) ->
     The correction starts at rest, already at ΔZMP(0) (a standing robot's static offset
     is removed by a shift, not by a jerk of the servo)."""
     dz = np.asarray(zmp_ref, dtype=float) - np.asarray(zmp_mb, dtype=float)
+    # The robot stands still at both ends; the few one-sided finite-difference samples
+    # there carry round-off of the earlier loops' start, which the servo would chase.
+    dz[:EDGE] = dz[EDGE]
+    dz[-EDGE:] = dz[-EDGE - 1]
     return preview(gains, dz, np.array([dz[0], 0.0, 0.0])).x

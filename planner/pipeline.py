@@ -107,6 +107,7 @@ class CrossingResult:
     corrections: int
     lift: float  # m, peak ΔZ_h (0 when none)
     offsets: tuple[tuple[np.ndarray, np.ndarray], ...]  # m, adapter corrections per swing
+    ankles: tuple[tuple[np.ndarray, np.ndarray], ...]  # m, adapted ankle x, z (no ΔZ_h)
 
 
 def plan_crossings(
@@ -123,7 +124,7 @@ def plan_crossings(
     T = problem.sample_time
     t = m.t
     hip_z = hip_z_base.copy()
-    swings, offsets, total, peak = [], [], 0, 0.0
+    swings, offsets, ankles, total, peak = [], [], [], 0, 0.0
     crossing = [s for s in gait.steps if s.kind in ("first_over", "second_over")]
     tracks = {"left": m.left, "right": m.right}
     for i, step in enumerate(crossing):
@@ -157,18 +158,26 @@ def plan_crossings(
                 lift = poly(ts)
                 hip_z[sl] = hip_z[sl] + lift
                 peak = max(peak, h)
-        seed = previous.offsets[i] if previous else None
+        bx, bz = sw.ankle(ts, m.hip_x[sl], hip_z[sl] - lift)
+        seed = None
+        if previous is not None and prev is not None and sw.p1 == prev.p1 and sw.p2 == prev.p2:
+            # Same swing: start from where the earlier run put the ankle (the second loop
+            # compensated that motion), not from its polynomials re-evaluated on the new hip.
+            px, pz = previous.ankles[i]
+            seed = (px - bx, pz - bz)
+        elif previous is not None:
+            seed = previous.offsets[i]
         ad = adapt(robot, b, sw, ts, m.hip_x[sl], hip_z[sl], lift, seed)
         total += ad.corrections
-        bx, bz = sw.ankle(ts, m.hip_x[sl], hip_z[sl] - lift)
         offsets.append((ad.x - bx, ad.z - bz))
+        ankles.append((ad.x, ad.z))
         tr = tracks[step.foot]
         x, z, pitch = tr.x.copy(), tr.z.copy(), tr.pitch.copy()
         x[sl], z[sl], pitch[sl] = ad.x, ad.z + lift, sw.pitch(ts)
         tracks[step.foot] = replace(tr, x=x, z=z, pitch=pitch)
         swings.append(sw)
     out = replace(m, hip_z=hip_z, left=tracks["left"], right=tracks["right"])
-    return CrossingResult(out, tuple(swings), total, peak, tuple(offsets))
+    return CrossingResult(out, tuple(swings), total, peak, tuple(offsets), tuple(ankles))
 
 
 def _max_lift(robot: RobotModel, hx, hz, ax, az) -> float:
@@ -225,6 +234,8 @@ class Plan:
         return plan_document(self)
 
 
+EXTRA_LOOPS = 3  # repetitions of (second loop, re-run) at most
+EXTRA_LOOP_ABOVE = 0.01  # m, ZMP error above which they are tried
 # rad: the straddle knee bends tried in order (45 deg first; see GaitOptions)
 STRADDLE_KNEES = (0.7854, 0.6109, 0.9599, 0.4363)
 
@@ -304,9 +315,30 @@ def _run_once(problem: Problem, request: PlanRequest) -> Plan:
         lap("second_run")
     except KinematicsError as exc:
         raise infeasible(f"a leg cannot follow the planned motion: {exc}") from None
+    # The re-run's own adapter corrections are not compensated by the second loop; when
+    # they leave a large ZMP error, the loop and the re-run are repeated on the result
+    # (corrections remembered), keeping a repetition only if it lowers the error.
+    extra = 0
+    hip_x = m2.hip_x
+    for _ in range(EXTRA_LOOPS):
+        err = float(np.abs(mb2.zmp - zref).max())
+        if err <= EXTRA_LOOP_ABOVE:
+            break
+        hip_x = hip_x + second_loop(gains, zref, mb2.zmp)
+        try:
+            r3 = plan_crossings(problem, gait, replace(base, hip_x=hip_x), hip_z, r2)
+            pose3 = legs(robot, r3.motion)
+        except (ProblemError, KinematicsError):
+            break
+        mb3 = multibody(robot, pose3, problem.sample_time)
+        if float(np.abs(mb3.zmp - zref).max()) >= err:
+            break
+        r2, pose, mb2, extra = r3, pose3, mb3, extra + 1
+    lap("extra_loops")
     diag = verify(problem, r2.motion, pose, mb1, mb2, zref)
     diag["adapter_corrections"] = r1.corrections + r2.corrections
     diag["adapter_corrections_second_run"] = r2.corrections
+    diag["extra_second_loops"] = extra
     diag["hip_height_raised"] = bool(f.hip_height_raised or r2.lift > 0)
     diag["hip_lift_second_leg"] = round(r2.lift, 6)
     lap("checks")
