@@ -73,7 +73,7 @@ def render(doc: dict[str, Any], fmt: str = "png", every: float = 0.5) -> bytes:
     cmap = plt.get_cmap("viridis")
     dt = float(t[1] - t[0])
     for i, tk in enumerate(times):
-        k = int(round((tk - t[0]) / dt))
+        k = round((tk - t[0]) / dt)
         col = cmap(i / max(len(times) - 1, 1))
         for side, style in (("left", "-"), ("right", "--")):
             for line in _link_lines(doc, side, k):

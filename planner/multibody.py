@@ -27,7 +27,6 @@ from planner.kinematics import LinkState, Num, Pose, link_states
 from planner.preview import PreviewGains, preview
 from planner.robot import G, RobotModel
 
-
 EDGE = 6  # samples at each end where ΔZMP is held (see second_loop)
 
 
