@@ -43,8 +43,11 @@ class Settings(BaseSettings):
         le=256,
         description="planner processes in the pool (default: the CPUs available to the process)",
     )
+    # Small on purpose: a request that waits behind more plans than fit in its time budget
+    # would only end in a 504 after the wait; a quick 503 lets the client (or the load
+    # balancer) go elsewhere. Size it to about time_budget_s x plans/s - workers.
     queue_depth: int = Field(
-        default=16,
+        default=4,
         ge=0,
         le=10_000,
         description="requests allowed to wait for a busy pool; beyond workers + queue_depth: 503",

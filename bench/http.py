@@ -81,9 +81,9 @@ async def load(url: str, concurrency: int, duration: float) -> tuple[Counter[str
             while time.perf_counter() < end:
                 try:
                     r = await c.post("/v1/plan", json=PAPER)
-                    key = str(r.status_code) if r.status_code in (200, 503) else "other"
+                    key = str(r.status_code) if r.status_code in (200, 503, 504) else "other"
                 except httpx.HTTPError:
-                    key = "other"
+                    key = "network error"
                 counts[key] += 1
                 if key == "503":
                     await asyncio.sleep(0.05)  # what a polite client does with Retry-After

@@ -78,12 +78,12 @@ def _all_numbers_finite(node: Any) -> bool:
 
 # The plan ----------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def paper_plan(http: httpx.Client) -> httpx.Response:
+def paper_http(http: httpx.Client) -> httpx.Response:
     return http.post("/v1/plan", json=PAPER)
 
 
-def test_paper_case_plan_follows_the_contract(paper_plan: httpx.Response) -> None:
-    r = paper_plan
+def test_paper_case_plan_follows_the_contract(paper_http: httpx.Response) -> None:
+    r = paper_http
     assert r.status_code == 200, r.text[:1000]
     assert r.headers["content-type"] == "application/json"
     doc = r.json()
@@ -129,7 +129,7 @@ def test_paper_case_plan_follows_the_contract(paper_plan: httpx.Response) -> Non
     assert b"null" not in r.content.split(b'"trajectory"')[1]  # no numpy NaN written as null
 
 
-def test_plan_as_csv(http: httpx.Client, paper_plan: httpx.Response) -> None:
+def test_plan_as_csv(http: httpx.Client, paper_http: httpx.Response) -> None:
     r = http.post("/v1/plan", params={"format": "csv", "timings": "false"}, json=PAPER)
     assert r.status_code == 200
     assert r.headers["content-type"] == "text/csv; charset=utf-8"
@@ -137,20 +137,20 @@ def test_plan_as_csv(http: httpx.Client, paper_plan: httpx.Response) -> None:
     assert lines[0] == ",".join(name for name, _ in CSV_COLUMNS)
     assert lines[0].startswith("t_s,zmp_ref_m,")
     assert "left_knee_x_m" in lines[0] and lines[0].endswith("joints_right_ankle_rad")
-    doc = paper_plan.json()
+    doc = paper_http.json()
     assert len(lines) - 1 == len(doc["trajectory"]["t"])
     first = [float(v) for v in lines[1].split(",")]
     assert first[0] == doc["trajectory"]["t"][0]
     assert first[1] == doc["trajectory"]["zmp_ref"][0]
 
 
-def test_same_request_same_bytes(http: httpx.Client, paper_plan: httpx.Response) -> None:
+def test_same_request_same_bytes(http: httpx.Client, paper_http: httpx.Response) -> None:
     a = http.post("/v1/plan", json=PAPER, params={"timings": "false"})
     b = http.post("/v1/plan", json=PAPER, params={"timings": "false"})
     assert a.status_code == 200 and a.content == b.content
     assert a.json()["diagnostics"]["timings_ms"] == {}
     # Without the flag only the timings differ.
-    full = paper_plan.json()
+    full = paper_http.json()
     assert full["diagnostics"]["timings_ms"]
     full["diagnostics"]["timings_ms"] = {}
     assert orjson.dumps(full) == a.content
@@ -173,7 +173,7 @@ def test_infeasible_plan_is_422_with_reason(http: httpx.Client) -> None:
     assert doc["reason"]
 
 
-def test_batch(http: httpx.Client, paper_plan: httpx.Response) -> None:
+def test_batch(http: httpx.Client, paper_http: httpx.Response) -> None:
     items = [PAPER, {"obstacle": {"height": -1, "width": 0.05, "distance": 1}}, TALL, PAPER]
     r = http.post("/v1/plans", json=items, params={"timings": "false"})
     assert r.status_code == 200
@@ -182,7 +182,7 @@ def test_batch(http: httpx.Client, paper_plan: httpx.Response) -> None:
     assert out[0]["feasible"] is True and out[3] == out[0]
     assert out[1]["status"] == 422 and out[1]["type"].endswith("/validation-error")
     assert out[2]["status"] == 422 and out[2]["type"].endswith("/obstacle-infeasible")
-    assert out[0]["trajectory"]["t"] == paper_plan.json()["trajectory"]["t"]
+    assert out[0]["trajectory"]["t"] == paper_http.json()["trajectory"]["t"]
 
 
 def test_robots(http: httpx.Client) -> None:
@@ -315,7 +315,7 @@ def test_no_auth_configured_means_open(http: httpx.Client) -> None:
 
 
 # Operations ----------------------------------------------------------------------------------
-def test_health_ready_metrics_docs(http: httpx.Client, paper_plan: httpx.Response) -> None:
+def test_health_ready_metrics_docs(http: httpx.Client, paper_http: httpx.Response) -> None:
     assert http.get("/healthz").json() == {"status": "ok"}
     ready = http.get("/readyz").json()
     assert ready["ready"] is True and ready["ready_workers"] == 2

@@ -450,7 +450,7 @@ def test_settings_from_environment(monkeypatch: pytest.MonkeyPatch) -> None:
     assert (s.workers, s.queue_depth, s.capacity) == (3, 0, 3)
     assert s.cors_origins == ["https://a.example", "https://b.example"]
     assert s.api_key is None
-    assert defaults().workers >= 1 and defaults().queue_depth == 16  # env ignored
+    assert defaults().workers >= 1 and defaults().queue_depth == 4  # env ignored
     monkeypatch.setenv("STEPOVER_WORKERS", "0")
     with pytest.raises(ValueError):
         Settings()
