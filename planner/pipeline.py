@@ -34,9 +34,18 @@ from planner.preview import PreviewGains, preview, preview_gains
 from planner.problem import Boundary, Problem
 from planner.robot import RobotModel, robot_to_dict
 from planner.schemas import PlanRequest, filled_request
-from planner.swing import HipPath, Role, Swing, hip_variation, lift_needed, plan_swing
+from planner.swing import (
+    HipPath,
+    Role,
+    Swing,
+    hip_variation,
+    lift_needed,
+    plan_swing,
+    violations,
+)
 
 CHECK_TOL = 1e-9  # m
+KEEP_VIOLATIONS = 40.0  # violation score below which a re-run keeps the earlier swing
 
 
 def gains_for(problem: Problem) -> PreviewGains:
@@ -130,17 +139,25 @@ def plan_crossings(
     for i, step in enumerate(crossing):
         role: Role = "leading" if step.kind == "first_over" else "trailing"
         prev = previous.swings[i] if previous else None
+        n0, n3 = round(step.t_lift / T), round(step.t_land / T)
+        sl = slice(n0, n3 + 1)
         hp = HipPath(t, m.hip_x, hip_z)
-        sw = plan_swing(robot, b, step, role, hp, problem.gait.apex_clearance, prev)
+        kept = (
+            previous is not None
+            and prev is not None
+            and _still_fits(problem, previous.ankles[i], prev, t[sl], m.hip_x[sl], hip_z[sl])
+        )
+        sw = (
+            prev
+            if kept
+            else plan_swing(robot, b, step, role, hp, problem.gait.apex_clearance, prev)
+        )
         if sw is None:
             raise infeasible(
                 f"no collision-free intermediate posture (P1/P2, §IV.B) for the {role} "
                 f"{step.foot} leg: the obstacle is too high or too wide for the swing leg "
                 "at this hip height"
             )
-        n0 = round(step.t_lift / T)
-        n3 = round(step.t_land / T)
-        sl = slice(n0, n3 + 1)
         ts = t[sl]
         lift = np.zeros(ts.shape)
         if role == "trailing":
@@ -178,6 +195,20 @@ def plan_crossings(
         swings.append(sw)
     out = replace(m, hip_z=hip_z, left=tracks["left"], right=tracks["right"])
     return CrossingResult(out, tuple(swings), total, peak, tuple(offsets), tuple(ankles))
+
+
+def _still_fits(
+    problem: Problem,
+    ankles: tuple[np.ndarray, np.ndarray],
+    sw: Swing,
+    ts: np.ndarray,
+    hx: np.ndarray,
+    hz: np.ndarray,
+) -> bool:
+    """The earlier run's adapted swing needs at most small repairs on the new hip: keep
+    it (no new P1/P2 search), so the motion the second loop compensated is changed least."""
+    bad = violations(problem.robot, problem.boundary, hx, hz, ankles[0], ankles[1], sw.pitch(ts))
+    return bad <= KEEP_VIOLATIONS
 
 
 def _max_lift(robot: RobotModel, hx, hz, ax, az) -> float:

@@ -466,6 +466,26 @@ def _points(
     return pairs
 
 
+def violations(
+    robot: RobotModel,
+    b: Boundary,
+    hx: np.ndarray,
+    hz: np.ndarray,
+    ax: np.ndarray,
+    az: np.ndarray,
+    pitch: np.ndarray,
+) -> float:
+    """Colliding samples plus out-of-reach or over-folded samples (and their excess in
+    cm) of a sampled swing-leg motion: 0 when the adapter has nothing to do."""
+    dist = np.hypot(ax - hx, az - hz)
+    fold = knee_reach(robot, robot.joint_limits.knee[1])
+    far = np.maximum(dist - knee_reach(robot), fold - dist)
+    leg = leg_ik(robot, hx, hz, ax, az, pitch, clip=True)
+    s = leg_segments(robot, hx, hz, leg)
+    hits = segments_hit_box(s.p, s.q, b).any(axis=-1)
+    return float(hits.sum() + (far > 0).sum() + 100.0 * np.maximum(far, 0.0).sum())
+
+
 def _score(robot: RobotModel, b: Boundary, sw: Swing, hp: HipPath) -> float:
     """How badly the base polynomials break the constraints: colliding samples plus
     out-of-reach or over-folded samples (and their excess in cm), the peak ankle
@@ -473,15 +493,9 @@ def _score(robot: RobotModel, b: Boundary, sw: Swing, hp: HipPath) -> float:
     sl = slice(hp.k(sw.step.t_lift), hp.k(sw.step.t_land) + 1)
     ts, hx, hz = hp.t[sl], hp.x[sl], hp.z[sl]
     ax, az = sw.ankle(ts, hx, hz)
-    dist = np.hypot(ax - hx, az - hz)
-    fold = knee_reach(robot, robot.joint_limits.knee[1])
-    far = np.maximum(dist - knee_reach(robot), fold - dist)
-    leg = leg_ik(robot, hx, hz, ax, az, sw.pitch(ts), clip=True)
-    s = leg_segments(robot, hx, hz, leg)
-    hits = segments_hit_box(s.p, s.q, b).any(axis=-1)
     T = float(hp.t[1] - hp.t[0])
     acc = np.hypot(np.diff(ax, 2), np.diff(az, 2)).max() / (T * T)
-    bad = hits.sum() + (far > 0).sum() + 100.0 * np.maximum(far, 0.0).sum()
+    bad = violations(robot, b, hx, hz, ax, az, sw.pitch(ts))
     z_cap = max(sw.p1.z, sw.p2.z, b.top + robot.ankle_height) + OVERSHOOT
     ring = np.maximum(az - z_cap, 0.0).sum()
     ring += np.maximum(sw.step.x_from - OVERSHOOT - ax, 0.0).sum()
