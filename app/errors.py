@@ -15,7 +15,7 @@ from fastapi.exceptions import RequestValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.responses import Response
 
-from app.problems import PROBLEM_MEDIA_TYPE, http_problem, internal_error
+from app.problems import PROBLEM_MEDIA_TYPE, http_problem, internal_error, problem_document
 from app.render import to_json
 from planner.errors import Problem, validation_problem
 
@@ -33,7 +33,7 @@ class HTTPProblem(Exception):
 
 def problem_response(problem: Problem, headers: Mapping[str, str] | None = None) -> Response:
     return Response(
-        to_json(problem.document()),
+        to_json(problem_document(problem)),
         status_code=problem.status,
         media_type=PROBLEM_MEDIA_TYPE,
         headers=dict(headers or {}),

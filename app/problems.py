@@ -6,9 +6,33 @@ them into HTTP responses.
 
 from __future__ import annotations
 
+from typing import Any
+
 from planner.errors import Problem
 
 PROBLEM_MEDIA_TYPE = "application/problem+json"
+
+# Validation messages may quote what the client sent (an unknown robot name, say); capping
+# them keeps a 64 KiB body from coming back as a larger error.
+MAX_TEXT = 400
+
+
+def _cap(text: str) -> str:
+    return text if len(text) <= MAX_TEXT else text[: MAX_TEXT - 1] + "…"
+
+
+def problem_document(p: Problem) -> dict[str, Any]:
+    """``p.document()`` with long texts (detail, reason, error messages) shortened."""
+    doc = p.document()
+    for key in ("detail", "reason"):
+        if isinstance(doc.get(key), str):
+            doc[key] = _cap(doc[key])
+    if isinstance(doc.get("errors"), list):
+        doc["errors"] = [
+            {**e, "msg": _cap(e["msg"])} if isinstance(e.get("msg"), str) else e
+            for e in doc["errors"][:50]
+        ]
+    return doc
 
 
 def invalid_body(msg: str) -> Problem:

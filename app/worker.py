@@ -14,7 +14,12 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from app import render
-from app.problems import PROBLEM_MEDIA_TYPE, internal_error, time_budget_exceeded
+from app.problems import (
+    PROBLEM_MEDIA_TYPE,
+    internal_error,
+    problem_document,
+    time_budget_exceeded,
+)
 from planner.errors import Problem
 
 log = logging.getLogger("stepover.worker")
@@ -52,7 +57,7 @@ class Outcome:
 
     @staticmethod
     def of_problem(p: Problem) -> Outcome:
-        return Outcome(p.status, render.to_json(p.document()), PROBLEM_MEDIA_TYPE, p.slug)
+        return Outcome(p.status, render.to_json(problem_document(p)), PROBLEM_MEDIA_TYPE, p.slug)
 
 
 def pin_blas_threads() -> None:

@@ -492,3 +492,11 @@ def test_docs_pages_are_served(client: TestClient) -> None:
     body = spec["paths"]["/v1/plan"]["post"]["requestBody"]["content"]["application/json"]
     assert body["examples"]["paper"]["value"] == PAPER
     assert json.dumps(spec)  # plain JSON
+
+
+def test_error_texts_are_capped(client: TestClient) -> None:
+    # The planner's message quotes an unknown robot name; a long one must not bloat the reply.
+    r = client.post("/v1/plan", json={**PAPER, "robot": "z" * 60_000})
+    doc = assert_problem(r, 422, "validation-error")
+    assert len(r.content) < 2_000
+    assert doc["errors"][0]["msg"].endswith("…")

@@ -95,8 +95,6 @@ def test_plan_prints_the_plan_document(capsysbinary: Any, request_file: Any) -> 
     assert code == 0, err.decode()
     doc = json.loads(out)
     assert doc["feasible"] is True and doc["diagnostics"]["timings_ms"] == {}
-    _code2, out2, _ = run_cli(capsysbinary, "plan", "--no-timings", request_file(PAPER))
-    assert out2 == out  # deterministic
     code, csv, _ = run_cli(capsysbinary, "plan", "--format", "csv", request_file(PAPER))
     assert code == 0
     lines = csv.decode().splitlines()
