@@ -41,6 +41,9 @@ CONFIG = {
     # restricted to invalid data it stays cheap (answered before the planner runs), while
     # valid data comes from the examples and the bounded fuzzing phase.
     "phases": {"coverage": {"generation": {"mode": "negative"}}},
+    # /v1/feasibility shares /v1/plan's request examples; running them twice through the
+    # real planner costs seconds each and tests nothing new.
+    "operations": [{"include-path": "/v1/feasibility", "phases": {"examples": {"enabled": False}}}],
     "checks": {
         "positive_data_acceptance": {
             "expected-statuses": ["2xx", "3xx", "401", "403", "404", "409", "422", "429", "5xx"]
