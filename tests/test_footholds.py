@@ -119,11 +119,14 @@ def test_build_gait_timing_by_hand() -> None:
 
 
 def test_build_gait_slow_steps() -> None:
-    # the step-over steps take the original 1.5 s single / 0.04 s double support
+    # the step-over steps: the original's 0.04 s double support, and 2.0 s single support
+    # (the original had 1.5 s; the README says why the trailing leg needs more)
     times = StepTimes()
     g = build_gait([("right", 0.2, "approach"), ("left", 0.6, "first_over")], times, OFF)
     s = g.steps[1]
-    assert (s.double, s.t_land - s.t_lift) == pytest.approx((0.04, 1.5))
+    assert (s.double, s.t_land - s.t_lift) == pytest.approx((0.04, 2.0))
+    # a normal step keeps its own times
+    assert g.steps[0].t_land - g.steps[0].t_lift == pytest.approx(0.7)
 
 
 def test_sample_times() -> None:
