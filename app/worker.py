@@ -7,6 +7,7 @@ encoding, the finiteness check) stays in the worker. Nothing here imports FastAP
 
 from __future__ import annotations
 
+import importlib
 import logging
 import os
 import time
@@ -79,6 +80,10 @@ def init_worker(ready: Any) -> None:
         warmup = getattr(planner.api, "warmup", None)
         if warmup is not None:
             warmup()
+        else:
+            # plan() imports the pipeline lazily, which takes seconds; do it here, not on the
+            # first request this worker gets.
+            importlib.import_module("planner.pipeline")
     except Exception:
         log.exception("planner warm-up failed in worker %d", os.getpid())
         return
