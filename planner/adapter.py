@@ -16,8 +16,11 @@ adapter evaluates the current polynomial on the whole remaining phase at once an
 to the first sample whose prediction collides: the same corrections, one numpy call per
 correction. δs: the shortest exit of the penetrating leg part — backwards or up while
 the foot is still in front of the obstacle, up over the top, forwards or up once past it.
-The same mechanism keeps the swing leg within reach (knee bent at least q_min): an
-ankle predicted out of reach is pulled towards the hip.
+The same mechanism keeps the swing leg within reach (knee bent at least q_min, and not
+folded past the knee limit: the ankle moves along the hip-ankle line), the hip joint
+within its range (the thigh turned back, eq. 8b with δQ_k = 0) and the sole above the
+floor (the ankle lifted). The foot is turned with the shank where the ankle limits need it
+(planner.limits).
 Jacobians are written for our absolute angles (eq. 8 is the same relation with the
 paper's angles measured from the horizontal).
 """
@@ -31,6 +34,7 @@ import numpy as np
 from planner.collision import leg_segments, segments_hit_box
 from planner.feasibility import knee_reach
 from planner.kinematics import LegAngles, leg_ik
+from planner.limits import foot_within_ankle_limits, sole_height, thigh_excess
 from planner.polynomials import Condition, Poly, fit
 from planner.problem import Boundary
 from planner.robot import RobotModel
@@ -38,6 +42,9 @@ from planner.swing import Swing
 
 LOOKAHEAD = 0.1  # s, n_cd − n: half the width of a correction
 MIN_HALF = 4  # samples: a narrower correction would need too large accelerations
+HIP_RANGE_EVENTS = False  # see the README: the hip range is reported, not yet enforced
+FLOOR_TOL = 1e-6  # m, a sole this far under the floor counts as under it
+LIMIT_MARGIN = 0.02  # rad, kept inside the hip's range by a correction
 MAX_RETRIES = 5  # corrections of one sample that still collides
 DAMPING = 0.05  # m, of the damped inverse of J_s
 EXIT_MARGIN = 0.004  # m, how far past the boundary a correction aims
@@ -53,6 +60,7 @@ class Adapted:
     x: np.ndarray  # m, ankle x over the swing samples
     z: np.ndarray  # m, ankle z (without ΔZ_h)
     corrections: int
+    pitch: np.ndarray  # rad, the foot angle, turned where the ankle limits need it
 
 
 def _refit(
@@ -166,6 +174,8 @@ def adapt(
     if seed is not None and seed[0].shape == X.shape:
         X, Z = X + seed[0], Z + seed[1]
     X0, Z0 = X.copy(), Z.copy()
+    free = np.ones(t.shape, dtype=bool)
+    free[[0, -1]] = False  # the foot rests flat at lift-off and touch-down
     reach = knee_reach(robot)
     fold = knee_reach(robot, robot.joint_limits.knee[1])
     total = 0
@@ -184,7 +194,15 @@ def adapt(
             # Out of reach (knee straighter than q_min) or folded past the knee limit:
             # both are distances from the hip, fixed by moving the ankle along that line.
             far = np.maximum(dist - reach, fold - dist)
+            pe = foot_within_ankle_limits(robot, leg.shank, pitch[sl], T, free[sl])
+            leg = LegAngles(leg.thigh, leg.shank, pe)
+            seg = leg_segments(robot, hip_x[sl], hip_z[sl], leg)
+            thigh = thigh_excess(robot, 0.0 * leg.thigh, leg.thigh)
+            low = sole_height(robot, X[sl], az, pe)
             bad = segments_hit_box(seg.p, seg.q, b).any(axis=-1) | (far > 0.0)
+            bad |= low < -FLOOR_TOL
+            if HIP_RANGE_EVENTS:
+                bad |= thigh != 0.0
             hits = np.flatnonzero(bad)
             if hits.size == 0:
                 break
@@ -207,6 +225,13 @@ def adapt(
                 u = np.array([hip_x[c] - X[c], hip_z[c] - az[k]])
                 sign = 1.0 if dist[k] > reach else -1.0
                 dp = sign * u / np.hypot(*u) * (far[k] + EXIT_MARGIN)
+            elif thigh[k] != 0.0:  # hip out of range: turn the thigh back (eq. 8b, δQ_k = 0)
+                ft = float(leg.thigh[k])
+                lu = robot.thigh_length
+                dq = float(thigh[k]) + np.sign(float(thigh[k])) * LIMIT_MARGIN
+                dp = np.array([lu * np.cos(ft), lu * np.sin(ft)]) * dq
+            elif low[k] < -FLOOR_TOL:  # a toe or heel under the floor: lift the ankle
+                dp = np.array([0.0, -float(low[k]) + EXIT_MARGIN])
             else:
                 legc = LegAngles(leg.thigh[k], leg.shank[k], leg.foot[k])
                 dp = ankle_shift(robot, b, (float(hip_x[c]), float(hip_z[c])), legc, phase)
@@ -230,7 +255,9 @@ def adapt(
             n_last = c - h
             total += 1
             start = c  # check the corrected sample again
-    return Adapted(X, Z, total)
+    az = Z + lift
+    leg = leg_ik(robot, hip_x, hip_z, X, az, pitch, clip=True)
+    return Adapted(X, Z, total, foot_within_ankle_limits(robot, leg.shank, pitch, T, free))
 
 
 def _acc(dx: np.ndarray, dz: np.ndarray, T: float) -> float:

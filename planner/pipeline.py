@@ -27,6 +27,7 @@ from planner.errors import infeasible
 from planner.feasibility import Feasibility, knee_reach, solve
 from planner.footholds import Gait, Kind, Side, Step, build_gait, other, sample_times, zmp_reference
 from planner.kinematics import KinematicsError, LegAngles, Pose, joints_from_angles, leg_fk, leg_ik
+from planner.limits import sole_height
 from planner.motion import FootTrack, Motion, legs, normal_swing_tracks, standing_cog_offset
 from planner.multibody import MultibodyMotion, multibody, second_loop
 from planner.polynomials import boundary, fit
@@ -45,6 +46,9 @@ from planner.swing import (
 )
 
 CHECK_TOL = 1e-9  # m
+# Joint ranges a plan must keep (the hip's is reported in diagnostics.joint_limit_excess
+# but not yet enforced: the trailing leg can need more extension than HRP-2's 42 deg).
+ENFORCED_JOINTS = ("knee", "ankle")
 KEEP_VIOLATIONS = 40.0  # violation score below which a re-run keeps the earlier swing
 
 
@@ -190,7 +194,7 @@ def plan_crossings(
         ankles.append((ad.x, ad.z))
         tr = tracks[step.foot]
         x, z, pitch = tr.x.copy(), tr.z.copy(), tr.pitch.copy()
-        x[sl], z[sl], pitch[sl] = ad.x, ad.z + lift, sw.pitch(ts)
+        x[sl], z[sl], pitch[sl] = ad.x, ad.z + lift, ad.pitch
         tracks[step.foot] = replace(tr, x=x, z=z, pitch=pitch)
         swings.append(sw)
     out = replace(m, hip_z=hip_z, left=tracks["left"], right=tracks["right"])
@@ -407,6 +411,34 @@ def verify(
             f"t = {m.t[k]:.3f} s): the obstacle is too large for a collision-free swing",
             **diag,
         )
+    jl = robot.joint_limits
+    over = {"hip": 0.0, "knee": 0.0, "ankle": 0.0}
+    diag["joint_limit_excess"] = over  # rad, largest excursion past each joint's range
+    for side in ("left", "right"):
+        j = joints_from_angles(m.trunk, getattr(pose, side))
+        for name in ("hip", "knee", "ankle"):
+            v = np.asarray(getattr(j, name))
+            lo_j, hi_j = getattr(jl, name)
+            out = (v < lo_j - 1e-6) | (v > hi_j + 1e-6)
+            excess = float(np.maximum(lo_j - v, v - hi_j).max())
+            over[name] = max(over[name], round(max(excess, 0.0), 6))
+            if out.any() and name in ENFORCED_JOINTS:
+                k = int(np.flatnonzero(out)[0])
+                raise infeasible(
+                    f"the {side} {name} would leave its range [{math.degrees(lo_j):.0f}, "
+                    f"{math.degrees(hi_j):.0f}] deg ({math.degrees(float(v[k])):.1f} deg at "
+                    f"t = {m.t[k]:.3f} s)",
+                    **diag,
+                )
+        f = m.foot(side)  # type: ignore[arg-type]
+        low = sole_height(robot, f.x, f.z, f.pitch)
+        if low.min() < -1e-6:
+            k = int(np.argmin(low))
+            raise infeasible(
+                f"the {side} foot would go {-low[k] * 1000:.1f} mm under the floor at "
+                f"t = {m.t[k]:.3f} s",
+                **diag,
+            )
     if knees.min() < robot.knee_min - 1e-6:
         k = int(np.argmin(knees))
         raise infeasible(
