@@ -56,9 +56,23 @@ def feasibility(request: RequestLike):
     return feasibility_report(_problem(req), req)
 
 
+def warmup(refine: bool = False) -> None:
+    """Fill the per-process caches a first request would otherwise pay for: preview
+    gains, the δ_DS table, and (``refine``) the CasADi/Ipopt solver functions."""
+    from planner.pipeline import check_feasibility
+
+    req = parse_request({"obstacle": {"height": 0.2, "width": 0.05, "distance": 1.0}})
+    problem = _problem(req)
+    check_feasibility(problem)
+    if refine:
+        from planner.refine import warmup as refine_warmup
+
+        refine_warmup(problem.robot)
+
+
 def dumps(doc: Any) -> bytes:
     """Compact, deterministic JSON (numpy arrays included); non-finite numbers refused."""
     return orjson.dumps(doc, option=orjson.OPT_SERIALIZE_NUMPY)
 
 
-__all__ = ["Problem", "dumps", "feasibility", "parse_request", "plan"]
+__all__ = ["Problem", "dumps", "feasibility", "parse_request", "plan", "warmup"]

@@ -299,6 +299,10 @@ def run(problem: Problem, request: PlanRequest) -> Plan:
             else:
                 chain_error = chain_error or exc
             continue
+        if problem.refine.enabled:
+            from planner.refine import refine_plan  # CasADi is loaded only when asked for
+
+            plan = refine_plan(plan, problem.refine.max_wall_time)
         plan.diagnostics["straddle_knee_min_deg"] = round(math.degrees(q), 1)
         plan.diagnostics["straddles_refused_deg"] = tries
         plan.diagnostics["timings_ms"]["total_with_retries"] = round(
