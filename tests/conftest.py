@@ -1,0 +1,41 @@
+"""Shared fixtures.
+
+``paper_plan``: the plan of the paper's case (Verrelst et al. §III/Fig. 3: a 0.20 m high,
+0.05 m wide obstacle; 3 cm safety margins as in the 2006 planner; obstacle 1.0 m ahead),
+computed once per test session because a full plan takes seconds.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+PAPER_REQUEST = {
+    "obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0},
+    "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
+}
+
+
+@pytest.fixture(scope="session")
+def paper_plan():
+    import planner
+
+    return planner.plan(PAPER_REQUEST)
+
+
+@pytest.fixture(scope="session")
+def paper_document(paper_plan):
+    return paper_plan.document()
+
+
+@pytest.fixture(scope="session")
+def paper_crossing(paper_plan):
+    """The crossing swings (B2-B3) replanned on the paper plan's final hip x and its hip
+    height profile without ΔZ_h: (plan, base hip z, CrossingResult)."""
+    from dataclasses import replace
+
+    from planner.pipeline import hip_height_profile, plan_crossings
+
+    p = paper_plan
+    base_z = hip_height_profile(p.problem.robot, p.gait, p.t, p.feasibility.hip_height)
+    m = replace(p.final, hip_z=base_z)
+    return p, base_z, plan_crossings(p.problem, p.gait, m, base_z, None)

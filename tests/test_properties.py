@@ -1,0 +1,194 @@
+"""Properties of every plan, over a small grid of obstacles and at random (planner.plan).
+
+Every plan returned has the properties of test_pipeline.py (CHECKS: contract fields,
+uniform time, link lengths, flat non-sliding support feet, no leg outline in the safety
+boundary, ZMP in the support region, knees >= q_min and consistent joints, ends standing
+past the obstacle, the straddle where the feasibility put it, the first leg first); every
+refusal is a Problem with status 422, slug obstacle-infeasible and a reason. The grid
+(6 cases, a full plan costs seconds) spans heights and widths 0.02-0.30 m, distances 1.0
+and 1.6 m, margins 0.03 and 0.02 m and both first legs.
+
+Properties that fail today on a case are marked xfail(strict=True) with the measured
+numbers (see KNOWN); they are planner bugs reported to the lead, not weakened checks.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cache
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, Phase, given, note, settings
+from hypothesis import strategies as st
+from test_pipeline import CHECKS, check_contract_fields
+
+import planner
+from planner.errors import Problem
+
+
+def request(h, w, d, m, leg):
+    return {
+        "obstacle": {"height": h, "width": w, "distance": d},
+        "safety_margin": {"horizontal": m, "vertical": m},
+        "first_leg": leg,
+    }
+
+
+CASES = {
+    "h0.12-w0.05-d1.6-m0.03-left": request(0.12, 0.05, 1.6, 0.03, "left"),
+    "h0.20-w0.02-d1.0-m0.02-right": request(0.20, 0.02, 1.0, 0.02, "right"),
+    "h0.05-w0.15-d1.0-m0.02-left": request(0.05, 0.15, 1.0, 0.02, "left"),
+    "h0.08-w0.20-d1.6-m0.02-right": request(0.08, 0.20, 1.6, 0.02, "right"),
+    "h0.30-w0.30-d1.0-m0.03-left": request(0.30, 0.30, 1.0, 0.03, "left"),
+    "h0.02-w0.30-d1.6-m0.03-right": request(0.02, 0.30, 1.6, 0.03, "right"),
+}
+
+# (case, property) -> what was measured (after commit 4f9a0fe)
+KNOWN = {
+    ("h0.12-w0.05-d1.6-m0.03-left", "second_loop_5x"): "max ZMP error first loop 30.3 mm, "
+    "final 6.6 mm: the second loop cancels 4.6x, not 5x",
+    ("h0.20-w0.02-d1.0-m0.02-right", "joint_limits"): "left (trailing) hip 50.4 deg at "
+    "t = 10.04 s, past HRP-2's 42 deg (reported as joint_limit_excess, not enforced)",
+}
+
+
+@cache
+def outcome(case: str):
+    """("plan", document) or ("refused", Problem), computed once per case."""
+    try:
+        return "plan", planner.plan(CASES[case]).document()
+    except Problem as exc:
+        return "refused", exc
+
+
+def check_refusal(p: Problem) -> None:
+    assert p.status == 422
+    assert p.slug == "obstacle-infeasible"
+    assert isinstance(p.detail, str) and len(p.detail) > 20
+    assert p.extra.get("reason") == p.detail
+    assert p.document()["type"].endswith("/obstacle-infeasible")
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_plan_has_every_property_or_is_refused(case) -> None:
+    kind, value = outcome(case)
+    if kind == "refused":
+        check_refusal(value)
+        return
+    for name, check in CHECKS.items():
+        if (case, name) in KNOWN:
+            continue  # tested below, as a strict xfail
+        check(value, CASES[case])
+
+
+@pytest.mark.parametrize(
+    ("case", "prop"),
+    [
+        pytest.param(c, p, marks=pytest.mark.xfail(strict=True, reason=f"planner bug: {why}"))
+        for (c, p), why in KNOWN.items()
+    ],
+)
+def test_known_failures(case, prop) -> None:
+    kind, value = outcome(case)
+    if kind == "refused":
+        pytest.skip("refused now: the property does not apply")
+    CHECKS[prop](value, CASES[case])
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="planner bug: min_clearance reported 0.0 while the legs stay >= 0.031 m from the "
+    "obstacle: a foot edge level with the obstacle's top, far from it in x, counts as a "
+    "contact (collinear segments, eq. 3; see test_collision COLLINEAR_BUG)",
+)
+def test_min_clearance_with_a_foot_edge_level_with_the_top() -> None:
+    # found by the random test below
+    req = request(0.05, 0.098, 1.6, 0.03, "right")
+    doc = planner.plan(req).document()
+    CHECKS["min_clearance_reported"](doc, req)
+
+
+def test_the_grid_has_plans_and_refusals() -> None:
+    # not a property of the planner, a property of this test: both branches are exercised
+    kinds = [outcome(c)[0] for c in CASES]
+    assert kinds.count("plan") >= 3 and kinds.count("refused") >= 1
+    # the 0.30 x 0.30 obstacle is refused by the straddle (paper §IV.A): the legs reach
+    assert outcome("h0.30-w0.30-d1.0-m0.03-left")[0] == "refused"
+
+
+@pytest.mark.parametrize(
+    "case",
+    ["h0.05-w0.15-d1.0-m0.02-left", "h0.30-w0.30-d1.0-m0.03-left", "h0.02-w0.30-d1.6-m0.03-right"],
+)
+def test_feasibility_answers_as_the_plan_does(case) -> None:
+    """planner.check_feasibility says feasible exactly when planner.plan returns a plan
+    (its docstring: the same answer POST /v1/plan gives)."""
+    rep = planner.check_feasibility(CASES[case]).document()
+    kind, value = outcome(case)
+    assert rep["feasible"] is (kind == "plan")
+    if kind == "plan":
+        for k in ("step_length", "hip_height", "rear_ankle_x", "front_ankle_x"):
+            assert rep[k] == pytest.approx(value["step_over"][k], abs=1e-6)
+    else:
+        assert rep["reason"]
+
+
+def test_first_leg_left_mirrors_the_paper_case(paper_document) -> None:
+    """The sagittal model is symmetric: with first_leg "left" the left foot crosses first
+    and the plan is the paper plan with the legs' names swapped."""
+    req = {"obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0}, "first_leg": "left"}
+    doc = planner.plan(req).document()
+    so = doc["step_over"]
+    assert so["first_leg"] == "left"
+    first = next(f for f in doc["footholds"] if f["kind"] == "first_over")
+    assert first["foot"] == "left"
+    CHECKS["first_leg_first"](doc, req)
+    right = paper_document
+    for k in ("step_length", "hip_height", "rear_ankle_x", "front_ankle_x"):
+        assert so[k] == right["step_over"][k]
+    swap = {"left": "right", "right": "left"}
+    assert [(swap[f["foot"]], f["x"], f["lift_off"]) for f in doc["footholds"]] == [
+        (f["foot"], f["x"], f["lift_off"]) for f in right["footholds"]
+    ]
+    a, b = doc["trajectory"], right["trajectory"]
+    np.testing.assert_allclose(a["hip"]["x"], b["hip"]["x"], atol=2e-6)
+    np.testing.assert_allclose(a["zmp"], b["zmp"], atol=2e-6)
+    for side in ("left", "right"):
+        for part in ("knee", "ankle"):
+            for ax in ("x", "z"):
+                np.testing.assert_allclose(a[side][part][ax], b[swap[side]][part][ax], atol=2e-6)
+        np.testing.assert_array_equal(a[side]["support"], b[swap[side]]["support"])
+
+
+# random obstacles ------------------------------------------------------------------------
+@settings(
+    max_examples=4,
+    deadline=None,
+    derandomize=True,
+    phases=[Phase.explicit, Phase.generate],  # no shrinking: each example is a full plan
+    suppress_health_check=[HealthCheck.too_slow],
+)
+@given(
+    h=st.floats(0.02, 0.30),
+    w=st.floats(0.02, 0.30),
+    d=st.sampled_from([1.0, 1.6]),
+    m=st.sampled_from([0.02, 0.03]),
+    leg=st.sampled_from(["left", "right"]),
+)
+def test_random_obstacles_are_planned_with_the_properties_or_refused(h, w, d, m, leg) -> None:
+    req = request(round(h, 3), round(w, 3), d, m, leg)
+    note(f"request: {req}")
+    try:
+        doc = planner.plan(req).document()
+    except Problem as exc:
+        print(f"{req}: refused ({exc.detail[:60]}...)")
+        check_refusal(exc)
+        return
+    print(f"{req}: plan")
+    check_contract_fields(doc, req)
+    for name, check in CHECKS.items():
+        if name in ("joint_limits", "min_clearance_reported"):
+            continue  # known planner bugs, tracked by strict xfails (test_pipeline, KNOWN)
+        check(doc, req)
+    assert math.isfinite(doc["diagnostics"]["min_clearance"])
