@@ -40,9 +40,24 @@ def segments_intersect(
     p1: np.ndarray, p2: np.ndarray, q1: np.ndarray, q2: np.ndarray
 ) -> np.ndarray:
     """Eq. 3: True where segment (p1, p2) meets segment (q1, q2) (broadcasting)."""
-    s1 = oriented_area(p1, p2, q1) * oriented_area(p1, p2, q2)
-    s2 = oriented_area(q1, q2, p1) * oriented_area(q1, q2, p2)
-    return ~(np.maximum(s1, s2) > 0.0)
+    a1, a2 = oriented_area(p1, p2, q1), oriented_area(p1, p2, q2)
+    a3, a4 = oriented_area(q1, q2, p1), oriented_area(q1, q2, p2)
+    hit = ~(np.maximum(a1 * a2, a3 * a4) > 0.0)
+    # Eq. 3 reads collinear segments (all four areas 0) as touching even when they are
+    # apart on their common line: there, intersect only if their extents overlap.
+    col = (a1 == 0.0) & (a2 == 0.0) & (a3 == 0.0) & (a4 == 0.0)
+    if np.any(col):
+        ov = np.ones(np.shape(col), dtype=bool)
+        for ax in (0, 1):
+            lo = np.maximum(
+                np.minimum(p1[..., ax], p2[..., ax]), np.minimum(q1[..., ax], q2[..., ax])
+            )
+            hi = np.minimum(
+                np.maximum(p1[..., ax], p2[..., ax]), np.maximum(q1[..., ax], q2[..., ax])
+            )
+            ov &= lo <= hi
+        hit = np.where(col, ov, hit)
+    return hit
 
 
 def box_corners(b: Boundary) -> np.ndarray:

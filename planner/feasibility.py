@@ -180,8 +180,6 @@ def solve(problem: Problem, delta_ds: DeltaFn) -> Feasibility:
     nominal = robot.hip_height_nominal
     for L in lengths[:MAX_LENGTHS]:
         L = float(L)
-        if x_f - L < -1e-9:
-            return _too_close(problem, x_f - L)
         top = float(_z_top(robot, np.array([L]), x_f, offs, delta_ds, d_max)[0]) - 1e-9
         zs = np.concatenate([[nominal], np.arange(z_floor, top, Z_STEP), [top]])
         ok, _, delta = column(np.array([L]), zs[None, :])
@@ -196,6 +194,8 @@ def solve(problem: Problem, delta_ds: DeltaFn) -> Feasibility:
             batch = order[i : i + 8]
             good = batch[_swept(robot, b, x_r, x_f, x_h, tol, batch, d_max, m)]
             if good.size:
+                if x_r < -1e-9:  # the shortest valid straddle needs the rear foot behind 0
+                    return _too_close(problem, x_r)
                 z = float(good[0])
                 return _report(problem, L, z, float(delta[0]), z == nominal)
     return _infeasible(problem, coarse, z_top > z_floor, l_min, d_max)
@@ -243,7 +243,7 @@ def _no(problem: Problem, reason: str) -> Feasibility:
 
 
 def _too_close(problem: Problem, x_r: float) -> Feasibility:
-    need = problem.obstacle.distance - x_r
+    need = math.ceil((problem.obstacle.distance - x_r) * 1000.0) / 1000.0  # mm, rounded up
     return _no(
         problem,
         f"obstacle too close: the rear foot would have to stand {-x_r:.3f} m behind the start "
@@ -256,21 +256,31 @@ def _infeasible(
 ) -> Feasibility:
     robot, b = problem.robot, problem.boundary
     ob = problem.obstacle
-    q = math.degrees(robot.knee_min)
+    q = math.degrees(max(robot.knee_min, problem.gait.straddle_knee_min))
+    hip_max = robot.ankle_height + d_max
+    za = robot.ankle_height
+    hip_need = max(za + 0.5 * (robot.thigh_length + robot.shank_length), b.top + 0.05)
+    if hip_need >= hip_max:
+        return _no(
+            problem,
+            f"obstacle too high for the leg length: the hip would have to stand above "
+            f"{hip_need:.3f} m (5 cm over the {b.top:.3f} m high safety boundary) but with the "
+            f"knees bent at least {q:.0f} deg it reaches {hip_max:.3f} m; a lower obstacle or a "
+            "smaller vertical margin is needed",
+        )
     if not np.any(reachable):
         return _no(
             problem,
-            f"step longer than the legs reach: straddling the {ob.width:.3f} m wide obstacle with "
-            f"margins needs at least {l_min:.3f} m between the ankles, but with the knees bent "
-            f"at least {q:.0f} deg and the hip above the safety boundary ({b.top:.3f} m) the "
-            f"legs reach at most {float(L[0]) if reachable.size else l_min:.3f} m; a narrower "
-            "obstacle or smaller horizontal margins are needed",
+            f"obstacle too wide for the leg length: straddling it with its margins needs at "
+            f"least {l_min:.3f} m between the ankles, more than the legs reach with the knees "
+            f"bent at least {q:.0f} deg and the hip above {hip_need:.3f} m; a narrower obstacle "
+            "or smaller horizontal margins are needed",
         )
-    hip_max = robot.ankle_height + d_max
     return _no(
         problem,
-        f"obstacle too high for the leg length: with the hip at most {hip_max:.3f} m high "
-        f"(knees >= {q:.0f} deg) every straddle up to {float(L[reachable][-1]):.3f} m "
-        f"puts the rear knee or the front calf inside the safety boundary ({b.top:.3f} m "
-        "high); a lower obstacle or a smaller vertical margin is needed",
+        f"obstacle too large for the straddle: with the hip at most {hip_max:.3f} m high "
+        f"(knees >= {q:.0f} deg) every straddle up to {float(L[reachable][-1]):.3f} m puts the "
+        f"rear knee or the front calf inside the safety boundary ({ob.height:.3f} m x "
+        f"{ob.width:.3f} m grown to {b.top:.3f} m high); a lower or narrower obstacle, or "
+        "smaller margins, are needed",
     )

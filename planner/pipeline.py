@@ -295,7 +295,7 @@ def run(problem: Problem, request: PlanRequest) -> Plan:
                 raise
             tries.append(round(math.degrees(q), 1))
             if exc.extra.get("stage") == "straddle":
-                straddle_error = straddle_error or exc
+                straddle_error = exc  # the last, most permissive bend's reason
             else:
                 chain_error = chain_error or exc
             continue

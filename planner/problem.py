@@ -51,8 +51,8 @@ class GaitOptions:
     apex_clearance: float = 0.04  # m, leading ankle apex above the safety boundary (2006)
     hip_tolerance: float = 0.02  # m, double-support hip x uncertainty the straddle must tolerate
     # rad, knee bend the straddle keeps (>= the robot's q_min): the leading foot lands
-    # while the hip is still behind, which needs reach in hand; 35 deg reproduces the
-    # 2006 planner's 0.555 m straddle at a 0.584 m hip for the paper's obstacle.
+    # while the hip is still behind and the trailing foot leaves while the hip runs on,
+    # which needs reach in hand (the pipeline also tries 25 deg before refusing).
     straddle_knee_min: float = 0.7854
     straddle_margin: float = 0.01  # m, thighs and shanks from the boundary in the straddle
     zmp_roll: float = 0.16  # m, heel-to-toe ZMP travel in the step-over single supports

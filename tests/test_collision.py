@@ -78,18 +78,11 @@ def test_segments_intersect_cases(p1, p2, q1, q2, expected, case) -> None:
     assert bool(segments_intersect(args[1], args[0], args[3], args[2])) is expected, case
 
 
-COLLINEAR_BUG = (
-    "planner bug (collision.segments_intersect, eq. 3 taken literally): collinear segments make "
-    "all four oriented areas 0, so disjoint collinear segments are reported as meeting. Through "
-    "segments_hit_box a leg edge level with the box top (o2-o3) anywhere in x is a 'hit' and "
-    "segments_box_distance returns 0: the plan for obstacle 0.05 x 0.098 at 1.6 m (margins "
-    "0.03, right first) reports min_clearance 0.0 while its legs stay >= 0.031 m away (a foot's "
-    "upper edge at z = 0.05 over x 0.79-1.03 at t = 6.45 s). Fix: when all four areas are 0, "
-    "test the overlap of the projections"
-)
+# Found by these tests and fixed: eq. 3 taken literally reads collinear segments (all four
+# oriented areas 0) as touching even when they are apart on their line; a leg edge level
+# with the box top anywhere in x was a "hit" and a clearance of 0.
 
 
-@pytest.mark.xfail(strict=True, reason=COLLINEAR_BUG)
 def test_collinear_disjoint_segments_do_not_meet() -> None:
     a, b, c, d = P([0.0, 0.0]), P([1.0, 0.0]), P([2.0, 0.0]), P([3.0, 0.0])
     assert not bool(segments_intersect(a, b, c, d))
@@ -184,14 +177,12 @@ def test_segments_hit_box_special_cases() -> None:
         assert bool(segments_hit_box(P(a), P(b), B)) is expected, case
 
 
-@pytest.mark.xfail(strict=True, reason=COLLINEAR_BUG)
 def test_segment_level_with_the_top_far_away_is_not_a_hit() -> None:
     # horizontal, at the height of the top edge o2-o3, 0.1 m in front of the box
     p, q = P([0.6, B.top]), P([0.9, B.top])
     assert not bool(segments_hit_box(p, q, B))
 
 
-@pytest.mark.xfail(strict=True, reason=COLLINEAR_BUG)
 def test_distance_of_a_segment_level_with_the_top() -> None:
     p, q = P([0.6, B.top]), P([0.9, B.top])
     assert float(segments_box_distance(p, q, B.x0, B.x1, B.top)) == pytest.approx(0.1)

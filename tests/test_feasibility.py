@@ -243,14 +243,6 @@ def test_too_high_obstacle_is_refused_with_a_reason() -> None:
     assert re.search(r"\d\.\d{3} m", f.reason)  # with the numbers that decide
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="planner bug (feasibility._infeasible): for O_h = 0.60 m the reason blames the step "
-    "length ('step longer than the legs reach ... needs at least 0.353 m ... the legs reach at "
-    "most 0.353 m; a narrower obstacle or smaller horizontal margins are needed'): contradictory "
-    "numbers and the wrong remedy; the hip cannot rise above the boundary (0.63 + 0.05 m needed, "
-    "0.659 m at most), a lower obstacle / smaller vertical margin is the remedy",
-)
 def test_too_high_obstacle_reason_points_at_the_height() -> None:
     f = F.solve(problem(height=0.60), DELTA)
     assert "high" in f.reason
@@ -260,17 +252,12 @@ def test_too_high_obstacle_reason_points_at_the_height() -> None:
 def test_large_obstacle_is_refused_with_an_actionable_reason() -> None:
     f = F.solve(problem(height=0.30, width=0.30), DELTA)
     _no(f)
-    assert "too high" in f.reason
+    # the hip could stand over the boundary: it is the straddle that cannot be made clear
+    assert "too large for the straddle" in f.reason
     assert "0.330 m" in f.reason  # the boundary's top: 0.30 + 0.03
-    assert "lower obstacle" in f.reason or "smaller vertical margin" in f.reason
+    assert "lower or narrower obstacle" in f.reason
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="planner bug (feasibility._infeasible): the reason says 'hip at most 0.659 m high "
-    "(knees >= 15 deg)', but 0.659 m = 0.105 + knee_reach(45 deg), the straddle knee minimum; "
-    "with 15 deg it would be 0.700 m (the message prints robot.knee_min instead of the q used)",
-)
 def test_large_obstacle_reason_numbers_agree() -> None:
     f = F.solve(problem(height=0.30, width=0.30), DELTA)
     m = re.search(r"hip at most (\d\.\d+) m high \(knees >= (\d+) deg\)", f.reason)
@@ -294,13 +281,6 @@ def test_obstacle_too_close_is_refused_with_the_distance_needed() -> None:
     assert 0.40 < need < 0.43
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="planner bug (feasibility.solve, the `x_f - L < -1e-9` check in the length loop): "
-    "'too close' is decided on the first candidate length (0.6 m) before it is confirmed, so "
-    "for distance 0.05 it advises 'at least 0.414 m away', but at 0.414-0.4145 m the answer is "
-    "still 'too close' (the straddle found is 0.6026 m: 0.4166 m needed)",
-)
 def test_obstacle_too_close_advice_is_sufficient() -> None:
     f = F.solve(problem(distance=0.05), DELTA)
     need = float(re.search(r"at least (\d+\.\d+) m away", f.reason).group(1))
