@@ -46,8 +46,6 @@ CASES = {
 
 # (case, property) -> what was measured (after commit 4f9a0fe)
 KNOWN = {
-    ("h0.12-w0.05-d1.6-m0.03-left", "second_loop_5x"): "max ZMP error first loop 30.3 mm, "
-    "final 6.6 mm: the second loop cancels 4.6x, not 5x",
     ("h0.20-w0.02-d1.0-m0.02-right", "joint_limits"): "left (trailing) hip 50.4 deg at "
     "t = 10.04 s, past HRP-2's 42 deg (reported as joint_limit_excess, not enforced)",
 }
@@ -96,12 +94,6 @@ def test_known_failures(case, prop) -> None:
     CHECKS[prop](value, CASES[case])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="planner bug: min_clearance reported 0.0 while the legs stay >= 0.031 m from the "
-    "obstacle: a foot edge level with the obstacle's top, far from it in x, counts as a "
-    "contact (collinear segments, eq. 3; see test_collision COLLINEAR_BUG)",
-)
 def test_min_clearance_with_a_foot_edge_level_with_the_top() -> None:
     # found by the random test below
     req = request(0.05, 0.098, 1.6, 0.03, "right")
