@@ -95,10 +95,15 @@ class PlannerPool:
     """The pool of planner workers of one app (no module-level state: tests build several)."""
 
     def __init__(
-        self, workers: int, capacity: int, factory: ExecutorFactory = process_executor
+        self,
+        workers: int,
+        capacity: int,
+        factory: ExecutorFactory = process_executor,
+        warm_refine: bool = False,
     ) -> None:
         self.workers = workers
         self.capacity = capacity
+        self.warm_refine = warm_refine
         self._factory = factory
         self._executor: Executor | None = None
         self._ready: Any = None
@@ -113,7 +118,7 @@ class PlannerPool:
             return
         self._loop = asyncio.get_running_loop()
         self._ready = _CTX.Value("i", 0)
-        self._executor = self._factory(self.workers, init_worker, (self._ready,))
+        self._executor = self._factory(self.workers, init_worker, (self._ready, self.warm_refine))
         # The executor spawns processes on demand; one start-up task per worker starts all
         # of them now, so warm-up happens before traffic instead of on the first requests.
         for _ in range(self.workers):
@@ -138,6 +143,10 @@ class PlannerPool:
         self.start()
 
     # State -------------------------------------------------------------------------------
+    @property
+    def started(self) -> bool:
+        return self._executor is not None
+
     @property
     def ready(self) -> bool:
         """True once every worker has finished its warm-up."""

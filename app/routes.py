@@ -86,7 +86,10 @@ _COMMON_ERRORS: dict[int | str, dict[str, Any]] = {
         "obstacle that cannot be stepped over (type ending in /obstacle-infeasible)"
     },
     500: {"description": "the service's own fault (logged); never caused by the input"},
-    503: {"description": "all workers busy and the queue full; retry after Retry-After seconds"},
+    503: {
+        "description": "workers still warming up, or all busy and the queue full; retry "
+        "after Retry-After seconds"
+    },
     504: {"description": "the request exceeded its time budget"},
 }
 

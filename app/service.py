@@ -14,8 +14,8 @@ from typing import Any
 
 from app.errors import HTTPProblem
 from app.metrics import Metrics
-from app.pool import ExecutorFactory, PlannerPool, process_executor
-from app.problems import overloaded
+from app.pool import ExecutorFactory, PlannerPool, Reservation, process_executor
+from app.problems import not_ready, overloaded
 from app.settings import Settings
 from app.worker import Format, Kind, Options, Outcome
 from planner.errors import Problem
@@ -27,7 +27,10 @@ class Service:
         self.settings = settings
         self.metrics = Metrics()
         self.pool = PlannerPool(
-            settings.workers, settings.capacity, executor_factory or process_executor
+            settings.workers,
+            settings.capacity,
+            executor_factory or process_executor,
+            warm_refine=settings.warm_refine,
         )
 
     def options(self, fmt: Format = "json", timings: bool = True) -> Options:
@@ -45,16 +48,28 @@ class Service:
         s = self.settings
         return HTTPProblem(overloaded(s.retry_after_s), {"Retry-After": str(s.retry_after_s)})
 
+    def _admit(self, wanted: int) -> Reservation:
+        """Slots for a request, or a 503 at once: while warming up, or when saturated."""
+        if not self.pool.started:
+            self.pool.start()  # apps run without a lifespan (plain ASGI) start on first use
+        if not self.pool.ready:
+            # Queueing behind a warm-up (a minute with the refinement solver) would mostly
+            # end in 504s; a 503 with Retry-After sends the client elsewhere now.
+            s = self.settings
+            raise HTTPProblem(not_ready(), {"Retry-After": str(s.retry_after_s)})
+        res = self.pool.reserve(wanted)
+        if res is None:
+            raise self._saturated()
+        return res
+
     def _record(self, kind: Kind, out: Outcome) -> None:
         self.metrics.planner.labels(kind, out.problem_slug or "ok").inc()
         if out.refinement is not None:
             self.metrics.refinement.labels(out.refinement).inc()
 
     async def run(self, kind: Kind, request: PlanRequest, opts: Options) -> Outcome:
-        """One plan or feasibility task; raises HTTPProblem(503) when saturated."""
-        res = self.pool.reserve(1)
-        if res is None:
-            raise self._saturated()
+        """One plan or feasibility task; raises HTTPProblem(503) when warming or saturated."""
+        res = self._admit(1)
         try:
             out = await self.pool.run(res, kind, request, opts)
         finally:
@@ -72,9 +87,7 @@ class Service:
             None if isinstance(it, PlanRequest) else Outcome.of_problem(it) for it in items
         ]
         if todo:
-            res = self.pool.reserve(len(todo))
-            if res is None:
-                raise self._saturated()
+            res = self._admit(len(todo))
             try:
                 outs = await asyncio.gather(
                     *(self.pool.run(res, "plan", items[i], opts) for i in todo)

@@ -65,6 +65,11 @@ class Settings(BaseSettings):
     cors_origins: Annotated[list[str], NoDecode] = Field(
         default_factory=list, description="allowed CORS origins, comma-separated (none by default)"
     )
+    warm_refine: bool = Field(
+        default=True,
+        description="build the Ipopt refinement solver in every worker before it counts as "
+        "ready (slower start; otherwise the first refinement in each worker pays the build)",
+    )
     retry_after_s: int = Field(default=1, ge=1, le=3600, description="Retry-After sent with 503, s")
     test_delay_s: float = Field(
         default=0.0,

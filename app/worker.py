@@ -8,6 +8,7 @@ encoding, the finiteness check) stays in the worker. Nothing here imports FastAP
 from __future__ import annotations
 
 import importlib
+import inspect
 import logging
 import os
 import time
@@ -66,7 +67,7 @@ def pin_blas_threads() -> None:
         os.environ[var] = "1"
 
 
-def init_worker(ready: Any) -> None:
+def init_worker(ready: Any, warm_refine: bool = False) -> None:
     """Pool initializer: pin BLAS threads, warm the planner up, then count this worker ready.
 
     ``ready`` is a shared ``multiprocessing.Value('i')``. A failed warm-up is logged and the
@@ -79,7 +80,10 @@ def init_worker(ready: Any) -> None:
 
         warmup = getattr(planner.api, "warmup", None)
         if warmup is not None:
-            warmup()
+            if "refine" in inspect.signature(warmup).parameters:
+                warmup(refine=warm_refine)
+            else:
+                warmup()
         else:
             # plan() imports the pipeline lazily, which takes seconds; do it here, not on the
             # first request this worker gets.

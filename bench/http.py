@@ -46,7 +46,7 @@ def in_process(n: int) -> list[float]:
     import planner.api
 
     if hasattr(planner.api, "warmup"):
-        planner.api.warmup()
+        planner.api.warmup()  # what the workers do (without the refinement solver)
     planner.api.plan(PAPER).document()  # first call builds caches
     times = []
     for _ in range(n):
@@ -109,7 +109,8 @@ def main() -> int:
         f"p99 {percentile(local, 99) * 1e3:.1f} ms (n={len(local)})"
     )
 
-    with LocalServer(workers=args.workers) as server:
+    # The benchmark plans without refinement: skip building its solver in the workers.
+    with LocalServer({"STEPOVER_WARM_REFINE": "false"}, workers=args.workers) as server:
         ready = httpx.get(server.url + "/readyz").json()
         print(f"server: {ready['workers']} workers, capacity {ready['capacity']}")
         http, size = sequential(server.url, args.requests)

@@ -30,9 +30,13 @@ PROBLEM = "application/problem+json"
 KEY = "test-key-123"
 
 
+# Nothing here asks for the refinement, so the workers skip building its solver (a minute).
+COLD_REFINE = {"STEPOVER_WARM_REFINE": "false"}
+
+
 @pytest.fixture(scope="module")
 def server() -> Iterator[LocalServer]:
-    with LocalServer({"STEPOVER_WORKERS": "2"}) as s:
+    with LocalServer({"STEPOVER_WORKERS": "2", **COLD_REFINE}) as s:
         yield s
 
 
@@ -50,6 +54,7 @@ def tight() -> Iterator[LocalServer]:
         "STEPOVER_TEST_DELAY_S": "1.5",
         "STEPOVER_TIME_BUDGET_S": "1.0",
         "STEPOVER_API_KEY": KEY,
+        **COLD_REFINE,
     }
     with LocalServer(env) as s:
         yield s

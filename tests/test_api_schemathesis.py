@@ -1,15 +1,15 @@
 """Property-based API tests with schemathesis against the app's own OpenAPI document.
 
 A real server (uvicorn, process pool, real planner) is fuzzed with every schemathesis check,
-a fixed seed and a bounded number of examples per operation. Two adjustments, both for
-reasons the schema cannot express:
+a fixed seed and a bounded number of examples per operation. Two adjustments:
 
 - positive_data_acceptance also accepts 422: a schema-valid request can still describe an
   obstacle that cannot be stepped over, or a robot model that is not a valid mechanism
   (the contract makes both 422s);
-- to keep the run time bounded, valid generated requests asking for the Ipopt refinement get
-  at most 2 s of solver time, valid batches are cut to 3 items, and the coverage phase
-  (which max-examples does not bound) generates invalid data only.
+- to keep the run time bounded, valid requests run without the Ipopt refinement (its
+  solver takes about a minute to build per worker, and seconds per solve), valid batches are
+  cut to 3 items, and the coverage phase (which max-examples does not bound) generates
+  invalid data only. The refinement's outcome is an ordinary field of the plan document.
 """
 
 from __future__ import annotations
@@ -27,7 +27,6 @@ from app.settings import defaults
 
 SEED = 20240613
 MAX_EXAMPLES = 30
-MAX_REFINE_S = 2.0
 MAX_BATCH = 3
 
 CONFIG = {
@@ -54,20 +53,19 @@ CONFIG = {
 
 @pytest.fixture(scope="module")
 def live() -> Iterator[LocalServer]:
-    with LocalServer({"STEPOVER_WORKERS": "2", "STEPOVER_TIME_BUDGET_S": "120"}) as s:
+    env = {"STEPOVER_WORKERS": "2", "STEPOVER_TIME_BUDGET_S": "120", "STEPOVER_WARM_REFINE": "0"}
+    with LocalServer(env) as s:
         yield s
 
 
 def _bounded(body: Any) -> Any:
-    """A schema-valid body made cheaper: refinement capped, batches cut to MAX_BATCH items."""
+    """A schema-valid body made cheaper: no refinement, batches cut to MAX_BATCH items."""
     if isinstance(body, list):
         body = body[:MAX_BATCH]
     for item in body if isinstance(body, list) else [body]:
         refine = item.get("refine") if isinstance(item, dict) else None
         if isinstance(refine, dict):
-            t = refine.get("max_wall_time")
-            if isinstance(t, int | float) and not isinstance(t, bool) and t > MAX_REFINE_S:
-                refine["max_wall_time"] = MAX_REFINE_S
+            refine["enabled"] = False
     return body
 
 

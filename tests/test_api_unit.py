@@ -13,7 +13,9 @@ import json
 import math
 import time
 import warnings
+from collections.abc import Iterator
 from concurrent.futures import Executor, ThreadPoolExecutor
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -148,9 +150,20 @@ def make_app(**overrides: Any) -> Any:
     return create_app(defaults(**overrides), executor_factory=threads)
 
 
+@contextmanager
+def running(app: Any) -> Iterator[TestClient]:
+    """A client of ``app`` with its lifespan run and its (thread) pool warm."""
+    with TestClient(app) as c:
+        for _ in range(200):
+            if c.get("/readyz").status_code == 200:
+                break
+            time.sleep(0.01)
+        yield c
+
+
 @pytest.fixture
-def client() -> Any:
-    with TestClient(make_app(workers=2)) as c:
+def client() -> Iterator[TestClient]:
+    with running(make_app(workers=2)) as c:
         yield c
 
 
@@ -268,7 +281,7 @@ def test_404_and_405_are_problems(client: TestClient) -> None:
 
 
 def test_body_limit_is_a_413_problem() -> None:
-    with TestClient(make_app(max_body_bytes=1024)) as c:
+    with running(make_app(max_body_bytes=1024)) as c:
         big = b'{"obstacle": {"height": 0.2, "width": 0.05, "distance": 1}, "x": "' + b"a" * 2000
         assert_problem(c.post("/v1/plan", content=big + b'"}'), 413, "body-too-large")
 
@@ -309,7 +322,7 @@ def test_batch_shape_errors(client: TestClient) -> None:
 
 def test_batch_runs_on_a_single_worker_without_queue() -> None:
     # With capacity 1 the batch gets one slot and runs its items one after the other.
-    with TestClient(make_app(workers=1, queue_depth=0)) as c:
+    with running(make_app(workers=1, queue_depth=0)) as c:
         out = c.post("/v1/plans", json=[PAPER] * 3).json()
         assert [d["feasible"] for d in out] == [True, True, True]
 
@@ -319,12 +332,24 @@ def _run(coro: Any) -> Any:
     return asyncio.run(coro)
 
 
+async def _warm(app: Any) -> None:
+    """Start the app's pool and wait for it (plain ASGI calls run no lifespan)."""
+    pool = app.state.service.pool
+    pool.start()
+    for _ in range(200):
+        if pool.ready:
+            return
+        await asyncio.sleep(0.01)
+    raise AssertionError("pool not ready")
+
+
 def test_saturation_answers_503_at_once_with_retry_after() -> None:
     app = make_app(workers=1, queue_depth=1, test_delay_s=0.5)
 
     async def scenario() -> list[tuple[int, float, httpx.Response]]:
         transport = httpx.ASGITransport(app=app)
         async with httpx.AsyncClient(transport=transport, base_url="http://t") as c:
+            await _warm(app)
 
             async def one(delay: float) -> tuple[int, float, httpx.Response]:
                 await asyncio.sleep(delay)
@@ -351,6 +376,7 @@ def test_time_budget_gives_504_and_keeps_the_slot_until_the_worker_is_done() -> 
     async def scenario() -> None:
         transport = httpx.ASGITransport(app=app)
         async with httpx.AsyncClient(transport=transport, base_url="http://t") as c:
+            await _warm(app)
             t0 = time.perf_counter()
             r = await c.post("/v1/plan", json=PAPER)
             assert time.perf_counter() - t0 < 0.5
@@ -369,7 +395,7 @@ def test_time_budget_gives_504_and_keeps_the_slot_until_the_worker_is_done() -> 
 
 def test_batch_items_past_the_budget_become_504_items() -> None:
     app = make_app(workers=1, queue_depth=0, test_delay_s=0.3, time_budget_s=0.45)
-    with TestClient(app) as c:
+    with running(app) as c:
         out = c.post("/v1/plans", json=[PAPER, PAPER, PAPER]).json()
         assert out[0]["feasible"] is True
         assert [d.get("status") for d in out[1:]] == [504, 504]
@@ -377,7 +403,7 @@ def test_batch_items_past_the_budget_become_504_items() -> None:
 
 # Auth, CORS, health, metrics ---------------------------------------------------------------------
 def test_api_key_guards_v1_only() -> None:
-    with TestClient(make_app(api_key="s3cret")) as c:
+    with running(make_app(api_key="s3cret")) as c:
         r = c.post("/v1/plan", json=PAPER)
         assert_problem(r, 401, "unauthorized")
         assert r.headers["www-authenticate"].startswith("Bearer")
@@ -398,7 +424,7 @@ def test_no_api_key_means_open(client: TestClient) -> None:
 def test_cors_only_when_configured(client: TestClient) -> None:
     pre = {"Origin": "https://ui.example", "Access-Control-Request-Method": "POST"}
     assert "access-control-allow-origin" not in client.options("/v1/plan", headers=pre).headers
-    with TestClient(make_app(cors_origins=["https://ui.example"])) as c:
+    with running(make_app(cors_origins=["https://ui.example"])) as c:
         r = c.options("/v1/plan", headers=pre)
         assert r.headers["access-control-allow-origin"] == "https://ui.example"
 
@@ -418,12 +444,17 @@ def test_health_ready_and_robots(client: TestClient) -> None:
 
 def test_readyz_is_503_until_workers_are_warm(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(planner.api, "warmup", lambda: time.sleep(0.5), raising=False)
-    with TestClient(make_app(workers=1)) as c:
+    with TestClient(make_app(workers=1)) as c:  # not `running`: we want it cold
         r = c.get("/readyz")
         assert_problem(r, 503, "not-ready")
         assert r.headers["retry-after"]
+        # Planning requests are turned away at once too, rather than queued behind warm-up.
+        r = c.post("/v1/plan", json=PAPER)
+        assert_problem(r, 503, "not-ready")
+        assert r.headers["retry-after"] == "1"
         time.sleep(0.7)
         assert c.get("/readyz").status_code == 200
+        assert c.post("/v1/plan", json=PAPER).status_code == 200
 
 
 def test_metrics_count_routes_statuses_and_solver_outcomes(client: TestClient) -> None:

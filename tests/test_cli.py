@@ -166,7 +166,8 @@ def test_dockerfile_cmd_starts_the_service() -> None:
     resolved = str(exe) if exe.exists() else shutil.which(cmd[0])
     assert resolved, f"{cmd[0]} is not installed (pip install -e .)"
     cmd[0] = resolved
-    env = {**d["env"], "STEPOVER_WORKERS": "1"}
+    # Settings only (the command stays as it is): one worker, no refinement solver build.
+    env = {**d["env"], "STEPOVER_WORKERS": "1", "STEPOVER_WARM_REFINE": "false"}
     with LocalServer(env, command=cmd, port=port, wait_ready=False, cwd="/") as server:
         assert httpx.get(server.url + "/healthz", timeout=5).json() == {"status": "ok"}
         check = [sys.executable, *d["healthcheck"][1:]]
