@@ -2,12 +2,12 @@
 
     python bench/http.py [--requests 30] [--duration 10] [--workers N]
 
-1. In-process: the median time of ``planner.api.plan`` for the paper's case (after one
-   warm-up call), in this process.
-2. Latency: p50/p99 of sequential ``POST /v1/plan`` (paper's case) through a server started
-   here (uvicorn subprocess on a free 127.0.0.1 port, the production process pool).
-3. Throughput at concurrency 4 and 16 for ``--duration`` seconds each: requests per second
-   and the counts of 200s, 503s and other answers.
+1. Latency: p50/p99 of sequential ``POST /v1/plan`` (paper's case) through a server started
+   here (uvicorn subprocess on a free 127.0.0.1 port, the production process pool), and the
+   median of ``planner.api.plan`` for the same request in this process, the two interleaved
+   so that both see the same machine load.
+2. Throughput at concurrency 4 and 16 for ``--duration`` seconds each: plans per second and
+   the counts of 200s, 503s and other answers (a client waits Retry-After after a 503).
 
 The last line is ``ratio: X`` = HTTP p50 / in-process median (goal: at most 1.5). The load
 generator runs on the same machine, so at high concurrency it competes with the workers.
@@ -42,33 +42,28 @@ def percentile(values: list[float], q: float) -> float:
     return s[k]
 
 
-def in_process(n: int) -> list[float]:
+def latencies(url: str, n: int) -> tuple[list[float], list[float], int]:
+    """In-process and HTTP times, interleaved so that both see the same machine load."""
     import planner.api
 
     if hasattr(planner.api, "warmup"):
         planner.api.warmup()  # what the workers do (without the refinement solver)
-    planner.api.plan(PAPER).document()  # first call builds caches
-    times = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        planner.api.plan(PAPER).document()
-        times.append(time.perf_counter() - t0)
-    return times
-
-
-def sequential(url: str, n: int) -> tuple[list[float], int]:
-    times = []
+    planner.api.plan(PAPER).document()  # the first call fills per-process caches
+    local, http = [], []
     size = 0
     with httpx.Client(base_url=url, timeout=120.0) as c:
-        for _ in range(3):  # warm every worker
+        for _ in range(3):  # a first request for every worker
             c.post("/v1/plan", json=PAPER).raise_for_status()
         for _ in range(n):
             t0 = time.perf_counter()
+            planner.api.plan(PAPER).document()
+            local.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
             r = c.post("/v1/plan", json=PAPER)
-            times.append(time.perf_counter() - t0)
+            http.append(time.perf_counter() - t0)
             r.raise_for_status()
             size = len(r.content)
-    return times, size
+    return local, http, size
 
 
 async def load(url: str, concurrency: int, duration: float) -> tuple[Counter[str], float]:
@@ -79,14 +74,16 @@ async def load(url: str, concurrency: int, duration: float) -> tuple[Counter[str
 
         async def client() -> None:
             while time.perf_counter() < end:
+                retry_after = 0.0
                 try:
                     r = await c.post("/v1/plan", json=PAPER)
                     key = str(r.status_code) if r.status_code in (200, 503, 504) else "other"
+                    retry_after = float(r.headers.get("retry-after", 0))
                 except httpx.HTTPError:
                     key = "network error"
                 counts[key] += 1
                 if key == "503":
-                    await asyncio.sleep(0.05)  # what a polite client does with Retry-After
+                    await asyncio.sleep(retry_after)  # what a polite client does
 
         t0 = time.perf_counter()
         await asyncio.gather(*(client() for _ in range(concurrency)))
@@ -102,30 +99,29 @@ def main() -> int:
     ap.add_argument("--concurrency", type=int, nargs="+", default=[4, 16])
     args = ap.parse_args()
 
-    local = in_process(args.requests)
-    local_median = statistics.median(local)
-    print(
-        f"in-process planner.plan: median {local_median * 1e3:.1f} ms, "
-        f"p99 {percentile(local, 99) * 1e3:.1f} ms (n={len(local)})"
-    )
-
     # The benchmark plans without refinement: skip building its solver in the workers.
     with LocalServer({"STEPOVER_WARM_REFINE": "false"}, workers=args.workers) as server:
         ready = httpx.get(server.url + "/readyz").json()
         print(f"server: {ready['workers']} workers, capacity {ready['capacity']}")
-        http, size = sequential(server.url, args.requests)
+        local, http, size = latencies(server.url, args.requests)
+        local_median = statistics.median(local)
         p50 = percentile(http, 50)
+        print(
+            f"in-process planner.plan: median {local_median * 1e3:.1f} ms, "
+            f"p99 {percentile(local, 99) * 1e3:.1f} ms (n={len(local)})"
+        )
         print(
             f"HTTP POST /v1/plan: p50 {p50 * 1e3:.1f} ms, p99 {percentile(http, 99) * 1e3:.1f} "
             f"ms (n={len(http)}, {size / 1e6:.2f} MB per response)"
         )
         for conc in args.concurrency:
             counts, elapsed = asyncio.run(load(server.url, conc, args.duration))
-            total = sum(counts.values())
+            others = {k: v for k, v in counts.items() if k not in ("200", "503")}
+            detail = ", ".join(f"{k}: {v}" for k, v in sorted(others.items())) or "none"
             print(
                 f"concurrency {conc:>2}: {counts['200'] / elapsed:.2f} plans/s over "
                 f"{elapsed:.1f} s; 200: {counts['200']}, 503: {counts['503']}, "
-                f"other: {counts['other']} (total {total})"
+                f"other: {sum(others.values())} ({detail})"
             )
     print(f"ratio: {p50 / local_median:.2f}")
     return 0
