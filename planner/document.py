@@ -83,6 +83,10 @@ class StepOver(BaseModel):
     hip_height: float = _f("hip height while straddling the obstacle, m")
     rear_ankle_x: float = _f("x of the rear ankle (before the obstacle), m")
     front_ankle_x: float = _f("x of the front ankle (after the obstacle), m")
+    hip_x_double_support: float | None = _f("hip x in the straddle, m", default=None)
+    delta_ds: float | None = _f(
+        "admissible hip x range in the straddle (Δ_ds of the paper), m", default=None
+    )
 
 
 class Foothold(BaseModel):
@@ -91,9 +95,13 @@ class Foothold(BaseModel):
     model_config = _OPEN
     foot: Literal["left", "right"] = _f("which foot")
     x: float = _f("ankle x of the foothold, m")
-    lift_off: float | None = _f("time the foot leaves the previous foothold, s (null: initial)")
-    touch_down: float | None = _f("time the foot lands on this foothold, s (null: initial)")
-    kind: str | None = _f("role of this step (e.g. approach, step-over, final)", default=None)
+    lift_off: float | None = _f("time the foot leaves its previous foothold, s")
+    touch_down: float | None = _f("time the foot lands on this foothold, s")
+    kind: str | None = _f(
+        "role of the step: approach, before (the step before the obstacle), first_over and "
+        "second_over (the crossing steps), after, closing",
+        default=None,
+    )
 
 
 class Diagnostics(BaseModel):
