@@ -48,12 +48,13 @@ def validation_problem(errors: list[dict[str, Any]]) -> Problem:
 
 
 def invalid_robot(loc: tuple[Any, ...], msg: str) -> Problem:
-    loc_list = ["body", "robot", *[p for p in loc if p != "robot"]]
+    # The same loc shape as validation errors: from the request's root ("robot", ...).
+    loc_list = ["robot", *[p for p in loc if p != "robot"]]
     return Problem(
         "invalid-robot",
         "Robot model is not a valid mechanism",
         422,
-        f"{'.'.join(str(p) for p in loc_list[1:])}: {msg}",
+        f"{'.'.join(str(p) for p in loc_list)}: {msg}",
         [{"loc": loc_list, "msg": msg}],
     )
 
