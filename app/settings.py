@@ -66,7 +66,7 @@ class Settings(BaseSettings):
         default_factory=list, description="allowed CORS origins, comma-separated (none by default)"
     )
     warm_refine: bool = Field(
-        default=True,
+        default=False,
         description="build the Ipopt refinement solver in every worker before it counts as "
         "ready (slower start; otherwise the first refinement in each worker pays the build)",
     )
