@@ -1,15 +1,16 @@
 """Constraints of the step-over NLP, posed at every evaluation time of the grid.
 
 At each evaluation time (every breakpoint and every interval midpoint of the spline,
-see :mod:`planner.refine.grid`) the configuration q, its velocity and acceleration are
+see :mod:`planner.refine.grid`) the configuration q (and q at t ± T, or q̇ and q̈) are
 exact linear maps of the control points. From them, with the project's own model code
 evaluated on CasADi symbols (:func:`planner.kinematics.link_states`, :func:`leg_fk`,
 :func:`planner.multibody.zmp_terms`), come:
 
 - dynamics consistency: the multibody ZMP, numerator N and denominator F_z of
-  ``zmp_terms`` with the link accelerations obtained by differentiating the link CoMs
-  and angles along the spline (forward-mode AD: a = J q̈ + (∂(J q̇)/∂q) q̇). Rows are
-  multiplied through by F_z and divided by m g, so they are in metres and well
+  ``zmp_terms``, with link accelerations either from the spline's own derivatives
+  (forward-mode AD, a = J q̈ + (∂(J q̇)/∂q) q̇) or — the default, see
+  :func:`node_function` — from the plan's second differences of the spline at t ± T.
+  Rows are multiplied through by F_z and divided by m g, so they are in metres and well
   conditioned: ``(N − p F_z) / (m g)``. F_z / (m g) ≥ ``MIN_FZ`` (no flight);
 - ZMP in the support region (the stance sole, or the hull of both soles in double
   support; fixed from the analytic gait) with a margin μ, and within ε of the ZMP
@@ -20,13 +21,18 @@ evaluated on CasADi symbols (:func:`planner.kinematics.link_states`, :func:`leg_
   the swing foot lands flat);
 - knee ≥ q_min and the hip, knee and ankle joint limits: linear in the link angles, so
   they are posed on the control points, which bounds the curve at every instant
-  (a B-spline lies in the convex hull of its control points);
-- no foot under the floor: the swing sole's corners z ≥ 0;
+  (a B-spline lies in the convex hull of its control points). The bounds are
+  parameters: the robot's limits, widened to the analytic plan's own range where the
+  plan exceeds them (it does, by up to 0.27 rad at the hip: the refinement must not be
+  infeasible from the start, and it never makes a joint worse);
+- no foot under the floor: the swing sole's corners z ≥ ``FLOOR_MARGIN`` away from
+  lift-off and touch-down, ≥ 0 near them;
 - segment clearance, by separating lines: for every slot (time, leg piece) a line
   n·p = b with |n| ≤ 1 has every outline point p of the piece (thigh segment, shank
-  polygon l1..l7, foot polygon) at n·p − b ≥ δ and the four corners o1..o4 of the
-  safety boundary at n·o − b ≤ 0. Both sets are convex, so this is exact separation, and
-  it is smooth in q (no min over segments); the distance is at least δ because |n| ≤ 1.
+  polygon l1..l7, foot polygon) at n·p − b ≥ δ and the corners of the safety boundary
+  at n·o − b ≤ 0 (o2, o3; with n_z ≥ 0 the floor corners o1, o4 follow). Both sets are
+  convex, so this is exact separation, and it is smooth in q (no min over segments);
+  the distance is at least δ because |n| ≤ 1.
   δ is a parameter per slot (``CLEARANCE_TIGHTENING`` where the analytic plan has room
   for it): it pays for the curve moving between evaluation times.
 """
@@ -52,6 +58,7 @@ CLEARANCE_TIGHTENING = 0.006  # m, δ: clearance at nodes, 5 ms samples keep > 0
 # points); with none, the optimiser used the slip between breakpoints (0.5 mm) to shape the
 # ZMP (measured). The output keeps the solution's feet, so this bounds the real slip.
 STANCE_SLIP = 1e-4
+
 ZMP_TIGHTENING = 0.002
 # m: swing sole corners this high at the nodes (a corner skimming the floor dipped 1 mm
 # between nodes, measured), except within FLOOR_END of lift-off and touch-down, where the
@@ -101,18 +108,36 @@ def piece_ranges(robot: RobotModel) -> list[tuple[int, int]]:
     return out
 
 
-def node_function(robot: RobotModel) -> ca.Function:
-    """q, q̇, q̈ (9 each) -> ZMP terms, ankles and outline points at one instant."""
+def node_function(robot: RobotModel, sample_time: float | None = None) -> ca.Function:
+    """ZMP terms, ankles and outline points at one instant, from
+
+    - (q, q̇, q̈) when ``sample_time`` is None: link accelerations by differentiating the
+      link CoMs and angles along the spline, a = J q̈ + (∂(J q̇)/∂q) q̇ (forward-mode AD);
+    - (q(t), q(t − T), q(t + T)) otherwise: link accelerations by the plan's own second
+      differences, (f(q(t + T)) − 2 f(q(t)) + f(q(t − T))) / T², so that at a node on a
+      sample the NLP's ZMP *is* the plan's (planner.multibody.multibody) ZMP there.
+    """
     q = ca.SX.sym("q", 9)
-    qd = ca.SX.sym("qd", 9)
-    qdd = ca.SX.sym("qdd", 9)
+    a1 = ca.SX.sym("a1", 9)
+    a2 = ca.SX.sym("a2", 9)
     pose = pose_of([q[i] for i in range(9)])
     links = link_states(robot, pose)
-    coms = [ls.com() for ls in links]
-    f = ca.vertcat(*[c[0] for c in coms], *[c[1] for c in coms], *[ls.phi for ls in links])
-    # d²f/dt² along the spline: J q̈ + (∂(J q̇)/∂q) q̇ (forward-mode AD, two passes).
-    fd = ca.jtimes(f, q, qd)
-    acc = ca.jtimes(fd, q, qd) + ca.jtimes(f, q, qdd)
+
+    def link_values(p: Pose) -> ca.SX:
+        ls_ = link_states(robot, p)
+        coms = [ls.com() for ls in ls_]
+        return ca.vertcat(*[c[0] for c in coms], *[c[1] for c in coms], *[ls.phi for ls in ls_])
+
+    f = link_values(pose)
+    if sample_time is None:
+        fd = ca.jtimes(f, q, a1)
+        acc = ca.jtimes(fd, q, a1) + ca.jtimes(f, q, a2)
+        names = ["q", "qd", "qdd"]
+    else:
+        fm = link_values(pose_of([a1[i] for i in range(9)]))
+        fp = link_values(pose_of([a2[i] for i in range(9)]))
+        acc = (fp - 2 * f + fm) / sample_time**2
+        names = ["q", "q_before", "q_after"]
     n = len(links)
     acc_t = [(acc[i], acc[n + i], acc[2 * n + i]) for i in range(n)]
     num, den = zmp_terms(links, acc_t, G)
@@ -123,7 +148,7 @@ def node_function(robot: RobotModel) -> ca.Function:
         ankles += list(ankle)
     xs, zs = outline_points(robot, pose)
     outs = [num / mg, den / mg, ca.vertcat(*ankles), ca.vertcat(*xs), ca.vertcat(*zs)]
-    return ca.Function("node", [q, qd, qdd], outs, ["q", "qd", "qdd"], list(NODE_OUTPUTS))
+    return ca.Function("node", [q, a1, a2], outs, names, list(NODE_OUTPUTS))
 
 
 @dataclass(frozen=True)
@@ -192,6 +217,9 @@ def node_rows(
             if cols:
                 x = out["ankle"][2 * leg, cols] - data.foothold[leg, cols]
                 rows.add(x, -tol, tol, f"{kind} x {leg}")
+                # A symmetric band: a one-sided one (never under the floor), an equality, or
+                # the band lifted above the floor all made Ipopt crawl (measured); the output
+                # lifts a stance sole that dips under the floor back onto it instead.
                 z = out["ankle"][2 * leg + 1, cols] - robot.ankle_height
                 rows.add(z, -tol, tol, f"{kind} z {leg}")
         a, b = ranges[3 * leg + 2]
@@ -201,17 +229,22 @@ def node_rows(
             rows.add(out["pz"][a:b, cols], m, ca.inf, f"floor {leg}")
 
 
-def joint_rows(robot: RobotModel, C: ca.SX, rows_range: np.ndarray, rows: Rows) -> None:
+def joint_rows(
+    robot: RobotModel, C: ca.SX, rows_range: np.ndarray, limits: ca.SX, rows: Rows
+) -> None:
     """Knee ≥ q_min and joint limits on the control points ``rows_range`` of C (n_ctrl, 9);
-    linear, and by the convex hull property they hold along the whole curve."""
-    jl = robot.joint_limits
+    linear, and by the convex hull property they hold along the whole curve. ``limits``
+    (12,): low and high bound of hip, knee, ankle of leg 0, then of leg 1 (parameters:
+    the robot's limits, widened to the analytic plan's own range where that exceeds
+    them, so the refinement never makes a joint worse than the plan it starts from)."""
     r = rows_range.tolist()
     trunk = C[r, 2]
     for leg in (0, 1):
         th, sh, ft = (C[r, k] for k in leg_coords(leg))
-        rows.add(trunk - th, jl.hip[0], jl.hip[1], f"hip {leg}")
-        rows.add(th - sh, max(robot.knee_min, jl.knee[0]), jl.knee[1], f"knee {leg}")
-        rows.add(sh - ft, jl.ankle[0], jl.ankle[1], f"ankle {leg}")
+        for i, (name, v) in enumerate((("hip", trunk - th), ("knee", th - sh), ("ankle", sh - ft))):
+            lo, hi = limits[6 * leg + 2 * i], limits[6 * leg + 2 * i + 1]
+            rows.add(v - lo, 0.0, ca.inf, f"{name} {leg}")
+            rows.add(hi - v, 0.0, ca.inf, f"{name} {leg}")
 
 
 def clearance_rows(
@@ -225,7 +258,9 @@ def clearance_rows(
     """Separating-line rows for every slot; ``sep`` is (n_slots, 3): n_x, n_z, b."""
     ranges = piece_ranges(robot)
     x0, x1, top = data.box[0], data.box[1], data.box[2]
-    corners = ((x0, 0.0), (x0, top), (x1, top), (x1, 0.0))
+    # o2 and o3 only: with n_z ≥ 0 (a bound on the variable; a leg is never under the
+    # obstacle) the floor corners o1, o4 lie on the same side as the top ones.
+    corners = ((x0, top), (x1, top))
     # Group slots by (leg, piece) so each group is one dense block of rows.
     groups: dict[tuple[int, int], list[int]] = {}
     for i, s in enumerate(slots):

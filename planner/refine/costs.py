@@ -2,24 +2,22 @@
 
     J = Σ_k w_k mean_e (q_k(t_e) − q_k^plan(t_e))²          closeness to the plan
       + w_zmp mean_e ((N_e − p_ref,e F_z,e) / (m g))²        ZMP tracking
-      + Σ_k v_k (1/W) ∫ (d³q_k/dt³)² dt                     smoothness (jerk)
+      + Σ_k v_k Σ_i (h_i / W) (d³q_k/dt³ at interval i)²     smoothness (jerk)
 
-Each weight is 1 / scale², so every term reads "deviation in units of a scale that is
-acceptable" and the three groups are comparable:
+Each weight is 1 / scale², so every term reads "deviation in units of what is
+acceptable", and the groups are comparable:
 
-- closeness: 1 cm for hip and ankle positions, 0.05 rad (3°) for trunk and foot pitch.
-  The refinement should repair what the heuristic approximates (clearance, the ZMP of
-  the full multibody model) without redesigning the gait, so moving a coordinate by its
-  scale costs as much as 1 cm of ZMP error... — see ``ZMP_SCALE``;
-- ZMP: 2 mm. It is the quantity the plan is judged on (the contract's max_zmp_error),
-  so it dominates: 2 mm of ZMP error costs as much as moving the hip 1 cm for the whole
-  window;
-- jerk: 50 m/s³ for positions, 200 rad/s³ for angles, integrated over the window
-  (1/W: a mean square). The analytic plan's own jerk is of this order in single support
-  (tens of m/s³; the straddle's 40 ms ZMP transfer needs hundreds for a moment), so the
-  term does not fight the transfer but removes the wiggles that coarse control points
-  could otherwise add; it also keeps the jerk's jumps at the knots small, which is what
-  the plan's 5 ms finite-difference ZMP sees of the spline.
+- closeness, scale 1 cm for the hip position and 0.01 rad for thigh and shank angles (a
+  0.6° change moves knee and ankle by 3 to 6 mm, like 1 cm of hip), 0.05 rad (3°) for
+  trunk pitch and foot angles, which the analytic plan sets freely. The refinement should
+  repair what the heuristic approximates (clearance, knee reach, the ZMP of the full
+  multibody model) without redesigning the gait the client was shown;
+- ZMP tracking, scale 2 mm: the quantity the plan is judged on (max_zmp_error), so it
+  dominates — 2 mm of ZMP error over the window costs as much as moving the hip 1 cm;
+- jerk, scale 50 m/s³ (positions) and 200 rad/s³ (angles), a mean square over the window.
+  The analytic plan's own jerk is of this order in single support (the straddle's 40 ms
+  ZMP transfer needs hundreds for a moment), so the term does not fight the transfer but
+  removes the wiggles that free control points could otherwise add.
 """
 
 from __future__ import annotations
@@ -36,7 +34,8 @@ ANGLES = (2, 5, 8)  # trunk, foot pitches
 
 
 def coordinate_weights() -> np.ndarray:
-    s = np.full(9, POSITION_SCALE)
+    """1 / scale² per coordinate (hip x, z, trunk, then thigh, shank, foot per leg)."""
+    s = np.full(9, POSITION_SCALE)  # hip: m; thighs and shanks: rad (see the docstring)
     s[list(ANGLES)] = ANGLE_SCALE
     return 1.0 / s**2
 

@@ -19,13 +19,13 @@ reported as ``build_time``.
 from __future__ import annotations
 
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from planner.errors import Problem as PlanProblem
-from planner.footholds import StepTimes, other
+from planner.footholds import Side, StepTimes, other
 from planner.kinematics import KinematicsError, frame_point, joints_from_angles, leg_fk
 from planner.motion import FootTrack, Motion, legs
 from planner.multibody import multibody
@@ -55,15 +55,17 @@ SLIP_LIMIT = 2e-4  # m, largest stance-foot slip accepted at a 5 ms sample
 # m: a sole corner may be this far below the floor at a 5 ms sample: the stance slip band
 # (constraints.STANCE_SLIP) plus what a swing corner skimming the floor dips between nodes.
 FLOOR_TOLERANCE = 2e-4
+ERR_FACTOR = 1.0
 MIN_SOLVE = 0.02  # s, no solve is started with less time than this left
 DIRECTIONS = 72  # candidate normals when initialising the separating lines
 
 
 # Entry points ---------------------------------------------------------------------------
-def warmup(robot: RobotModel, times: StepTimes | None = None) -> float:
-    """Build (and cache) the solver for plans with these step times; returns seconds."""
+def warmup(robot: RobotModel, times: StepTimes | None = None, sample_time: float = 0.005) -> float:
+    """Build (and cache) the solver for plans with these step times and sample time
+    (the defaults: the request defaults); returns the build time, s (0 when cached)."""
     window = window_from_times(times or StepTimes())
-    form, built = formulation_for(robot, window, GRID)
+    form, built = formulation_for(robot, window, GRID, sample_time)
     return form.build_time if built else 0.0
 
 
@@ -84,7 +86,7 @@ def refine_plan(plan: Any, max_wall_time: float) -> Any:
     problem = plan.problem
     robot = problem.robot
     window = window_for(plan.gait, GRID)
-    form, built = formulation_for(robot, window, GRID)
+    form, built = formulation_for(robot, window, GRID, problem.sample_time)
     build_time = form.build_time if built else 0.0
     t_start = time.perf_counter()  # the budget starts once the solver exists
     deadline = t_start + max_wall_time
@@ -100,7 +102,12 @@ def refine_plan(plan: Any, max_wall_time: float) -> Any:
             "constraints": form.n_g,
         },
     }
+    # Not even started when the budget cannot cover the preparation measured last time.
+    if max_wall_time < form.prep_time + POST_RESERVE + MIN_SOLVE:
+        return _fallback(plan, info, "max_time", "Not_Started", 0, 0.0, None, None, t_start)
+    t_prep = time.perf_counter()
     data = prepare(plan, form)
+    form.prep_time = time.perf_counter() - t_prep
     left = deadline - time.perf_counter() - POST_RESERVE
     if left < MIN_SOLVE:
         return _fallback(plan, info, "max_time", "Not_Started", 0, 0.0, None, None, t_start)
@@ -208,24 +215,24 @@ def _fallback(
 
 
 # Data from the analytic plan -------------------------------------------------------------
+@dataclass(frozen=True)
 class Data:
     """Everything request-specific: parameters, warm start and what the output needs."""
 
-    def __init__(self, **kw: Any) -> None:
-        self.__dict__.update(kw)
-
-    p: np.ndarray
-    x0: np.ndarray
-    base: np.ndarray  # (n_ctrl, 9) control points, fixed ones exact
+    p: np.ndarray  # the NLP's parameter vector
+    x0: np.ndarray  # warm start
+    base: np.ndarray  # (n_ctrl, 9) control points, the fixed ones exact
     i0: int  # sample index of the window start
     i1: int  # sample index of the window end
-    sides: tuple[str, str]  # (first leg, second leg)
+    sides: tuple[Side, Side]  # (first leg, second leg)
+    tau: np.ndarray  # s, the window's sample times from its start
+    limits: np.ndarray  # (12,) rad, joint bounds of the NLP (see joint_bounds)
 
 
-def plan_coordinates(plan: Any) -> tuple[np.ndarray, tuple[str, str]]:
+def plan_coordinates(plan: Any) -> tuple[np.ndarray, tuple[Side, Side]]:
     """(9, n_samples) coordinates of the analytic plan: hip, trunk, first and second leg."""
-    first = plan.problem.first_leg
-    sides = (first, other(first))
+    first: Side = plan.problem.first_leg
+    sides: tuple[Side, Side] = (first, other(first))
     pose = plan.pose
     rows = [pose.hip_x, pose.hip_z, np.broadcast_to(pose.trunk, pose.hip_x.shape)]
     for s in sides:
@@ -248,14 +255,12 @@ def prepare(plan: Any, form: Formulation) -> Data:
     for k in range(9):
         for i, A, sl in ((i0, A0, slice(0, n_end)), (i1, A1, slice(grid.n_ctrl - n_end, None))):
             base[sl, k] = np.linalg.solve(A, derivatives(Y[k], i, T)[:n_end])
-    # Fixed foot angles in support: the analytic value there (0: flat).
-    span = grid.support_of_ctrl()
+    # Foot angles whose control points touch a support phase: 0, the foot flat (the
+    # contract's stance foot), so it is exactly flat from touch-down to lift-off.
     for leg in (0, 1):
         k = leg_coords(leg)[2]
         fixed = np.setdiff1d(np.arange(DEGREE, grid.n_ctrl - DEGREE), layout.free[k])
-        for j in fixed:
-            t_mid = np.clip(0.5 * (span[j, 0] + span[j, 1]), 0.0, w.duration)
-            base[j, k] = float(np.interp(t_mid + w.t0, plan.t, Y[k]))
+        base[fixed, k] = 0.0
     # Warm start: least-squares fit of the free control points to the plan's samples.
     Bs = grid.basis(tau)
     ctrl = base.copy()
@@ -292,22 +297,20 @@ def prepare(plan: Any, form: Formulation) -> Data:
     diag = plan.diagnostics
     ref_margin = np.minimum(zref - lo, hi - zref)
     margin = np.minimum(float(diag["min_zmp_margin"]) + ZMP_TIGHTENING, ref_margin - 0.001)
-    err = np.full(
-        te.size,
-        max(float(diag["max_zmp_error"]) - ZMP_TIGHTENING, 0.5 * float(diag["max_zmp_error"])),
-    )
+    err = np.full(te.size, ERR_FACTOR * float(diag["max_zmp_error"]))
     ends = np.zeros(te.size, dtype=bool)
-    ends[:3] = ends[-3:] = True  # pinned by the end conditions: the plan's own values
-    margin = np.where(ends, np.minimum(margin, marg_a - 1e-4), margin)
-    err = np.where(ends, np.maximum(err, err_a + 1e-4), err)
+    ends[0] = ends[-1] = True  # pinned by the end conditions: the plan's own values
+    margin = np.where(ends, np.minimum(margin, marg_a - 1e-6), margin)
+    err = np.where(ends, np.maximum(err, err_a + 1e-6), err)
     b = problem.boundary
     box = (b.x0, b.x1, b.top)
     foothold = np.stack([np.interp(abs_e, plan.t, getattr(plan.final, s).x) for s in sides])
     sep, gap = init_lines(robot, form, q_warm, box)
     delta = np.clip(0.5 * gap, 0.0, CLEARANCE_TIGHTENING)
-    p = form.params.pack(base, q_ref, zref, lo, hi, margin, err, box, delta, foothold)
+    limits = joint_bounds(robot, Y[:, i0 : i1 + 1])
+    p = form.params.pack(base, q_ref, zref, lo, hi, margin, err, box, delta, foothold, limits)
     x0 = layout.pack(ctrl, sep)
-    return Data(p=p, x0=x0, base=base, i0=i0, i1=i1, sides=sides, window=w, tau=tau)
+    return Data(p=p, x0=x0, base=base, i0=i0, i1=i1, sides=sides, tau=tau, limits=limits)
 
 
 def derivatives(y: np.ndarray, i: int, T: float) -> np.ndarray:
@@ -321,6 +324,21 @@ def derivatives(y: np.ndarray, i: int, T: float) -> np.ndarray:
             (y[i + 2] - 2 * y[i + 1] + 2 * y[i - 1] - y[i - 2]) / (2 * T**3),
         ]
     )
+
+
+def joint_bounds(robot: RobotModel, Y: np.ndarray) -> np.ndarray:
+    """(12,) joint bounds: the robot's (the knee's lower one is q_min), widened to the
+    plan's own range Y (9, n) where the analytic plan goes beyond them."""
+    jl = robot.joint_limits
+    out = []
+    for leg in (0, 1):
+        th, sh, ft = (Y[k] for k in leg_coords(leg))
+        for name, v in (("hip", Y[2] - th), ("knee", th - sh), ("ankle", sh - ft)):
+            lo, hi = getattr(jl, name)
+            if name == "knee":
+                lo = max(lo, robot.knee_min)
+            out += [min(lo, float(v.min())), max(hi, float(v.max()))]
+    return np.asarray(out)
 
 
 def _end_maps(grid: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -381,8 +399,11 @@ def resampled_plan(plan: Any, form: Formulation, data: Data, x: np.ndarray) -> A
         # The solution's own feet: a stance ankle is on its foothold at the breakpoints
         # and within STANCE_SLIP between them (re-solving the leg for the exact foothold
         # would put that micrometre wobble into the finite-difference ZMP).
-        x_[sl], z_[sl], pitch[sl] = ax, az, q[leg_coords(leg)[2]]
         sup = f.support[sl]
+        # ... except that a stance sole never goes under the floor: where the slip band
+        # took it below, it is lifted back onto it (by at most STANCE_SLIP).
+        az = np.where(sup, np.maximum(az, f.z[sl]), az)
+        x_[sl], z_[sl], pitch[sl] = ax, az, q[leg_coords(leg)[2]]
         slip = float(np.max(np.hypot(ax - f.x[sl], az - f.z[sl])[sup], initial=0.0))
         if slip > SLIP_LIMIT:
             raise RefinementRejected(f"the {side} stance foot slips {slip * 1000:.2f} mm")
@@ -394,7 +415,7 @@ def resampled_plan(plan: Any, form: Formulation, data: Data, x: np.ndarray) -> A
     from planner.pipeline import verify
 
     diag = verify(problem, motion, new_pose, plan.mb_first, mb, plan.zmp_ref)
-    check_extra(robot, motion, new_pose, sl)
+    check_extra(robot, motion, new_pose, sl, data)
     old = plan.diagnostics
     if diag["max_zmp_error"] > old["max_zmp_error"] + 1e-6:
         raise RefinementRejected(
@@ -410,18 +431,17 @@ def resampled_plan(plan: Any, form: Formulation, data: Data, x: np.ndarray) -> A
     return replace(plan, final=motion, pose=new_pose, mb_final=mb, diagnostics=merged)
 
 
-def check_extra(robot: RobotModel, m: Motion, pose: Any, sl: slice) -> None:
-    """Joint limits and the floor at every sample of the window (verify has the rest)."""
-    jl = robot.joint_limits
+def check_extra(robot: RobotModel, m: Motion, pose: Any, sl: slice, data: Data) -> None:
+    """Joint bounds of the NLP (the robot's limits, or the analytic plan's own range where
+    it exceeds them) and the floor at every sample of the window."""
     tol = 1e-6
-    for side in ("left", "right"):
-        leg = getattr(pose, side)
-        j = joints_from_angles(pose.trunk, leg)
-        for name, v in (("hip", j.hip), ("knee", j.knee), ("ankle", j.ankle)):
-            lo, hi = getattr(jl, name)
-            v = np.asarray(v)[sl]
+    for leg, side in enumerate(data.sides):
+        j = joints_from_angles(pose.trunk, getattr(pose, side))
+        for i, name in enumerate(("hip", "knee", "ankle")):
+            lo, hi = data.limits[6 * leg + 2 * i], data.limits[6 * leg + 2 * i + 1]
+            v = np.asarray(getattr(j, name))[sl]
             if v.min() < lo - tol or v.max() > hi + tol:
-                raise RefinementRejected(f"{side} {name} joint outside its limits")
+                raise RefinementRejected(f"{side} {name} joint beyond the analytic plan's range")
         f = getattr(m, side)
         ax, az, p = (np.asarray(v)[sl] for v in (f.x, f.z, f.pitch))
         for px in (-robot.foot.heel, robot.foot.toe):  # the sole's two corners

@@ -16,7 +16,8 @@ ones; free positions are ignored), the plan's coordinates at the evaluation time
 (9 x n_eval, column-major), then per evaluation time the ZMP reference, support lower
 and upper ends, margin μ and error bound ε, then the safety boundary (x0, x1, top), then
 δ per clearance slot, then the foothold x of each leg at each evaluation time (2 x n_eval,
-column-major; read where the leg bears weight).
+column-major; read where the leg bears weight), then the 12 joint bounds (low, high of hip,
+knee, ankle of the first leg, then of the second).
 """
 
 from __future__ import annotations
@@ -45,8 +46,11 @@ from planner.refine.grid import DEGREE, Grid, GridOptions, Window, grid_for
 from planner.refine.variables import Layout, layout_for, swinging
 from planner.robot import RobotModel
 
-SYMBOLIC = "SX"
-JOINT_LIMITS = True
+# How the ZMP rows get link accelerations: "second_differences" of the spline at t ± T
+# (the plan's own scheme; measured: with "analytic" derivatives the plan's 5 ms ZMP was
+# up to 7 mm off the NLP's at the straddle's support switches), or "analytic".
+ZMP_ACCELERATIONS = "second_differences"
+ZMP_NEAR_DS = 0.0  # s, every sample this close to a double support gets the ZMP rows
 EXPAND = True
 MAX_ITER = 300  # Ipopt iterations: a safety net, the wall-time limit is the real budget
 MAX_WALL_TIME = 60.0  # s, absolute cap; a request's own budget is the callback's deadline
@@ -77,7 +81,7 @@ class ParamLayout:
 
     def sizes(self) -> list[int]:
         e = self.n_eval
-        return [self.n_ctrl * 9, 9 * e, e, e, e, e, e, 3, self.n_slots, 2 * e]
+        return [self.n_ctrl * 9, 9 * e, e, e, e, e, e, 3, self.n_slots, 2 * e, 12]
 
     @property
     def n(self) -> int:
@@ -95,6 +99,7 @@ class ParamLayout:
         box: tuple[float, float, float],
         delta: np.ndarray,
         foothold: np.ndarray,
+        joint_limits: np.ndarray,
     ) -> np.ndarray:
         parts = [
             np.asarray(base, float).reshape(-1, order="F"),
@@ -107,6 +112,7 @@ class ParamLayout:
             np.asarray(box, float),
             delta,
             np.asarray(foothold, float).reshape(-1, order="F"),
+            joint_limits,
         ]
         out = np.concatenate([np.asarray(p, float).reshape(-1) for p in parts])
         assert out.size == self.n
@@ -136,6 +142,7 @@ class BestIterate(ca.Callback):
         self.iterations = 0
         self.deadline = deadline  # time.perf_counter() value; past it Ipopt is stopped
         self.timed_out = False
+        self.last: float | None = None  # time of the previous callback
 
     def get_n_in(self) -> int:
         return ca.nlpsol_n_out()
@@ -159,7 +166,7 @@ class BestIterate(ca.Callback):
             return ca.Sparsity.dense(self.ng)
         return ca.Sparsity(0, 0)
 
-    def eval(self, arg: list) -> list:
+    def eval(self, arg: Any) -> Any:
         self.iterations += 1
         g = np.asarray(arg[2]).reshape(-1)
         viol = float(np.max(np.maximum(np.maximum(self.lbg - g, g - self.ubg), 0.0), initial=0))
@@ -167,7 +174,12 @@ class BestIterate(ca.Callback):
         if key < self.best_key:
             self.best_key = key
             self.best_x = np.asarray(arg[0]).reshape(-1).copy()
-        if time.perf_counter() > self.deadline:
+        now = time.perf_counter()
+        # Stop when the next iteration, as long as the last one, would end past the
+        # deadline: the budget is then kept instead of overrun by one iteration.
+        step = now - self.last if self.last is not None else 0.0
+        self.last = now
+        if now + step > self.deadline:
             self.timed_out = True
             return [1]  # non-zero: Ipopt stops (User_Requested_Stop)
         return [0]
@@ -192,7 +204,7 @@ class Formulation:
     row_names: list  # (group, count) in row order
     build_time: float  # s
     lock: threading.Lock = field(default_factory=threading.Lock)
-    last_duals: tuple[np.ndarray, np.ndarray] | None = None
+    prep_time: float = 0.0  # s, the last request's data preparation (budget estimate)
 
     @property
     def n_g(self) -> int:
@@ -201,23 +213,25 @@ class Formulation:
     def violations(self, g: np.ndarray) -> dict[str, float]:
         """Largest violation per row group (m or rad) of constraint values g."""
         v = np.maximum(np.maximum(self.lbg - g, g - self.ubg), 0.0)
-        out, k = {}, 0
+        out: dict[str, float] = {}
+        k = 0
         for name, n in self.row_names:
             out[name] = max(out.get(name, 0.0), float(v[k : k + n].max(initial=0.0)))
             k += n
         return out
 
 
-def build(robot: RobotModel, window: Window, opts: GridOptions) -> Formulation:
+def build(
+    robot: RobotModel, window: Window, opts: GridOptions, sample_time: float | None
+) -> Formulation:
     t_start = time.perf_counter()
-    grid = grid_for(window)
+    grid = grid_for(window, sample_time, ZMP_NEAR_DS)
     layout = layout_for(window, grid)
     e = grid.eval_t
     pl = ParamLayout(grid.n_ctrl, e.size, len(layout.slots))
-    sym = ca.MX if SYMBOLIC == "MX" else ca.SX
-    X = sym.sym("x", layout.n_x)
-    P = sym.sym("p", pl.n)
-    base, q_ref, zref, lo, hi, margin, err, box, delta, foothold = pl.split(P)
+    X = ca.SX.sym("x", layout.n_x)
+    P = ca.SX.sym("p", pl.n)
+    base, q_ref, zref, lo, hi, margin, err, box, delta, foothold, limits = pl.split(P)
     base = ca.reshape(base, grid.n_ctrl, 9)
     q_ref = ca.reshape(q_ref, 9, e.size)
     # Control points: fixed ones from the parameters, free ones scattered from X.
@@ -234,21 +248,26 @@ def build(robot: RobotModel, window: Window, opts: GridOptions) -> Formulation:
     )
     C = base * ca.DM(fixed) + ca.reshape(ca.mtimes(ca.DM(S), X[: layout.n_motion]), grid.n_ctrl, 9)
     Q = [ca.mtimes(ca.DM(_sparse(grid.basis(e, d))), C).T for d in range(3)]
+    if sample_time is not None:  # second differences: q at t − T and t + T instead
+        Q[1:] = [
+            ca.mtimes(ca.DM(_sparse(grid.basis(e + dt, 0, extrapolate=True))), C).T
+            for dt in (-sample_time, sample_time)
+        ]
+    rows = Rows([], [], [])
     mids = 0.5 * (grid.breaks[1:] + grid.breaks[:-1])
     jerk = ca.mtimes(ca.DM(_sparse(grid.basis(mids, 3))), C)  # at interval midpoints
-    node = node_function(robot)
+    node = node_function(robot, sample_time)
     outs = node.map(e.size)(*Q)
     out = dict(zip(node.name_out(), outs, strict=True))
     data = NodeData(lo, hi, margin, zref, err, box, delta, ca.reshape(foothold, 2, e.size))
-    rows = Rows([], [], [])
-    swing_mask = np.stack([swinging(window, leg, e) for leg in (0, 1)])
-    on_break = np.isin(np.arange(e.size), np.searchsorted(e, grid.breaks))
+    prim = grid.primary
+    swing_mask = np.stack([prim & swinging(window, leg, e) for leg in (0, 1)])
+    on_break = np.isin(e, grid.breaks)
     stance_mask = np.stack([on_break & ~swinging(window, leg, e) for leg in (0, 1)])
-    slip_mask = np.stack([~on_break & ~swinging(window, leg, e) for leg in (0, 1)])
+    slip_mask = np.stack([prim & ~on_break & ~swinging(window, leg, e) for leg in (0, 1)])
     node_rows(robot, out, data, swing_mask, stance_mask, slip_mask, floor_margins(window, e), rows)
-    if JOINT_LIMITS:
-        joint_rows(robot, C, np.arange(DEGREE, grid.n_ctrl - DEGREE), rows)
-    sep = ca.reshape(X[layout.n_motion :], 3, len(layout.slots)).T
+    joint_rows(robot, C, np.arange(DEGREE, grid.n_ctrl - DEGREE), limits, rows)
+    sep = ca.reshape(X[layout.sep_slice], 3, len(layout.slots)).T
     clearance_rows(robot, out, layout.slots, sep, data, rows)
     g = ca.vertcat(*rows.g)
     lbg, ubg = np.concatenate(rows.lb), np.concatenate(rows.ub)
@@ -256,13 +275,11 @@ def build(robot: RobotModel, window: Window, opts: GridOptions) -> Formulation:
     f = costs.cost(Q[0], q_ref, out["num"].T, out["den"].T, zref, jerk, h)
     lbx = np.full(layout.n_x, -np.inf)
     ubx = np.full(layout.n_x, np.inf)
-    lbx[layout.n_motion :] = np.tile([-1.0, -1.0, -np.inf], len(layout.slots))
-    ubx[layout.n_motion :] = np.tile([1.0, 1.0, np.inf], len(layout.slots))
+    lbx[layout.sep_slice] = np.tile([-1.0, 0.0, -np.inf], len(layout.slots))
+    ubx[layout.sep_slice] = np.tile([1.0, 1.0, np.inf], len(layout.slots))
     best = BestIterate(layout.n_x, lbg.size, lbg, ubg)
     opts_ = dict(IPOPT_OPTIONS)
     opts_["iteration_callback"] = best
-    if SYMBOLIC == "MX":
-        opts_["expand"] = EXPAND
     solver = ca.nlpsol("refine", "ipopt", {"x": X, "p": P, "f": f, "g": g}, opts_)
     return Formulation(
         robot,
@@ -304,14 +321,15 @@ _CACHE_LOCK = threading.Lock()
 
 
 def formulation_for(
-    robot: RobotModel, window: Window, opts: GridOptions
+    robot: RobotModel, window: Window, opts: GridOptions, sample_time: float
 ) -> tuple[Formulation, bool]:
     """The cached formulation for this structure; True when it was built by this call."""
-    key = (robot, window.structure(), opts)
+    T = sample_time if ZMP_ACCELERATIONS == "second_differences" else None
+    key = (robot, window.structure(), opts, T)
     with _CACHE_LOCK:
         f = _CACHE.get(key)
         if f is not None:
             return f, False
-        f = build(robot, window, opts)
+        f = build(robot, window, opts, T)
         _CACHE[key] = f
         return f, True

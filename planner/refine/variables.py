@@ -84,6 +84,10 @@ class Layout:
     def n_x(self) -> int:
         return self.n_motion + 3 * len(self.slots)
 
+    @property
+    def sep_slice(self) -> slice:
+        return slice(self.n_motion, self.n_motion + 3 * len(self.slots))
+
     def offsets(self) -> list[int]:
         """Start of each coordinate's free block."""
         out, k = [], 0
@@ -95,14 +99,15 @@ class Layout:
     def pack(self, ctrl: np.ndarray, sep: np.ndarray) -> np.ndarray:
         """Decision vector from full control points (n_ctrl, 9) and lines (n_slots, 3)."""
         parts = [ctrl[f, k] for k, f in enumerate(self.free)]
-        return np.concatenate([*parts, np.asarray(sep, dtype=float).reshape(-1)])
+        parts.append(np.asarray(sep, dtype=float).reshape(-1))
+        return np.concatenate(parts)
 
     def unpack(self, x: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Full control points (fixed ones from ``base``) and the lines from a vector."""
         ctrl = np.array(base, dtype=float, copy=True)
         for k, (f, o) in enumerate(zip(self.free, self.offsets(), strict=True)):
             ctrl[f, k] = x[o : o + len(f)]
-        return ctrl, np.asarray(x[self.n_motion :]).reshape(-1, 3)
+        return ctrl, np.asarray(x[self.sep_slice]).reshape(-1, 3)
 
 
 def layout_for(window: Window, grid: Grid) -> Layout:
@@ -120,7 +125,11 @@ def layout_for(window: Window, grid: Grid) -> Layout:
 
 
 def clearance_slots(window: Window, grid: Grid) -> tuple[Slot, ...]:
-    """Every evaluation time: both shanks, and the foot of a swinging leg.
+    """Both shanks, and the foot of a swinging leg: at every evaluation time of the two
+    crossing steps and the double supports, at the breakpoints only in the step before
+    and the step after (the legs are 3 cm or more from the boundary there but for the
+    foot landing next to it or lifting off beside it, where the graded breakpoints are
+    10 to 30 ms apart).
 
     Left out, by measurement on every feasible obstacle of the test grid: the thighs (at
     least 12 cm from the boundary in all of them: the knee is the lowest thigh point and
@@ -128,7 +137,13 @@ def clearance_slots(window: Window, grid: Grid) -> tuple[Slot, ...]:
     clearance is fixed by the footholds). Both are still checked at every 5 ms sample
     by the plan's verification; a refined motion that failed it would not be returned."""
     out = []
+    on_break = np.isin(grid.eval_t, grid.breaks)
+    outer = [p for i, p in enumerate(window.phases) if i in (0, len(window.phases) - 1)]
     for e, t in enumerate(grid.eval_t):
+        if not grid.primary[e]:
+            continue
+        if not on_break[e] and any(p.start < t < p.end for p in outer):
+            continue
         for leg in (0, 1):
             out.append(Slot(e, leg, 1))
             if swinging(window, leg, np.asarray(t)):

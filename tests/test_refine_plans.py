@@ -1,0 +1,162 @@
+"""planner.refine on real plans: the client always gets a valid plan — a refined one that
+keeps every plan property at every 5 ms sample and is no worse than the analytic plan in
+ZMP error and margin, or the analytic plan itself with the reason — and the time budget
+is honoured.
+
+Cases: the paper's (0.20 m high, 0.05 m wide, 3 cm margins, 1.0 m ahead) and a small grid
+of other feasible obstacles. One solver is built per test process (the first refinement)
+and reused, as in a service worker.
+
+Known limitation (see the README): on the current analytic chain, whose ZMP error is 3 to
+4 mm, the refined motion's 5 ms ZMP error is 7 to 8 mm, so the driver returns the
+analytic plan (status "failed", with the reason); ``check_outcome`` then checks that
+fallback. The properties of a refined plan are checked whenever one is returned.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+import planner
+from planner.errors import Problem
+from planner.kinematics import frame_point, joints_from_angles
+from planner.multibody import second_derivative
+from planner.pipeline import support_interval, verify
+from planner.refine import refine_plan, warmup
+from planner.refine.driver import FLOOR_TOLERANCE, GRID, SLIP_LIMIT
+from planner.refine.grid import window_for
+
+GRID_CASES = [(0.12, 0.05), (0.18, 0.02)]
+
+
+def analytic(height: float, width: float):
+    try:
+        return planner.plan({"obstacle": {"height": height, "width": width, "distance": 1.0}})
+    except Problem as exc:  # the analytic chain's own coverage is tested elsewhere
+        pytest.skip(f"analytic planner refuses {height} x {width}: {exc.detail}")
+
+
+@pytest.fixture(scope="module")
+def refined_paper(paper_plan):
+    return refine_plan(paper_plan, 60.0)
+
+
+def window_slice(plan) -> slice:
+    w = window_for(plan.gait, GRID)
+    T = plan.problem.sample_time
+    return slice(round(w.t0 / T), round(w.t1 / T) + 1)
+
+
+def check_outcome(plan, refined) -> None:
+    """A complete refinement record, and either a refined plan with every property or the
+    analytic plan unchanged."""
+    r = refined.refinement
+    for key in ("status", "iterations", "solve_time", "build_time", "objective", "before"):
+        assert key in r
+    assert r["status"] in ("solved", "max_time", "infeasible", "failed")
+    assert r["before"]["max_zmp_error"] == plan.diagnostics["max_zmp_error"]
+    if r["status"] == "solved":
+        check_properties(plan, refined)
+    else:
+        assert r["returned"] == "analytic plan"
+        assert refined.final is plan.final and refined.diagnostics == plan.diagnostics
+        assert r["after"] == r["before"]
+        if r["status"] == "failed":
+            assert r.get("reason") or r["ipopt_status"] != "Solve_Succeeded"
+    assert refined.document()["refinement"]["status"] == r["status"]
+
+
+def check_properties(plan, refined) -> None:
+    """Every property of the plan, recomputed at every sample of the refined motion."""
+    r = refined.refinement
+    assert r["status"] == "solved", r
+    assert r["constraint_violation"] <= 1e-6
+    robot, m, pose = refined.problem.robot, refined.final, refined.pose
+    # The analytic plan's own checks (clearance at every sample, knees, ZMP in support).
+    diag = verify(refined.problem, m, pose, refined.mb_first, refined.mb_final, refined.zmp_ref)
+    for k in ("min_clearance", "min_zmp_margin", "max_zmp_error", "min_knee_angle"):
+        assert refined.diagnostics[k] == diag[k]
+    # No worse than the analytic plan.
+    assert diag["max_zmp_error"] <= plan.diagnostics["max_zmp_error"]
+    assert diag["min_zmp_margin"] >= plan.diagnostics["min_zmp_margin"]
+    lo, hi = support_interval(robot, m)
+    assert np.all(m.left.support | m.right.support)
+    assert np.all((refined.mb_final.zmp >= lo) & (refined.mb_final.zmp <= hi))
+    jl = robot.joint_limits
+    for side in ("left", "right"):
+        leg, f, f0 = getattr(pose, side), getattr(m, side), getattr(plan.final, side)
+        knee = leg.thigh - leg.shank
+        assert knee.min() >= robot.knee_min - 1e-9
+        j = joints_from_angles(pose.trunk, leg)
+        for name in ("hip", "knee", "ankle"):
+            v = np.asarray(getattr(j, name))
+            lim = getattr(jl, name)
+            assert v.min() >= lim[0] - 1e-9 and v.max() <= lim[1] + 1e-9, (side, name)
+        for px in (-robot.foot.heel, robot.foot.toe):  # sole corners above the floor
+            _, z = frame_point(f.x, f.z, f.pitch, px, -robot.ankle_height)
+            assert z.min() >= -FLOOR_TOLERANCE
+        # Support phases unchanged, stance feet flat and on their footholds.
+        np.testing.assert_array_equal(f.support, f0.support)
+        sup = f.support
+        assert np.abs(f.pitch[sup]).max() <= 1e-6
+        slip = np.hypot(f.x[sup] - f0.x[sup], f.z[sup] - f0.z[sup])
+        assert slip.max() <= SLIP_LIMIT
+    # Outside the window the analytic motion is kept; at its ends the motion is smooth.
+    sl = window_slice(plan)
+    T = plan.problem.sample_time
+    for name in ("hip_x", "hip_z"):
+        a, b = getattr(plan.final, name), getattr(m, name)
+        np.testing.assert_array_equal(a[: sl.start], b[: sl.start])
+        np.testing.assert_array_equal(a[sl.stop :], b[sl.stop :])
+        acc_a, acc_b = second_derivative(a, T), second_derivative(b, T)
+        for i in (sl.start, sl.stop - 1):
+            assert abs(acc_b[i] - acc_a[i]) < 0.05  # m/s², position to jerk matched
+    # The document carries the refined motion and the refinement record.
+    doc = refined.document()
+    assert doc["refinement"]["status"] == "solved"
+    assert len(doc["trajectory"]["zmp"]) == len(doc["trajectory"]["t"])
+    for key in ("iterations", "solve_time", "build_time", "objective", "before", "after"):
+        assert key in doc["refinement"]
+
+
+def test_paper_case_refined(paper_plan, refined_paper):
+    check_outcome(paper_plan, refined_paper)
+    # The input plan is not changed (refine_plan is pure).
+    assert paper_plan.refinement == {"status": "not_requested"}
+
+
+@pytest.mark.parametrize(("height", "width"), GRID_CASES)
+def test_grid_case_refined(height, width, refined_paper):
+    plan = analytic(height, width)
+    check_outcome(plan, refine_plan(plan, 20.0))
+
+
+def test_solver_is_built_once(paper_plan, refined_paper):
+    assert warmup(paper_plan.problem.robot) == 0.0  # already built by the first refinement
+    again = refine_plan(paper_plan, 60.0)
+    assert again.refinement["build_time"] == 0.0
+    assert again.refinement["status"] == refined_paper.refinement["status"]
+
+
+def test_tiny_budget_returns_the_analytic_plan(paper_plan, refined_paper):
+    t0 = time.perf_counter()
+    out = refine_plan(paper_plan, 0.05)
+    elapsed = time.perf_counter() - t0
+    assert out.refinement["status"] == "max_time"
+    assert out.refinement["returned"] == "analytic plan"
+    assert out.final is paper_plan.final and out.diagnostics == paper_plan.diagnostics
+    assert elapsed <= 0.05 * 1.1
+
+
+def test_budget_honoured_while_solving(paper_plan, refined_paper):
+    """A budget well below a full solve stops Ipopt (iteration callback) in time."""
+    budget = 0.5 * refined_paper.refinement["total_time"]
+    t0 = time.perf_counter()
+    out = refine_plan(paper_plan, budget)
+    elapsed = time.perf_counter() - t0
+    assert out.refinement["status"] == "max_time"
+    assert out.final is paper_plan.final
+    assert elapsed <= budget * 1.1
