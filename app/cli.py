@@ -3,6 +3,7 @@
     stepover serve [--host H] [--port P] [--workers N]
     stepover plan REQUEST.json|- [--format json|csv] [--no-timings]
     stepover feasibility REQUEST.json|-
+    stepover plot REQUEST.json|- -o plan.png|plan.svg
 
 ``plan`` and ``feasibility`` take the same request as the API and print the same document;
 for bad input they exit with status 2 and print the API's problem document on stderr. The
@@ -114,7 +115,32 @@ def parser() -> argparse.ArgumentParser:
     feas = sub.add_parser("feasibility", help="print whether the obstacle can be stepped over")
     feas.add_argument("request", help="request JSON file, or - for stdin")
     feas.set_defaults(run=lambda a: _compute(a, "feasibility"))
+
+    plot = sub.add_parser("plot", help="draw a plan: legs over the obstacle, ZMP and CoG")
+    plot.add_argument("request", help="request JSON file, or - for stdin")
+    plot.add_argument("-o", "--output", required=True, help="picture file (.png or .svg)")
+    plot.set_defaults(run=_plot)
     return p
+
+
+def _plot(args: argparse.Namespace) -> int:
+    import planner
+    from planner.errors import Problem
+    from planner.figures import render
+
+    try:
+        body = _read(args.request, sys.stdin.buffer)
+        doc = planner.plan(body).document()
+    except OSError as exc:
+        print(f"stepover: cannot read {args.request}: {exc.strerror}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Problem as p:
+        sys.stderr.buffer.write(planner.dumps(p.document()) + b"\n")
+        return EXIT_BAD_INPUT
+    fmt = "svg" if args.output.lower().endswith(".svg") else "png"
+    with open(args.output, "wb") as f:
+        f.write(render(doc, fmt))
+    return EXIT_OK
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -269,12 +269,14 @@ def _infeasible(
             "smaller vertical margin is needed",
         )
     if not np.any(reachable):
+        span = 2.0 * math.sqrt(max(d_max**2 - (hip_need - za) ** 2, 0.0))
         return _no(
             problem,
-            f"obstacle too wide for the leg length: straddling it with its margins needs at "
-            f"least {l_min:.3f} m between the ankles, more than the legs reach with the knees "
-            f"bent at least {q:.0f} deg and the hip above {hip_need:.3f} m; a narrower obstacle "
-            "or smaller horizontal margins are needed",
+            f"obstacle too large for the leg length: straddling it with its margins needs at "
+            f"least {l_min:.3f} m between the ankles, but with the hip above {hip_need:.3f} m "
+            f"(5 cm over the {b.top:.3f} m high safety boundary) and the knees bent at least "
+            f"{q:.0f} deg the legs span at most {span:.3f} m; a lower or narrower obstacle, or "
+            "smaller margins, are needed",
         )
     return _no(
         problem,

@@ -173,3 +173,26 @@ def test_dockerfile_cmd_starts_the_service() -> None:
         check = [sys.executable, *d["healthcheck"][1:]]
         check[-1] = check[-1].replace("8000", str(port))
         assert subprocess.run(check, timeout=30, env={**os.environ, **d["env"]}).returncode == 0
+
+
+def test_plot_draws_a_plan_and_refuses_bad_input(tmp_path) -> None:
+    """`stepover plot` writes a PNG (or SVG by extension); an infeasible obstacle gives exit
+    status 2 and the problem document on stderr, and writes nothing."""
+    import subprocess
+    import sys
+
+    req = tmp_path / "req.json"
+    req.write_text('{"obstacle": {"height": 0.02, "width": 0.05, "distance": 1.0}}')
+    out = tmp_path / "plan.png"
+    cmd = [sys.executable, "-m", "app.cli", "plot", str(req), "-o", str(out)]
+    r = subprocess.run(cmd, capture_output=True, timeout=300, check=False)
+    assert r.returncode == 0, r.stderr
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"obstacle": {"height": 0.6, "width": 0.05, "distance": 1.0}}')
+    out2 = tmp_path / "no.svg"
+    cmd = [sys.executable, "-m", "app.cli", "plot", str(bad), "-o", str(out2)]
+    r = subprocess.run(cmd, capture_output=True, timeout=300, check=False)
+    assert r.returncode == 2
+    assert b"obstacle-infeasible" in r.stderr
+    assert not out2.exists()
