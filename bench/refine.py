@@ -1,9 +1,10 @@
 """Benchmark of the step-over refinement (planner.refine); not a test.
 
-For the paper's case (0.20 m high, 0.05 m wide, 3 cm margins, 1.0 m ahead) and two larger
-obstacles: the analytic plan's time, the solver build time (first refinement in the
-process), the solve times of later refinements (median of ``--repeat``), Ipopt's
-iterations and status, the ratio solve / analytic plan time, and the before/after margins.
+For the paper's case (0.20 m high, 0.05 m wide, 3 cm margins, 1.0 m ahead), two larger
+obstacles and two smaller ones: the analytic plan's time, the solver build time (first
+refinement in the process), the solve times of later refinements (median of
+``--repeat``), Ipopt's iterations and status, the ratio solve / analytic plan time, and
+the before/after margins.
 The last line is ``solve_median_s: X`` for the paper's case.
 
 Usage: python bench/refine.py [--repeat N] [--budget S]
@@ -19,10 +20,14 @@ import planner
 from planner.errors import Problem
 from planner.refine import refine_plan
 
+# The paper's case, two larger obstacles (refused by the analytic planner at the time of
+# writing: the trailing leg cannot reach), and two smaller ones that it accepts.
 CASES = {
     "paper": (0.20, 0.05),
     "higher": (0.22, 0.05),
     "wider": (0.20, 0.08),
+    "lower": (0.15, 0.05),
+    "narrow": (0.18, 0.02),
 }
 
 

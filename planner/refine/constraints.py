@@ -57,7 +57,7 @@ CLEARANCE_TIGHTENING = 0.006  # m, δ: clearance at nodes, 5 ms samples keep > 0
 # there as well would over-determine the hip (2n + 1 conditions per angle on n + 4 control
 # points); with none, the optimiser used the slip between breakpoints (0.5 mm) to shape the
 # ZMP (measured). The output keeps the solution's feet, so this bounds the real slip.
-STANCE_SLIP = 1e-4
+STANCE_SLIP = 2e-5
 
 ZMP_TIGHTENING = 0.002
 # m: swing sole corners this high at the nodes (a corner skimming the floor dipped 1 mm

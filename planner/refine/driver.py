@@ -55,7 +55,11 @@ SLIP_LIMIT = 2e-4  # m, largest stance-foot slip accepted at a 5 ms sample
 # m: a sole corner may be this far below the floor at a 5 ms sample: the stance slip band
 # (constraints.STANCE_SLIP) plus what a swing corner skimming the floor dips between nodes.
 FLOOR_TOLERANCE = 2e-4
-ERR_FACTOR = 1.0
+# ε at the nodes, as a fraction of the analytic plan's largest ZMP error: what the stance
+# feet's micrometre lift and the samples between nodes add must fit in the rest
+# (measured on the paper's case: 1.0 gave 5.0 mm at 5 ms for 4.1 mm, 0.7 gave 3.6 mm).
+ERR_FACTOR = 0.7
+LIFT_RAMP = 0.1  # s, see floor_lift
 MIN_SOLVE = 0.02  # s, no solve is started with less time than this left
 DIRECTIONS = 72  # candidate normals when initialising the separating lines
 
@@ -296,7 +300,11 @@ def prepare(plan: Any, form: Formulation) -> Data:
     )
     diag = plan.diagnostics
     ref_margin = np.minimum(zref - lo, hi - zref)
-    margin = np.minimum(float(diag["min_zmp_margin"]) + ZMP_TIGHTENING, ref_margin - 0.001)
+    # μ: the analytic plan's smallest margin plus the tightening, but never more than the
+    # reference's own margin less 1 mm (asking for the plan's margin + 0.1 mm where the
+    # reference has 0.2 mm more made the NLP infeasible, measured).
+    m_a = float(diag["min_zmp_margin"])
+    margin = np.minimum(m_a + ZMP_TIGHTENING, ref_margin - 0.001)
     err = np.full(te.size, ERR_FACTOR * float(diag["max_zmp_error"]))
     ends = np.zeros(te.size, dtype=bool)
     ends[0] = ends[-1] = True  # pinned by the end conditions: the plan's own values
@@ -401,8 +409,10 @@ def resampled_plan(plan: Any, form: Formulation, data: Data, x: np.ndarray) -> A
         # would put that micrometre wobble into the finite-difference ZMP).
         sup = f.support[sl]
         # ... except that a stance sole never goes under the floor: where the slip band
-        # took it below, it is lifted back onto it (by at most STANCE_SLIP).
-        az = np.where(sup, np.maximum(az, f.z[sl]), az)
+        # took it below, the whole leg's ankle is lifted by a smooth ramp (0 at the
+        # window's ends, at most STANCE_SLIP): clipping sample by sample put that
+        # micrometre kink into the finite-difference ZMP (1 to 4 mm, measured).
+        az = az + floor_lift(data.tau, az - f.z[sl], sup)
         x_[sl], z_[sl], pitch[sl] = ax, az, q[leg_coords(leg)[2]]
         slip = float(np.max(np.hypot(ax - f.x[sl], az - f.z[sl])[sup], initial=0.0))
         if slip > SLIP_LIMIT:
@@ -429,6 +439,16 @@ def resampled_plan(plan: Any, form: Formulation, data: Data, x: np.ndarray) -> A
         )
     merged = {**old, **diag, "max_stance_slip": round(max_slip, 7)}
     return replace(plan, final=motion, pose=new_pose, mb_final=mb, diagnostics=merged)
+
+
+def floor_lift(tau: np.ndarray, height: np.ndarray, support: np.ndarray) -> np.ndarray:
+    """Smallest D · ramp(t) ≥ the dips under the floor (−height where in support), with
+    ramp a smoothstep from 0 at the window's ends to 1 after LIFT_RAMP."""
+    r = np.clip(np.minimum(tau, tau[-1] - tau) / LIFT_RAMP, 0.0, 1.0)
+    ramp = r * r * (3 - 2 * r)
+    dip = np.where(support, np.maximum(-height, 0.0), 0.0)
+    need = np.where(ramp > 0, dip / np.maximum(ramp, 1e-12), 0.0)
+    return float(need.max(initial=0.0)) * ramp
 
 
 def check_extra(robot: RobotModel, m: Motion, pose: Any, sl: slice, data: Data) -> None:

@@ -50,7 +50,9 @@ from planner.robot import RobotModel
 # (the plan's own scheme; measured: with "analytic" derivatives the plan's 5 ms ZMP was
 # up to 7 mm off the NLP's at the straddle's support switches), or "analytic".
 ZMP_ACCELERATIONS = "second_differences"
-ZMP_NEAR_DS = 0.0  # s, every sample this close to a double support gets the ZMP rows
+# s: every sample this close to a double support gets the ZMP rows too (the ZMP moves
+# fastest there; with 0.05 s the largest 5 ms error sat 0.1 s from the straddle, measured)
+ZMP_NEAR_DS = 0.15
 EXPAND = True
 MAX_ITER = 300  # Ipopt iterations: a safety net, the wall-time limit is the real budget
 MAX_WALL_TIME = 60.0  # s, absolute cap; a request's own budget is the callback's deadline
