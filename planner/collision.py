@@ -131,12 +131,6 @@ def leg_segments(robot: RobotModel, hip_x, hip_z, leg: LegAngles) -> LegSegments
     )
 
 
-def leg_hits(robot: RobotModel, hip_x, hip_z, leg: LegAngles, b: Boundary) -> np.ndarray:
-    """True per sample where any segment of the leg outline meets the boundary."""
-    s = leg_segments(robot, hip_x, hip_z, leg)
-    return np.asarray(segments_hit_box(s.p, s.q, b).any(axis=-1))
-
-
 def point_box_distance(p: np.ndarray, x0: float, x1: float, top: float) -> np.ndarray:
     """Distance from points [..., 2] to the box [x0, x1] x [0, top] (0 inside)."""
     dx = np.maximum(np.maximum(x0 - p[..., 0], p[..., 0] - x1), 0.0)

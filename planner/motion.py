@@ -14,7 +14,6 @@ constant offset removes the standing bias the second loop would otherwise start 
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -46,9 +45,6 @@ class Motion:
 
     def foot(self, side: Side) -> FootTrack:
         return self.left if side == "left" else self.right
-
-    def with_foot(self, side: Side, track: FootTrack) -> Motion:
-        return replace(self, left=track) if side == "left" else replace(self, right=track)
 
 
 def legs(robot: RobotModel, m: Motion) -> Pose:
@@ -111,30 +107,22 @@ class TwoLoops:
     cog_preview: np.ndarray  # m, loop-1 cart-table CoG x
 
 
-# The foot planner between the loops: given a motion with a new hip, return the motion
-# with its (re)planned ankle tracks and hip height (paper Fig. 8, blocks B2-B3).
-FootPlanner = Callable[[Motion], Motion]
-
-
 def two_loops(
     robot: RobotModel,
     gains: PreviewGains,
     zmp_ref: np.ndarray,
     base: Motion,
-    plan_feet: FootPlanner | None = None,
 ) -> TwoLoops:
-    """Loop 1, foot planning, multibody ZMP, loop 2, foot planning again (Fig. 2/8)."""
+    """Loop 1, multibody ZMP, loop 2 (Fig. 2), for feet fixed in advance (ordinary
+    walking; the step-over chain with its foot planner between the loops is
+    planner.pipeline)."""
     T = gains.T
     c0 = standing_cog_offset(robot)
     cog1 = preview(gains, zmp_ref).x
     m1 = replace(base, hip_x=cog1 - c0)
-    if plan_feet is not None:
-        m1 = plan_feet(m1)
     mb1 = multibody(robot, legs(robot, m1), T)
     dx = second_loop(gains, zmp_ref, mb1.zmp)
     m2 = replace(m1, hip_x=m1.hip_x + dx)
-    if plan_feet is not None:
-        m2 = plan_feet(m2)
     pose2 = legs(robot, m2)
     mb2 = multibody(robot, pose2, T)
     return TwoLoops(m1, m2, mb1, mb2, pose2, cog1)

@@ -45,7 +45,6 @@ from planner.swing import (
     violations,
 )
 
-CHECK_TOL = 1e-9  # m
 # Joint ranges a plan must keep (the hip's is reported in diagnostics.joint_limit_excess
 # but not yet enforced: the trailing leg can need more extension than HRP-2's 42 deg).
 ENFORCED_JOINTS = ("knee", "ankle")

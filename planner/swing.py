@@ -54,7 +54,6 @@ Role = Literal["leading", "trailing"]
 PITCHES = np.radians([-30.0, -15.0, 0.0, 15.0])  # rad, candidate foot angles at P1/P2
 POINT_MARGIN = 0.015  # m, P1/P2 distance from the safety boundary
 FLOOR_CLEARANCE = 0.01  # m, lowest foot point above the floor at P1/P2
-LAND_SHORT = 0.0  # m, leading P2 short of the landing ankle x
 # (t1, t2) as fractions of the swing, tried in order (chord-length retimings are
 # inserted as they are found) until the base polynomials are clean.
 TIMINGS = (
@@ -310,9 +309,8 @@ def _search(
         ok &= (f_lo >= b.x1 + POINT_MARGIN) | ((f_lo > b.x1) & (f_bottom >= b.top + POINT_MARGIN))
     if role == "leading":
         ok &= f_bottom >= b.top + apex
-        # P2 a little short of the landing: the foot then comes down moving forward,
-        # rather than overshooting the landing and coming back (7th-order ringing).
-        tx = b.x0 - robot.foot.toe - POINT_MARGIN if which == 1 else x_land - LAND_SHORT
+        # P2 right above the landing: the foot then comes straight down.
+        tx = b.x0 - robot.foot.toe - POINT_MARGIN if which == 1 else x_land
         cost = np.hypot(AX - tx, AZ - (b.top + apex + za))
     elif which == 1:
         kx = hx + robot.thigh_length * np.sin(leg.thigh)
