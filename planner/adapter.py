@@ -189,7 +189,6 @@ def adapt(
             sl = slice(start, n1)
             az = Z[sl] + lift[sl]
             leg = leg_ik(robot, hip_x[sl], hip_z[sl], X[sl], az, pitch[sl], clip=True)
-            seg = leg_segments(robot, hip_x[sl], hip_z[sl], leg)
             dist = np.hypot(X[sl] - hip_x[sl], az - hip_z[sl])
             # Out of reach (knee straighter than q_min) or folded past the knee limit:
             # both are distances from the hip, fixed by moving the ankle along that line.

@@ -19,12 +19,13 @@ superset of the paper's front-l1..l4 / rear-l5..l7 pairs.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
-from planner.kinematics import LegAngles, frame_point, leg_fk
+from planner.kinematics import LegAngles, leg_fk
 from planner.problem import Boundary
-from planner.robot import RobotModel
+from planner.robot import Outlines, RobotModel
 
 
 def oriented_area(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -71,13 +72,42 @@ def _inside(p: np.ndarray, b: Boundary) -> np.ndarray:
 
 
 def segments_hit_box(p: np.ndarray, q: np.ndarray, b: Boundary) -> np.ndarray:
-    """True where segment (p, q) [..., 2] crosses or lies in the boundary box."""
-    o = box_corners(b)
-    hit = _inside(p, b) | _inside(q, b)
-    # o1-o2, o2-o3, o3-o4: the floor edge is left out, a leg cannot enter from below, and
-    # a sole lying on the floor is collinear with it, which eq. 3 reports as a contact.
-    for i in range(3):
-        hit |= segments_intersect(p, q, o[i], o[i + 1])
+    """True where segment (p, q) [..., 2] crosses or lies in the boundary box.
+
+    Eq. 3 against o1-o2, o2-o3, o3-o4 (the floor edge is left out: a leg cannot enter
+    from below, and a sole lying on the floor is collinear with it, which eq. 3 reports
+    as a contact). Written out for the box's corners, with the same floating-point
+    operations as :func:`segments_intersect` (bit-identical answers, tested), because
+    every search and check calls it on thousands of segments: the areas A(p, q, o_i)
+    are shared by the edges meeting at o_i, and the areas A(o_i, o_j, ·) are scalars
+    times coordinates."""
+    px, pz, qx, qz = p[..., 0], p[..., 1], q[..., 0], q[..., 1]
+    x0, x1, top = b.x0, b.x1, b.top
+    hit = ((px > x0) & (px < x1) & (pz < top) & (pz > 0.0)) | (
+        (qx > x0) & (qx < x1) & (qz < top) & (qz > 0.0)
+    )
+    dz = pz - qz
+    # A(p, q, o) of eq. 2 at the four corners o1 (x0, 0), o2 (x0, top), o3 (x1, top),
+    # o4 (x1, 0), in oriented_area's order of operations.
+    a_lo = (px * (qz - 0.0) + qx * (0.0 - pz), px * (qz - top) + qx * (top - pz))
+    area = (a_lo[0] + x0 * dz, a_lo[1] + x0 * dz, a_lo[1] + x1 * dz, a_lo[0] + x1 * dz)
+    edges = (
+        (0, 1, (x0, 0.0), (x0, top)),
+        (1, 2, (x0, top), (x1, top)),
+        (2, 3, (x1, top), (x1, 0.0)),
+    )
+    for i, j, (ax, az), (bx, bz) in edges:
+        # A(o_i, o_j, p) and A(o_i, o_j, q)
+        a3 = ax * (bz - pz) + bx * (pz - az) + px * (az - bz)
+        a4 = ax * (bz - qz) + bx * (qz - az) + qx * (az - bz)
+        a1, a2 = area[i], area[j]
+        cross = ~(np.maximum(a1 * a2, a3 * a4) > 0.0)
+        col = (a1 == 0.0) & (a2 == 0.0) & (a3 == 0.0) & (a4 == 0.0)
+        if np.any(col):  # collinear: only overlapping extents meet (segments_intersect)
+            cross = np.where(
+                col, segments_intersect(p, q, np.array([ax, az]), np.array([bx, bz])), cross
+            )
+        hit |= cross
     return hit
 
 
@@ -100,35 +130,52 @@ class LegSegments:
     local_q: np.ndarray
 
 
-def leg_segments(robot: RobotModel, hip_x, hip_z, leg: LegAngles) -> LegSegments:
-    """Outline segments of a leg in world coordinates (vectorised over samples).
-
-    Every outline point is transformed once; segments index into those points."""
-    knee, ankle = leg_fk(robot, hip_x, hip_z, leg)
-    frames = (
-        (hip_x, hip_z, leg.thigh, robot.outlines.thigh),
-        (knee[0], knee[1], leg.shank, robot.outlines.shank),
-        (ankle[0], ankle[1], leg.foot, robot.outlines.foot),
-    )
-    pts, starts, ends, ids, local = [], [], [], [], []
+@lru_cache(maxsize=64)
+def _outline_table(
+    outlines: Outlines,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every outline point (local x, z), its link (0 thigh, 1 shank, 2 foot), and the
+    segments' start and end point indices and links."""
+    pts, link, starts, ends, seg_link = [], [], [], [], []
     base = 0
-    for k, (ox, oz, phi, poly) in enumerate(frames):
-        loc = np.asarray(poly, dtype=float)
-        ox_, oz_, phi_ = (np.asarray(v, dtype=float)[..., None] for v in (ox, oz, phi))
-        x, z = frame_point(ox_, oz_, phi_, loc[:, 0], loc[:, 1])
-        pts.append(np.stack(np.broadcast_arrays(x, z), axis=-1))
+    for k, poly in enumerate((outlines.thigh, outlines.shank, outlines.foot)):
+        pts += list(poly)
+        link += [k] * len(poly)
         i, j = _outline_indices(poly)
         starts.append(i + base)
         ends.append(j + base)
-        ids.append(np.full(i.size, k))
-        local.append(loc)
+        seg_link.append(np.full(i.size, k))
         base += len(poly)
-    allp = np.concatenate(pts, axis=-2)
-    si, ei = np.concatenate(starts), np.concatenate(ends)
-    allloc = np.concatenate(local)
-    return LegSegments(
-        allp[..., si, :], allp[..., ei, :], np.concatenate(ids), allloc[si], allloc[ei]
+    return (
+        np.asarray(pts, dtype=float),
+        np.asarray(link),
+        np.concatenate(starts),
+        np.concatenate(ends),
+        np.concatenate(seg_link),
     )
+
+
+def leg_segments(robot: RobotModel, hip_x, hip_z, leg: LegAngles) -> LegSegments:
+    """Outline segments of a leg in world coordinates (vectorised over samples).
+
+    Every outline point is transformed once (kinematics.frame_point's arithmetic, for
+    all links in one numpy expression); segments index into those points."""
+    knee, ankle = leg_fk(robot, hip_x, hip_z, leg)
+    loc, link, si, ei, seg_link = _outline_table(robot.outlines)
+    f = np.asarray
+    ox = np.stack(np.broadcast_arrays(f(hip_x, float), f(knee[0], float), f(ankle[0], float)), -1)
+    oz = np.stack(np.broadcast_arrays(f(hip_z, float), f(knee[1], float), f(ankle[1], float)), -1)
+    phi = np.broadcast_to(
+        np.stack(
+            np.broadcast_arrays(f(leg.thigh, float), f(leg.shank, float), f(leg.foot, float)), -1
+        ),
+        ox.shape,
+    )
+    c, s = np.cos(phi)[..., link], np.sin(phi)[..., link]
+    x = ox[..., link] + (c * loc[:, 0] - s * loc[:, 1])
+    z = oz[..., link] + (s * loc[:, 0] + c * loc[:, 1])
+    allp = np.stack((x, z), axis=-1)
+    return LegSegments(allp[..., si, :], allp[..., ei, :], seg_link, loc[si], loc[ei])
 
 
 def point_box_distance(p: np.ndarray, x0: float, x1: float, top: float) -> np.ndarray:

@@ -69,6 +69,10 @@ TIMINGS = (
 )
 COARSE_STEP = 0.03  # m, coarse grid of the P1/P2 search (then 5 mm around the best)
 GOOD_ENOUGH = 3.0  # a score the adapter fixes easily: stop trying timings
+# Timings (with candidates) tried after the last one that improved the best score: the
+# search then stops. Measured on the paper's case: the best leading and trailing timings
+# were the first and second with candidates; the 8 tried after them cost 1.1 s of 2.1 s.
+PATIENCE = 2
 KEEP_SCORE = 20.0  # the first run's swing is kept below this score (its adapter copes)
 ACC_SOFT = 12.0  # m/s², ankle acceleration above which a timing is penalised
 ACC_WEIGHT = 5.0  # score per m/s² above ACC_SOFT (a colliding sample scores 1)
@@ -276,16 +280,31 @@ def _search(
     gx = np.arange(cx - half, cx + half + 1e-9, step)
     gz = np.arange(max(cz - half, FLOOR_CLEARANCE + za - 0.1), cz + half + 1e-9, step)
     AX, AZ, PI = (a.ravel() for a in np.meshgrid(gx, gz, PITCHES, indexing="ij"))
+    # Cheapest tests first, each on the survivors of the last: reach, the foot outline
+    # (before / past the boundary, above the floor), the path's reach, then the leg.
     d = np.hypot(AX - hx, AZ - hz)
     ok = (d <= d_max) & (d > 0.05)
-    if not ok.any():
-        return []
+    AX, AZ, PI = AX[ok], AZ[ok], PI[ok]
+    c, sn = np.cos(PI)[:, None], np.sin(PI)[:, None]
+    fx = AX[:, None] + c * foot[None, :, 0] - sn * foot[None, :, 1]
+    fz = AZ[:, None] + sn * foot[None, :, 0] + c * foot[None, :, 1]
+    f_lo, f_hi, f_bottom = fx.min(axis=1), fx.max(axis=1), fz.min(axis=1)
+    ok = f_bottom >= FLOOR_CLEARANCE
+    if which == 1:
+        ok &= f_hi <= b.x0 - POINT_MARGIN
+    elif role == "leading":  # high above the top: the ankle past the far face is enough
+        ok &= AX >= b.x1
+    else:  # past the far face, or above the top and over the landing side of o3
+        ok &= (f_lo >= b.x1 + POINT_MARGIN) | ((f_lo > b.x1) & (f_bottom >= b.top + POINT_MARGIN))
+    if role == "leading":
+        ok &= f_bottom >= b.top + apex
+    AX, AZ, PI = AX[ok], AZ[ok], PI[ok]
     for ch in chords:
         qx, qz = ch.absolute(AX, AZ)
-        ok &= (np.hypot(qx - ch.hip_x, qz - ch.hip_z) <= REACH_USE * d_max).all(axis=1)
-    if not ok.any():
+        ok = (np.hypot(qx - ch.hip_x, qz - ch.hip_z) <= REACH_USE * d_max).all(axis=1)
+        AX, AZ, PI = AX[ok], AZ[ok], PI[ok]
+    if AX.size == 0:
         return []
-    AX, AZ, PI = AX[ok], AZ[ok], PI[ok]
     leg = leg_ik(robot, hx, hz, AX, AZ, PI, clip=True)
     knee = leg.thigh - leg.shank
     ok = knee <= robot.joint_limits.knee[1]
@@ -295,20 +314,7 @@ def _search(
     m = POINT_MARGIN
     grown = Boundary(b.x0 - m, b.x1 + m, b.top + m)
     ok &= ~segments_hit_box(s.p, s.q, grown).any(axis=-1)
-    # The foot outline in world coordinates: before / past the boundary, above the floor.
-    c, sn = np.cos(PI)[:, None], np.sin(PI)[:, None]
-    fx = AX[:, None] + c * foot[None, :, 0] - sn * foot[None, :, 1]
-    fz = AZ[:, None] + sn * foot[None, :, 0] + c * foot[None, :, 1]
-    ok &= fz.min(axis=1) >= FLOOR_CLEARANCE
-    f_lo, f_hi, f_bottom = fx.min(axis=1), fx.max(axis=1), fz.min(axis=1)
-    if which == 1:
-        ok &= f_hi <= b.x0 - POINT_MARGIN
-    elif role == "leading":  # high above the top: the ankle past the far face is enough
-        ok &= AX >= b.x1
-    else:  # past the far face, or above the top and over the landing side of o3
-        ok &= (f_lo >= b.x1 + POINT_MARGIN) | ((f_lo > b.x1) & (f_bottom >= b.top + POINT_MARGIN))
     if role == "leading":
-        ok &= f_bottom >= b.top + apex
         # P2 right above the landing: the foot then comes straight down.
         tx = b.x0 - robot.foot.toe - POINT_MARGIN if which == 1 else x_land
         cost = np.hypot(AX - tx, AZ - (b.top + apex + za))
@@ -322,7 +328,7 @@ def _search(
     # Prefer a flatter foot and a less bent knee when they cost little.
     cost = cost + 0.02 * np.abs(PI) + 0.02 * knee
     out: list[tuple[float, float, float]] = []
-    order = np.argsort(np.where(ok, cost, np.inf))[: int(ok.sum())]
+    order = np.argsort(np.where(ok, cost, np.inf), kind="stable")[: int(ok.sum())]
     # The best candidates whose neighbouring stretches of path are clear too, checked in
     # small batches in cost order (most searches stop in the first batch).
     for i in range(0, min(order.size, 8 * CHECK_BATCH), CHECK_BATCH):
@@ -389,7 +395,8 @@ def plan_swing(
         times = [((previous.p1.t - step.t_lift) / span, (previous.p2.t - step.t_lift) / span)]
         times += list(TIMINGS[:2])
     tried: set[tuple[float, float]] = set()
-    while times:
+    stale = 0  # timings with candidates since the best improved
+    while times and stale < PATIENCE:
         fracs = times.pop(0)
         key = (round(fracs[0], 2), round(fracs[1], 2))
         if key in tried:
@@ -398,6 +405,7 @@ def plan_swing(
         pairs = _points(robot, b, step, role, hp, apex, fracs, previous, fr)
         if pairs and len(tried) <= len(TIMINGS):
             times.insert(0, _chord_timing(step, za, hp, *pairs[0], fr))
+        stale += bool(pairs)
         for p1, p2 in pairs:
             rx, rz, pitch = _polys(step, za, hp, p1, p2, fr)
             sw = Swing(step, role, p1, p2, rx, rz, pitch, fr)
@@ -406,7 +414,7 @@ def plan_swing(
                 abs(fracs[0] - 1 / 3) + abs(fracs[1] - 2 / 3)
             )
             if best is None or score < best[0]:
-                best = (score, sw)
+                best, stale = (score, sw), 0
         if best is not None and best[0] < GOOD_ENOUGH:
             break
     return None if best is None else best[1]

@@ -227,3 +227,56 @@ def test_segments_box_distance_by_hand() -> None:
     p = P([[0.9, 0.0], [1.05, 0.3], [1.23, 0.29]])
     q = P([[0.9, 0.2], [1.15, 0.3], [1.5, 0.5]])
     np.testing.assert_allclose(segments_box_distance(p, q, B.x0, B.x1, B.top), [0.1, 0.05, 0.05])
+
+
+def test_segments_hit_box_is_eq3_on_the_three_edges_bit_for_bit() -> None:
+    """The written-out box test gives exactly what segments_intersect (eq. 3) gives on
+    o1-o2, o2-o3, o3-o4 plus the inside test, including touching and collinear cases
+    on a grid of round numbers and random segments."""
+    b = Boundary(0.0, 0.2, 0.2)
+    o = box_corners(b)
+    g = np.round(np.arange(-0.1, 0.35, 0.05), 2)
+    grid = np.array(np.meshgrid(g, g, g, g, indexing="ij")).reshape(4, -1).T
+    rng = np.random.default_rng(5)
+    rand = rng.uniform(-0.1, 0.3, (20000, 4))
+    for s in (grid, rand):
+        p, q = s[:, :2], s[:, 2:]
+        inside = [
+            (v[:, 0] > b.x0) & (v[:, 0] < b.x1) & (v[:, 1] < b.top) & (v[:, 1] > 0) for v in (p, q)
+        ]
+        ref = inside[0] | inside[1]
+        for i in range(3):
+            ref |= segments_intersect(p, q, o[i], o[i + 1])
+        np.testing.assert_array_equal(segments_hit_box(p, q, b), ref)
+
+
+def test_leg_segments_match_frame_point_of_each_outline_point() -> None:
+    """The one-expression transform of every outline point equals kinematics.frame_point
+    applied link by link (bit for bit), for arrays and scalars."""
+    from planner.collision import leg_segments
+    from planner.kinematics import LegAngles, frame_point, leg_fk
+    from planner.robot import get_builtin
+
+    robot = get_builtin("hrp2")
+    rng = np.random.default_rng(2)
+    n = 500
+    hx, hz = rng.uniform(0.5, 1.5, n), rng.uniform(0.4, 0.7, n)
+    leg = LegAngles(rng.uniform(-1, 1.5, n), rng.uniform(-1.5, 1, n), rng.uniform(-0.5, 0.5, n))
+    s = leg_segments(robot, hx, hz, leg)
+    knee, ankle = leg_fk(robot, hx, hz, leg)
+    frames = ((hx, hz, leg.thigh), (knee[0], knee[1], leg.shank), (ankle[0], ankle[1], leg.foot))
+    polys = (robot.outlines.thigh, robot.outlines.shank, robot.outlines.foot)
+    k = 0
+    for link, ((ox, oz, phi), poly) in enumerate(zip(frames, polys, strict=True)):
+        pts = [frame_point(ox, oz, phi, px, pz) for px, pz in poly]
+        ends = [1] if len(poly) == 2 else [*range(1, len(poly)), 0]
+        for i, j in zip(range(len(ends)), ends, strict=True):
+            np.testing.assert_array_equal(s.p[:, k], np.stack(pts[i], -1))
+            np.testing.assert_array_equal(s.q[:, k], np.stack(pts[j], -1))
+            assert s.link[k] == link
+            k += 1
+    assert k == s.p.shape[1]
+    one = leg_segments(robot, 1.0, 0.55, LegAngles(0.2, -0.1, 0.0))
+    np.testing.assert_array_equal(
+        one.p, leg_segments(robot, hx[:1] * 0 + 1.0, 0.55, LegAngles(0.2, -0.1, 0.0)).p[0]
+    )
