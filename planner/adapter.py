@@ -181,31 +181,44 @@ def adapt(
     total = 0
     # Later passes start again from each phase's beginning: a correction of one
     # constraint (reach) can create a violation of the other (clearance) earlier on.
-    for n0, n1, online in [(n_of[p], n_of[p + 1], k == 0) for k in range(PASSES) for p in range(3)]:
+    # A pass that corrected nothing leaves the next one nothing to do: stop there.
+    before_pass = 0
+    for k_pass, p in [(k, p) for k in range(PASSES) for p in range(3)]:
+        if p == 0 and k_pass > 0:
+            if total == before_pass:
+                break
+            before_pass = total
+        n0, n1, online = n_of[p], n_of[p + 1], k_pass == 0
         n_last, start, retries, last_c = n0, n0 + 1, 0, -1
+        ev0 = -1  # first sample of the evaluation below; -1: a correction made it stale
         for _ in range(MAX_CORRECTIONS):
             if start >= n1:
                 break
-            sl = slice(start, n1)
-            az = Z[sl] + lift[sl]
-            leg = leg_ik(robot, hip_x[sl], hip_z[sl], X[sl], az, pitch[sl], clip=True)
-            dist = np.hypot(X[sl] - hip_x[sl], az - hip_z[sl])
-            # Out of reach (knee straighter than q_min) or folded past the knee limit:
-            # both are distances from the hip, fixed by moving the ankle along that line.
-            far = np.maximum(dist - reach, fold - dist)
-            pe = foot_within_ankle_limits(robot, leg.shank, pitch[sl], T, free[sl])
-            leg = LegAngles(leg.thigh, leg.shank, pe)
-            seg = leg_segments(robot, hip_x[sl], hip_z[sl], leg)
-            thigh = thigh_excess(robot, 0.0 * leg.thigh, leg.thigh)
-            low = sole_height(robot, X[sl], az, pe)
-            bad = segments_hit_box(seg.p, seg.q, b).any(axis=-1) | (far > 0.0)
-            bad |= low < -FLOOR_TOL
-            if HIP_RANGE_EVENTS:
-                bad |= thigh != 0.0
-            hits = np.flatnonzero(bad)
-            if hits.size == 0:
+            if ev0 < 0:
+                # The rest of the phase under the current polynomial. Samples the loop
+                # skips leave it unchanged: it is evaluated again only after a correction.
+                ev0 = start
+                sl = slice(start, n1)
+                az = Z[sl] + lift[sl]
+                leg = leg_ik(robot, hip_x[sl], hip_z[sl], X[sl], az, pitch[sl], clip=True)
+                dist = np.hypot(X[sl] - hip_x[sl], az - hip_z[sl])
+                # Out of reach (knee straighter than q_min) or folded past the knee
+                # limit: distances from the hip, fixed by moving the ankle along that line.
+                far = np.maximum(dist - reach, fold - dist)
+                pe = foot_within_ankle_limits(robot, leg.shank, pitch[sl], T, free[sl])
+                leg = LegAngles(leg.thigh, leg.shank, pe)
+                seg = leg_segments(robot, hip_x[sl], hip_z[sl], leg)
+                thigh = thigh_excess(robot, 0.0 * leg.thigh, leg.thigh)
+                low = sole_height(robot, X[sl], az, pe)
+                bad = segments_hit_box(seg.p, seg.q, b).any(axis=-1) | (far > 0.0)
+                bad |= low < -FLOOR_TOL
+                if HIP_RANGE_EVENTS:
+                    bad |= thigh != 0.0
+                hits = ev0 + np.flatnonzero(bad)
+            ahead_hits = hits[hits >= start]
+            if ahead_hits.size == 0:
                 break
-            c = start + int(hits[0])
+            c = int(ahead_hits[0])
             retries = retries + 1 if c == last_c else 0
             last_c = c
             # The first pass is the online adapter: a refit starts no earlier than the
@@ -218,7 +231,7 @@ def adapt(
             if h < MIN_HALF or retries > MAX_RETRIES:
                 start = c + 1
                 continue
-            k = c - start
+            k = c - ev0
             phase = int(np.searchsorted(n_of[1:3], c, side="right"))
             if far[k] > 0.0:  # pull the ankle towards the hip, or push it away
                 u = np.array([hip_x[c] - X[c], hip_z[c] - az[k]])
@@ -253,7 +266,7 @@ def adapt(
             Z[span] += dp[1] * shape
             n_last = c - h
             total += 1
-            start = c  # check the corrected sample again
+            start, ev0 = c, -1  # check the corrected sample again
     az = Z + lift
     leg = leg_ik(robot, hip_x, hip_z, X, az, pitch, clip=True)
     return Adapted(X, Z, total, foot_within_ankle_limits(robot, leg.shank, pitch, T, free))

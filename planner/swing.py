@@ -246,6 +246,22 @@ def _polys(
     return rx, rz, pitch
 
 
+@dataclass(eq=False)
+class _Candidates:
+    """A search grid's candidates after every test that does not involve the path from
+    P1 (so that P2's searches for several P1 share it), with their costs."""
+
+    ax: np.ndarray  # m
+    az: np.ndarray  # m
+    pitch: np.ndarray  # rad
+    ok: np.ndarray  # bool
+    cost: np.ndarray
+    clear: dict[int, bool]  # candidate index -> its rest-end stretch is clear (memo)
+
+
+Memo = dict[tuple, _Candidates]
+
+
 def _search(
     robot: RobotModel,
     b: Boundary,
@@ -259,11 +275,65 @@ def _search(
     x_land: float,
     chords: tuple[Chord, ...] = (),
     top: int = 1,
+    memo: Memo | None = None,
 ) -> list[tuple[float, float, float]]:
     """Best (ankle x, ankle z, pitch) for P1 (which=1) or P2 (which=2), or None.
 
     ``chords``: the stretches of path next to the point, along which the ankle must stay
-    within the leg's reach of the moving hip (a polynomial stays close to its chords)."""
+    within the leg's reach of the moving hip (a polynomial stays close to its chords);
+    those next to a rest end are also checked for clearance. ``memo`` shares the grid's
+    candidates between calls whose rest-end chords are the same (the caller's promise):
+    only the stretch from P1 differs between them."""
+    rest = tuple(ch for ch in chords if ch.clearance)
+    key = (hip, role, which, apex, center, half, step, x_land)
+    cand = None if memo is None else memo.get(key)
+    if cand is None:
+        cand = _candidates(robot, b, hip, role, which, apex, center, half, step, x_land, rest)
+        if memo is not None:
+            memo[key] = cand
+    ok = cand.ok
+    d_max = knee_reach(robot)
+    for ch in chords:
+        if not ch.clearance and ok.any():
+            qx, qz = ch.absolute(cand.ax, cand.az)
+            ok = ok & (np.hypot(qx - ch.hip_x, qz - ch.hip_z) <= REACH_USE * d_max).all(axis=1)
+    AX, AZ, PI = cand.ax, cand.az, cand.pitch
+    out: list[tuple[float, float, float]] = []
+    order = np.argsort(np.where(ok, cand.cost, np.inf), kind="stable")[: int(ok.sum())]
+    # The best candidates whose neighbouring stretches of path are clear too, checked in
+    # small batches in cost order (most searches stop in the first batch).
+    for i in range(0, min(order.size, 8 * CHECK_BATCH), CHECK_BATCH):
+        ks = order[i : i + CHECK_BATCH]
+        new = [int(k) for k in ks if int(k) not in cand.clear]
+        if new:
+            idx = np.asarray(new)
+            for k, c in zip(
+                new, _chords_clear(robot, b, rest, AX[idx], AZ[idx], PI[idx]), strict=True
+            ):
+                cand.clear[k] = bool(c)
+        for k in ks:
+            if not cand.clear[int(k)]:
+                continue
+            if len(out) < top and all(np.hypot(AX[k] - o[0], AZ[k] - o[1]) > DISTINCT for o in out):
+                out.append((float(AX[k]), float(AZ[k]), float(PI[k])))
+        if len(out) >= top:
+            break
+    return out
+
+
+def _candidates(
+    robot: RobotModel,
+    b: Boundary,
+    hip: tuple[float, float],
+    role: Role,
+    which: int,
+    apex: float,
+    center: tuple[float, float] | None,
+    half: float,
+    step: float,
+    x_land: float,
+    rest: tuple[Chord, ...],
+) -> _Candidates:
     hx, hz = hip
     za = robot.ankle_height
     foot = np.asarray(robot.outlines.foot)
@@ -299,12 +369,13 @@ def _search(
     if role == "leading":
         ok &= f_bottom >= b.top + apex
     AX, AZ, PI = AX[ok], AZ[ok], PI[ok]
-    for ch in chords:
+    for ch in rest:
         qx, qz = ch.absolute(AX, AZ)
         ok = (np.hypot(qx - ch.hip_x, qz - ch.hip_z) <= REACH_USE * d_max).all(axis=1)
         AX, AZ, PI = AX[ok], AZ[ok], PI[ok]
     if AX.size == 0:
-        return []
+        e = np.zeros(0)
+        return _Candidates(e, e, e, np.zeros(0, dtype=bool), e, {})
     leg = leg_ik(robot, hx, hz, AX, AZ, PI, clip=True)
     knee = leg.thigh - leg.shank
     ok = knee <= robot.joint_limits.knee[1]
@@ -327,19 +398,7 @@ def _search(
         cost = np.hypot(AX - x_land, AZ - (b.top + za + POINT_MARGIN))  # just over o3
     # Prefer a flatter foot and a less bent knee when they cost little.
     cost = cost + 0.02 * np.abs(PI) + 0.02 * knee
-    out: list[tuple[float, float, float]] = []
-    order = np.argsort(np.where(ok, cost, np.inf), kind="stable")[: int(ok.sum())]
-    # The best candidates whose neighbouring stretches of path are clear too, checked in
-    # small batches in cost order (most searches stop in the first batch).
-    for i in range(0, min(order.size, 8 * CHECK_BATCH), CHECK_BATCH):
-        ks = order[i : i + CHECK_BATCH]
-        clear_ks = ks[_chords_clear(robot, b, chords, AX[ks], AZ[ks], PI[ks])]
-        for k in clear_ks:
-            if len(out) < top and all(np.hypot(AX[k] - o[0], AZ[k] - o[1]) > DISTINCT for o in out):
-                out.append((float(AX[k]), float(AZ[k]), float(PI[k])))
-        if len(out) >= top:
-            break
-    return out
+    return _Candidates(AX, AZ, PI, ok, cost, {})
 
 
 def _chords_clear(
@@ -460,14 +519,13 @@ def _points(
     prev2 = None if previous is None else previous.p2
     pairs = []
     chords1 = (_chord(hp, step.t_lift, t1, r0, "from_rest", h1, f),)
+    to_rest = _chord(hp, t2, step.t_land, r3, "to_rest", h2, f)
+    memo: Memo = {}  # P2's searches differ between P1s only by the stretch from P1
     for c1 in _point(robot, b, h1, role, 1, apex, prev1, step.x_to, chords1):
         p1 = SwingPoint(t1, *c1)
         r1 = (p1.x - f * h1[0], p1.z - f * h1[1])
-        chords2 = (
-            _chord(hp, t1, t2, r1, "between", h2, f),
-            _chord(hp, t2, step.t_land, r3, "to_rest", h2, f),
-        )
-        for c2 in _point(robot, b, h2, role, 2, apex, prev2, step.x_to, chords2):
+        chords2 = (_chord(hp, t1, t2, r1, "between", h2, f), to_rest)
+        for c2 in _point(robot, b, h2, role, 2, apex, prev2, step.x_to, chords2, memo):
             pairs.append((p1, SwingPoint(t2, *c2)))
     return pairs
 
@@ -519,15 +577,17 @@ def _point(
     prev: SwingPoint | None,
     x_land: float,
     chords: tuple[Chord, ...],
+    memo: Memo | None = None,
 ) -> list[tuple[float, float, float]]:
     """Candidates, best first: a narrow search around the previous point, then the
     best few of a coarse search, each refined by a fine one."""
     args = (robot, b, hip, role, which, apex)
     out = []
     if prev is not None:
-        out += _search(*args, (prev.x, prev.z), 0.03, 0.005, x_land, chords)
-    for c in _search(*args, None, 0.35, COARSE_STEP, x_land, chords, top=CANDIDATES):
-        out += _search(*args, c[:2], 0.025, 0.005, x_land, chords) or [c]
+        out += _search(*args, (prev.x, prev.z), 0.03, 0.005, x_land, chords, memo=memo)
+    coarse = _search(*args, None, 0.35, COARSE_STEP, x_land, chords, top=CANDIDATES, memo=memo)
+    for c in coarse:
+        out += _search(*args, c[:2], 0.025, 0.005, x_land, chords, memo=memo) or [c]
     return out
 
 
