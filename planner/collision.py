@@ -81,8 +81,17 @@ def segments_hit_box(p: np.ndarray, q: np.ndarray, b: Boundary) -> np.ndarray:
     every search and check calls it on thousands of segments: the areas A(p, q, o_i)
     are shared by the edges meeting at o_i, and the areas A(o_i, o_j, ·) are scalars
     times coordinates."""
-    px, pz, qx, qz = p[..., 0], p[..., 1], q[..., 0], q[..., 1]
     x0, x1, top = b.x0, b.x1, b.top
+    p, q = np.broadcast_arrays(np.asarray(p, dtype=float), np.asarray(q, dtype=float))
+    # A segment whose bounding box misses the closed box has no point in common with
+    # it: eq. 3 is evaluated on the others only (most of a search's legs are far away).
+    near = (np.maximum(p[..., 0], q[..., 0]) >= x0) & (np.minimum(p[..., 0], q[..., 0]) <= x1)
+    near &= np.minimum(p[..., 1], q[..., 1]) <= top
+    if near.size > 64 and near.mean() < 0.5:
+        out = np.zeros(near.shape, dtype=bool)
+        out[near] = segments_hit_box(p[near], q[near], b)
+        return out
+    px, pz, qx, qz = p[..., 0], p[..., 1], q[..., 0], q[..., 1]
     hit = ((px > x0) & (px < x1) & (pz < top) & (pz > 0.0)) | (
         (qx > x0) & (qx < x1) & (qz < top) & (qz > 0.0)
     )

@@ -210,7 +210,9 @@ def _still_fits(
 ) -> bool:
     """The earlier run's adapted swing needs at most small repairs on the new hip: keep
     it (no new P1/P2 search), so the motion the second loop compensated is changed least."""
-    bad = violations(problem.robot, problem.boundary, hx, hz, ankles[0], ankles[1], sw.pitch(ts))
+    bad = float(
+        violations(problem.robot, problem.boundary, hx, hz, ankles[0], ankles[1], sw.pitch(ts))
+    )
     return bad <= KEEP_VIOLATIONS
 
 

@@ -9,6 +9,7 @@ conditions on values and derivatives at given times". Times are normalised to
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from math import factorial
 
 import numpy as np
@@ -47,16 +48,22 @@ def fit(t0: float, t1: float, conds: list[Condition]) -> Poly:
         raise ValueError("empty polynomial span")
     n = len(conds)
     h = t1 - t0
-    M = np.zeros((n, n))
-    rhs = np.empty(n)
-    powers = np.arange(n)
-    for r, c in enumerate(conds):
-        tau = (c.t - t0) / h
-        k = c.order
-        for i in powers[k:]:
-            M[r, i] = factorial(i) / factorial(i - k) * tau ** (i - k)
-        rhs[r] = c.value * h**k
+    tau = np.array([(c.t - t0) / h for c in conds])
+    k = np.array([c.order for c in conds])
+    rhs = np.array([c.value * h**c.order for c in conds])
+    # Row r: d^k/dτ^k τ^i = i! / (i − k)! τ^(i − k) for i >= k, else 0.
+    i = np.arange(n)
+    e = i[None, :] - k[:, None]
+    M = np.where(e >= 0, _falling(n)[k] * tau[:, None] ** np.maximum(e, 0), 0.0)
     return Poly(t0, t1, np.linalg.solve(M, rhs))
+
+
+@lru_cache(maxsize=16)
+def _falling(n: int) -> np.ndarray:
+    """[k, i] -> i! / (i − k)! (0 for i < k), for k, i < n."""
+    return np.array(
+        [[factorial(i) / factorial(i - k) if i >= k else 0.0 for i in range(n)] for k in range(n)]
+    )
 
 
 def boundary(t: float, p: float, v: float = 0.0, a: float = 0.0) -> list[Condition]:

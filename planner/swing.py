@@ -446,7 +446,7 @@ def plan_swing(
     if previous is not None:
         rx, rz, pitch = _polys(step, za, hp, previous.p1, previous.p2, fr)
         sw = Swing(step, role, previous.p1, previous.p2, rx, rz, pitch, fr)
-        score = _score(robot, b, sw, hp)
+        score = float(_scores(robot, b, [sw], hp)[0])
         if score < KEEP_SCORE:
             return sw
         best = (score, sw)
@@ -465,15 +465,12 @@ def plan_swing(
         if pairs and len(tried) <= len(TIMINGS):
             times.insert(0, _chord_timing(step, za, hp, *pairs[0], fr))
         stale += bool(pairs)
-        for p1, p2 in pairs:
-            rx, rz, pitch = _polys(step, za, hp, p1, p2, fr)
-            sw = Swing(step, role, p1, p2, rx, rz, pitch, fr)
-            # Ties go to the most even timing (§IV.B).
-            score = _score(robot, b, sw, hp) + 1e-3 * (
-                abs(fracs[0] - 1 / 3) + abs(fracs[1] - 2 / 3)
-            )
+        sws = [Swing(step, role, p1, p2, *_polys(step, za, hp, p1, p2, fr), fr) for p1, p2 in pairs]
+        # Ties go to the most even timing (§IV.B).
+        even = 1e-3 * (abs(fracs[0] - 1 / 3) + abs(fracs[1] - 2 / 3))
+        for sw, score in zip(sws, _scores(robot, b, sws, hp) + even if sws else [], strict=True):
             if best is None or score < best[0]:
-                best, stale = (score, sw), 0
+                best, stale = (float(score), sw), 0
         if best is not None and best[0] < GOOD_ENOUGH:
             break
     return None if best is None else best[1]
@@ -538,33 +535,37 @@ def violations(
     ax: np.ndarray,
     az: np.ndarray,
     pitch: np.ndarray,
-) -> float:
+) -> np.ndarray:
     """Colliding samples plus out-of-reach or over-folded samples (and their excess in
-    cm) of a sampled swing-leg motion: 0 when the adapter has nothing to do."""
+    cm) of a sampled swing-leg motion: 0 when the adapter has nothing to do. Arrays
+    [..., sample]; one number per leading index (a float for 1-D input)."""
     dist = np.hypot(ax - hx, az - hz)
     fold = knee_reach(robot, robot.joint_limits.knee[1])
     far = np.maximum(dist - knee_reach(robot), fold - dist)
     leg = leg_ik(robot, hx, hz, ax, az, pitch, clip=True)
     s = leg_segments(robot, hx, hz, leg)
     hits = segments_hit_box(s.p, s.q, b).any(axis=-1)
-    return float(hits.sum() + (far > 0).sum() + 100.0 * np.maximum(far, 0.0).sum())
+    return hits.sum(-1) + (far > 0).sum(-1) + 100.0 * np.maximum(far, 0.0).sum(-1)
 
 
-def _score(robot: RobotModel, b: Boundary, sw: Swing, hp: HipPath) -> float:
-    """How badly the base polynomials break the constraints: colliding samples plus
-    out-of-reach or over-folded samples (and their excess in cm), the peak ankle
-    acceleration above ACC_SOFT (m/s²), and ringing beyond the control points."""
-    sl = slice(hp.k(sw.step.t_lift), hp.k(sw.step.t_land) + 1)
+def _scores(robot: RobotModel, b: Boundary, sws: list[Swing], hp: HipPath) -> np.ndarray:
+    """How badly each swing's base polynomials break the constraints (swings of one
+    step, scored in one numpy call): colliding samples plus out-of-reach or over-folded
+    samples (and their excess in cm), the peak ankle acceleration above ACC_SOFT (m/s²),
+    and ringing beyond the control points."""
+    step = sws[0].step
+    sl = slice(hp.k(step.t_lift), hp.k(step.t_land) + 1)
     ts, hx, hz = hp.t[sl], hp.x[sl], hp.z[sl]
-    ax, az = sw.ankle(ts, hx, hz)
+    ax, az = (np.stack(v) for v in zip(*(sw.ankle(ts, hx, hz) for sw in sws), strict=True))
+    pitch = np.stack([sw.pitch(ts) for sw in sws])
     T = float(hp.t[1] - hp.t[0])
-    acc = np.hypot(np.diff(ax, 2), np.diff(az, 2)).max() / (T * T)
-    bad = violations(robot, b, hx, hz, ax, az, sw.pitch(ts))
-    z_cap = max(sw.p1.z, sw.p2.z, b.top + robot.ankle_height) + OVERSHOOT
-    ring = np.maximum(az - z_cap, 0.0).sum()
-    ring += np.maximum(sw.step.x_from - OVERSHOOT - ax, 0.0).sum()
-    ring += np.maximum(ax - sw.step.x_to - OVERSHOOT, 0.0).sum()
-    return float(bad + ACC_WEIGHT * max(float(acc) - ACC_SOFT, 0.0) + 100.0 * ring)
+    acc = np.hypot(np.diff(ax, 2), np.diff(az, 2)).max(axis=-1) / (T * T)
+    bad = violations(robot, b, hx, hz, ax, az, pitch)
+    z_cap = np.array([max(sw.p1.z, sw.p2.z, b.top + robot.ankle_height) for sw in sws])
+    ring = np.maximum(az - (z_cap + OVERSHOOT)[:, None], 0.0).sum(-1)
+    ring += np.maximum(step.x_from - OVERSHOOT - ax, 0.0).sum(-1)
+    ring += np.maximum(ax - step.x_to - OVERSHOOT, 0.0).sum(-1)
+    return bad + ACC_WEIGHT * np.maximum(acc - ACC_SOFT, 0.0) + 100.0 * ring
 
 
 def _point(
