@@ -36,7 +36,7 @@ needs is exact because a common vertical shift keeps the joint angles.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -259,20 +259,31 @@ class _Candidates:
     clear: dict[int, bool]  # candidate index -> its rest-end stretch is clear (memo)
 
 
-Memo = dict[tuple, _Candidates]
+@dataclass(frozen=True)
+class Grid:
+    """One P1/P2 search: where and for what (hashable: it keys the candidates' memo)."""
+
+    hip: tuple[float, float]  # m, the hip at the point's time
+    role: Role
+    which: int  # 1: P1, 2: P2
+    apex: float  # m, the leading sole's clearance above the boundary
+    x_land: float  # m, the ankle's landing x
+    center: tuple[float, float] | None = None  # m; None: the default for the point
+    half: float = 0.35  # m, half-width of the square grid of ankle positions
+    step: float = COARSE_STEP  # m
+
+    def around(self, center: tuple[float, float], half: float) -> Grid:
+        """A fine (5 mm) grid around a point."""
+        return replace(self, center=center, half=half, step=0.005)
+
+
+Memo = dict[Grid, _Candidates]
 
 
 def _search(
     robot: RobotModel,
     b: Boundary,
-    hip: tuple[float, float],
-    role: Role,
-    which: int,
-    apex: float,
-    center: tuple[float, float] | None,
-    half: float,
-    step: float,
-    x_land: float,
+    grid: Grid,
     chords: tuple[Chord, ...] = (),
     top: int = 1,
     memo: Memo | None = None,
@@ -285,12 +296,11 @@ def _search(
     candidates between calls whose rest-end chords are the same (the caller's promise):
     only the stretch from P1 differs between them."""
     rest = tuple(ch for ch in chords if ch.clearance)
-    key = (hip, role, which, apex, center, half, step, x_land)
-    cand = None if memo is None else memo.get(key)
+    cand = None if memo is None else memo.get(grid)
     if cand is None:
-        cand = _candidates(robot, b, hip, role, which, apex, center, half, step, x_land, rest)
+        cand = _candidates(robot, b, grid, rest)
         if memo is not None:
-            memo[key] = cand
+            memo[grid] = cand
     ok = cand.ok
     d_max = knee_reach(robot)
     for ch in chords:
@@ -321,20 +331,9 @@ def _search(
     return out
 
 
-def _candidates(
-    robot: RobotModel,
-    b: Boundary,
-    hip: tuple[float, float],
-    role: Role,
-    which: int,
-    apex: float,
-    center: tuple[float, float] | None,
-    half: float,
-    step: float,
-    x_land: float,
-    rest: tuple[Chord, ...],
-) -> _Candidates:
-    hx, hz = hip
+def _candidates(robot: RobotModel, b: Boundary, g: Grid, rest: tuple[Chord, ...]) -> _Candidates:
+    (hx, hz), role, which, apex, x_land = g.hip, g.role, g.which, g.apex, g.x_land
+    center, half, step = g.center, g.half, g.step
     za = robot.ankle_height
     foot = np.asarray(robot.outlines.foot)
     d_max = knee_reach(robot)
@@ -582,13 +581,12 @@ def _point(
 ) -> list[tuple[float, float, float]]:
     """Candidates, best first: a narrow search around the previous point, then the
     best few of a coarse search, each refined by a fine one."""
-    args = (robot, b, hip, role, which, apex)
+    g = Grid(hip, role, which, apex, x_land)
     out = []
     if prev is not None:
-        out += _search(*args, (prev.x, prev.z), 0.03, 0.005, x_land, chords, memo=memo)
-    coarse = _search(*args, None, 0.35, COARSE_STEP, x_land, chords, top=CANDIDATES, memo=memo)
-    for c in coarse:
-        out += _search(*args, c[:2], 0.025, 0.005, x_land, chords, memo=memo) or [c]
+        out += _search(robot, b, g.around((prev.x, prev.z), 0.03), chords, memo=memo)
+    for c in _search(robot, b, g, chords, top=CANDIDATES, memo=memo):
+        out += _search(robot, b, g.around(c[:2], 0.025), chords, memo=memo) or [c]
     return out
 
 
