@@ -1,10 +1,11 @@
 """Benchmark of the step-over refinement (planner.refine); not a test.
 
 For the paper's case (0.20 m high, 0.05 m wide, 3 cm margins, 1.0 m ahead), two larger
-obstacles and two smaller ones: the analytic plan's time, the solver build time (first
+obstacles (the analytic planner refuses them today: they are reported as refused) and
+smaller ones it accepts: the analytic plan's time, the solver build time (first
 refinement in the process), the solve times of later refinements (median of
-``--repeat``), Ipopt's iterations and status, the ratio solve / analytic plan time, and
-the before/after margins.
+``--repeat``), Ipopt's iterations and status, the ratio solve / analytic plan time, the
+before/after margins and, for a plan returned unrefined, the reason.
 The last line is ``solve_median_s: X`` for the paper's case.
 
 Usage: python bench/refine.py [--repeat N] [--budget S]
@@ -21,13 +22,16 @@ from planner.errors import Problem
 from planner.refine import refine_plan
 
 # The paper's case, two larger obstacles (refused by the analytic planner at the time of
-# writing: the trailing leg cannot reach), and two smaller ones that it accepts.
+# writing: 0.21 m high, the swing cannot clear the boundary; 0.06 m wide, the trailing
+# leg cannot reach), and smaller ones that it accepts.
 CASES = {
     "paper": (0.20, 0.05),
-    "higher": (0.22, 0.05),
-    "wider": (0.20, 0.08),
-    "lower": (0.15, 0.05),
+    "higher": (0.21, 0.05),
+    "wider": (0.20, 0.06),
     "narrow": (0.18, 0.02),
+    "lower": (0.15, 0.05),
+    "low": (0.12, 0.05),
+    "lowest": (0.10, 0.05),
 }
 
 
@@ -64,6 +68,8 @@ def main() -> None:
         )
         print(f"  before {r['before']}")
         print(f"  after  {r['after']}")
+        if "reason" in r:
+            print(f"  returned unrefined: {r['reason']}")
         if name == "paper":
             paper_median = med
     print(f"solve_median_s: {paper_median:.3f}")

@@ -1,14 +1,14 @@
 """The refinement's model code on CasADi symbols agrees with the numpy evaluation.
 
 planner.refine builds its NLP from the same functions the analytic planner evaluates on
-numpy arrays (planner.kinematics, planner.multibody.zmp_terms), called on CasADi SX
-symbols. Here both evaluations are compared on random states, to 1e-12:
+numpy arrays (planner.kinematics, planner.multibody), called on CasADi SX symbols. Here
+both evaluations are compared on random states, to 1e-12:
 - leg forward kinematics (knee, ankle), every link's CoM, the whole-body CoM;
 - the multibody ZMP terms (numerator, denominator) for given link accelerations;
-- the refinement's node function, whose link accelerations come from automatic
-  differentiation along a trajectory: against zmp_terms with the accelerations of the
-  same polynomial trajectory obtained independently (exact second derivatives by
-  nested forward-mode AD are checked against a 4th-order central difference, 1e-7).
+- the refinement's node functions on its own coordinates (hip, trunk, ankles, feet):
+  the leg inverse kinematics, outline points, joint angles and sole heights, and the
+  multibody ZMP by second differences of three samples, against planner.motion.legs
+  and planner.multibody.multibody on the same samples.
 """
 
 from __future__ import annotations
@@ -17,9 +17,18 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from planner.kinematics import LegAngles, Pose, center_of_mass, leg_fk, link_states
-from planner.multibody import zmp_terms
-from planner.refine.constraints import node_function, pose_of
+from planner.kinematics import (
+    LegAngles,
+    Pose,
+    center_of_mass,
+    frame_point,
+    joints_from_angles,
+    leg_fk,
+    link_states,
+)
+from planner.motion import FootTrack, Motion, legs
+from planner.multibody import multibody, zmp_terms
+from planner.refine.constraints import geometry_function, geometry_points, zmp_function
 from planner.robot import G, get_builtin
 
 ROBOT = get_builtin("hrp2")
@@ -37,6 +46,11 @@ def random_q(n: int) -> np.ndarray:
         q[k + 1] = q[k] - RNG.uniform(0.2, 2.4, n)  # shank: knee bent
         q[k + 2] = RNG.uniform(-0.8, 0.8, n)  # foot
     return q
+
+
+def pose_of(q) -> Pose:
+    """The pose from (hip x, z, trunk, then thigh, shank, foot angles of both legs)."""
+    return Pose(q[0], q[1], q[2], LegAngles(q[3], q[4], q[5]), LegAngles(q[6], q[7], q[8]))
 
 
 def symbolic(fn_outputs) -> ca.Function:
@@ -80,46 +94,64 @@ def test_zmp_terms_numpy_and_casadi_agree():
     np.testing.assert_allclose(sym, num, rtol=1e-14, atol=1e-12)
 
 
+def random_y(n: int, rng: np.random.Generator) -> np.ndarray:
+    """(9, n) refinement coordinates: hip, trunk, then ankle x, z and foot angle of both
+    legs, the ankles within reach."""
+    y = np.empty((9, n))
+    y[0] = rng.uniform(-0.5, 1.5, n)
+    y[1] = rng.uniform(0.5, 0.7, n)
+    y[2] = rng.uniform(-0.3, 0.3, n)
+    for k in (3, 6):
+        r = rng.uniform(0.3, 0.55, n)
+        a = rng.uniform(-0.6, 0.6, n)
+        y[k] = y[0] + r * np.sin(a)
+        y[k + 1] = y[1] - r * np.cos(a)
+        y[k + 2] = rng.uniform(-0.5, 0.5, n)
+    return y
+
+
+def motion_of(y: np.ndarray, T: float) -> Motion:
+    n = y.shape[1]
+    sup = np.zeros(n, dtype=bool)
+    feet = [FootTrack(y[k], y[k + 1], y[k + 2], sup) for k in (3, 6)]
+    return Motion(np.arange(n) * T, y[0], y[1], y[2], feet[0], feet[1])
+
+
+def test_geometry_function_is_the_planner_kinematics():
+    """Outline points, joint angles and sole heights from the node geometry function
+    (inverse kinematics on symbols) equal the numpy chain's (planner.motion.legs)."""
+    rng = np.random.default_rng(7)
+    y = random_y(100, rng)
+    pose = legs(ROBOT, motion_of(y, 0.005))
+    px, pz, joints, soles = (np.asarray(v) for v in geometry_function(ROBOT).map(100)(y))
+    xs, zs = geometry_points(ROBOT, pose)
+    np.testing.assert_allclose(px, np.stack(xs), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(pz, np.stack(zs), rtol=0, atol=1e-12)
+    ref_joints, ref_soles = [], []
+    for k, leg in ((3, pose.left), (6, pose.right)):
+        j = joints_from_angles(pose.trunk, leg)
+        ref_joints += [j.hip, j.knee, j.ankle]
+        for px_ in (-ROBOT.foot.heel, ROBOT.foot.toe):
+            ref_soles.append(frame_point(y[k], y[k + 1], y[k + 2], px_, -ROBOT.ankle_height)[1])
+    np.testing.assert_allclose(joints, np.stack(ref_joints), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(soles, np.stack(ref_soles), rtol=0, atol=1e-12)
+
+
 @pytest.mark.parametrize("seed", [1, 2, 3])
-def test_node_zmp_is_zmp_terms_with_exact_accelerations(seed):
-    """The node function's ZMP for q(t) = q0 + q1 t + q2 t²/2 + q3 t³/6 at t = 0 equals
-    zmp_terms with the link accelerations of that trajectory."""
+def test_node_zmp_is_the_plans_multibody_zmp(seed):
+    """At a node, the NLP's ZMP from the samples before, at and after it is the plan's
+    multibody ZMP (planner.multibody.multibody: second differences) at that sample."""
     rng = np.random.default_rng(seed)
-    q0 = random_q(1)[:, 0]
-    q1, q2, q3 = rng.normal(0, 0.5, 9), rng.normal(0, 3.0, 9), rng.normal(0, 10.0, 9)
-    node = node_function(ROBOT)
-    num, den = (float(v) for v in node(q0, q1, q2)[:2])
+    T = 0.005
+    n = 7
+    y0 = random_y(1, rng)
+    v, a = rng.normal(0, 0.3, (9, 1)), rng.normal(0, 3.0, (9, 1))
+    t = (np.arange(n) - 3) * T
+    y = y0 + v * t + 0.5 * a * t**2 + rng.normal(0, 1e-5, (9, n))
+    mb = multibody(ROBOT, legs(ROBOT, motion_of(y, T)), T)
+    zf = zmp_function(ROBOT, T)
     mg = ROBOT.total_mass * G
-
-    def link_values(t: float) -> np.ndarray:
-        q = q0 + q1 * t + q2 * t**2 / 2 + q3 * t**3 / 6
-        links = link_states(ROBOT, pose_of(list(q)))
-        coms = [ls.com() for ls in links]
-        return np.array([c[0] for c in coms] + [c[1] for c in coms] + [ls.phi for ls in links])
-
-    # Exact second derivatives at t = 0 by differentiating twice in time (not the node's
-    # jtimes chain rule), which a 4th-order central difference of the numpy kinematics
-    # confirms.
-    t = ca.SX.sym("t")
-    qt = q0 + q1 * t + q2 * t**2 / 2 + q3 * t**3 / 6
-    links_t = link_states(ROBOT, pose_of([qt[i] for i in range(9)]))
-    coms_t = [ls.com() for ls in links_t]
-    ft = ca.vertcat(*[c[0] for c in coms_t], *[c[1] for c in coms_t], *[ls.phi for ls in links_t])
-    second = ca.Function("acc", [t], [ca.jacobian(ca.jacobian(ft, t), t)])
-    a = np.asarray(second(0.0)).reshape(-1)
-    h = 1e-3
-    f2, f1, f0, fm1, fm2 = (link_values(k * h) for k in (2, 1, 0, -1, -2))
-    fd = (-f2 + 16 * f1 - 30 * f0 + 16 * fm1 - fm2) / (12 * h * h)
-    np.testing.assert_allclose(a, fd, rtol=0, atol=1e-6)
-    links = link_states(ROBOT, pose_of(list(q0)))
-    ref_num, ref_den = zmp_terms(links, [(a[i], a[7 + i], a[14 + i]) for i in range(7)], G)
-    assert num == pytest.approx(float(ref_num) / mg, abs=1e-12)
-    assert den == pytest.approx(float(ref_den) / mg, abs=1e-12)
-
-
-def test_leg_angles_are_the_pose():
-    """pose_of keeps the link angles as given (leg 0 as left, leg 1 as right)."""
-    q = random_q(1)[:, 0]
-    pose = pose_of(list(q))
-    assert pose.left == LegAngles(q[3], q[4], q[5])
-    assert pose.right == LegAngles(q[6], q[7], q[8])
+    for k in range(1, n - 1):
+        num, den = (float(q) for q in zf(y[:, k - 1], y[:, k], y[:, k + 1]))
+        assert den == pytest.approx(mb.fz[k] / mg, abs=1e-12)  # F_z / (m g)
+        assert num / den == pytest.approx(mb.zmp[k], abs=1e-12)

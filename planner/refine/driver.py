@@ -26,42 +26,30 @@ import numpy as np
 
 from planner.errors import Problem as PlanProblem
 from planner.footholds import Side, StepTimes, other
-from planner.kinematics import KinematicsError, frame_point, joints_from_angles, leg_fk
+from planner.kinematics import KinematicsError, joints_from_angles
 from planner.motion import FootTrack, Motion, legs
 from planner.multibody import multibody
-from planner.refine.constraints import (
-    CLEARANCE_TIGHTENING,
-    ZMP_TIGHTENING,
-    outline_points,
-    piece_ranges,
-    pose_of,
-)
-from planner.refine.formulation import Formulation, formulation_for
-from planner.refine.grid import (
-    DEGREE,
-    SWING_LEG,
-    WINDOW_KINDS,
-    GridOptions,
-    Window,
-    phases_for,
-    window_for,
-)
+from planner.refine.constraints import piece_ranges, pose_of
+from planner.refine.formulation import Formulation, formulation_for, lin_samples
+from planner.refine.grid import SWING_LEG, WINDOW_KINDS, GridOptions, Window, phases_for, window_for
 from planner.refine.variables import leg_coords
 from planner.robot import RobotModel
 
 GRID = GridOptions()
 POST_RESERVE = 0.06  # s, kept from the budget for resampling and checks after Ipopt
-SLIP_LIMIT = 2e-4  # m, largest stance-foot slip accepted at a 5 ms sample
-# m: a sole corner may be this far below the floor at a 5 ms sample: the stance slip band
-# (constraints.STANCE_SLIP) plus what a swing corner skimming the floor dips between nodes.
-FLOOR_TOLERANCE = 2e-4
-# ε at the nodes, as a fraction of the analytic plan's largest ZMP error: what the stance
-# feet's micrometre lift and the samples between nodes add must fit in the rest
-# (measured on the paper's case: 1.0 gave 5.0 mm at 5 ms for 4.1 mm, 0.7 gave 3.6 mm).
-ERR_FACTOR = 0.7
-LIFT_RAMP = 0.1  # s, see floor_lift
+SLIP_LIMIT = 1e-9  # m, stance feet do not move (their correction is exactly 0)
+FLOOR_TOLERANCE = 1e-6  # m, the plan check's own (planner.pipeline.verify)
+# Tightening at the nodes where the analytic plan leaves room for it (it pays for the
+# samples between nodes): the ZMP margin μ = plan's minimum + ZMP_TIGHTENING, the error
+# bound ε = plan's maximum − ZMP_TIGHTENING, clearance δ ≤ CLEARANCE_TIGHTENING, swing
+# soles FLOOR_MARGIN above the floor. Where the plan itself is tighter at a node, the
+# plan's own value there is the bound, so the warm start (the plan) is always feasible.
+ZMP_TIGHTENING = 0.0005  # m
+LIN_TIGHTENING = 0.0002  # m, on the linearised ZMP rows (see planner.refine.formulation)
+CLEARANCE_TIGHTENING = 0.003  # m
+FLOOR_MARGIN = 0.002  # m
 MIN_SOLVE = 0.02  # s, no solve is started with less time than this left
-DIRECTIONS = 72  # candidate normals when initialising the separating lines
+DIRECTIONS = 720  # candidate normals when initialising the separating lines
 
 
 # Entry points ---------------------------------------------------------------------------
@@ -101,7 +89,9 @@ def refine_plan(plan: Any, max_wall_time: float) -> Any:
         "grid": {
             "window": [round(window.t0, 6), round(window.t1, 6)],
             "intervals": form.grid.n_intervals,
-            "evaluation_times": int(form.grid.eval_t.size),
+            "nodes": int(form.grid.nodes.size),
+            "zmp_nodes": int(form.grid.zmp.sum()),
+            "clearance_slots": len(form.layout.slots),
             "variables": form.layout.n_x,
             "constraints": form.n_g,
         },
@@ -117,9 +107,10 @@ def refine_plan(plan: Any, max_wall_time: float) -> Any:
         return _fallback(plan, info, "max_time", "Not_Started", 0, 0.0, None, None, t_start)
     with form.lock:
         form.best.reset(deadline=time.perf_counter() + left)
+        form.best.lbg, form.best.ubg = data.lbg, data.ubg
         t0 = time.perf_counter()
         res = form.solver(
-            x0=data.x0, p=data.p, lbx=form.lbx, ubx=form.ubx, lbg=form.lbg, ubg=form.ubg
+            x0=data.x0, p=data.p, lbx=form.lbx, ubx=form.ubx, lbg=data.lbg, ubg=data.ubg
         )
         solve_time = time.perf_counter() - t0
         stats = form.solver.stats()
@@ -130,7 +121,7 @@ def refine_plan(plan: Any, max_wall_time: float) -> Any:
     status = _status(ipopt_status, timed_out)
     x = np.asarray(res["x"]).reshape(-1)
     g = np.asarray(res["g"]).reshape(-1)
-    viol = float(np.max(np.maximum(np.maximum(form.lbg - g, g - form.ubg), 0.0), initial=0))
+    viol = float(np.max(np.maximum(np.maximum(data.lbg - g, g - data.ubg), 0.0), initial=0))
     objective = float(res["f"])
     if status != "solved":
         if best_x is not None:
@@ -225,7 +216,8 @@ class Data:
 
     p: np.ndarray  # the NLP's parameter vector
     x0: np.ndarray  # warm start
-    base: np.ndarray  # (n_ctrl, 9) control points, the fixed ones exact
+    lbg: np.ndarray  # row bounds (the linearised ZMP rows' are request data)
+    ubg: np.ndarray
     i0: int  # sample index of the window start
     i1: int  # sample index of the window end
     sides: tuple[Side, Side]  # (first leg, second leg)
@@ -234,14 +226,15 @@ class Data:
 
 
 def plan_coordinates(plan: Any) -> tuple[np.ndarray, tuple[Side, Side]]:
-    """(9, n_samples) coordinates of the analytic plan: hip, trunk, first and second leg."""
+    """(9, n_samples) coordinates of the analytic plan: hip, trunk, first and second leg's
+    ankle and foot angle."""
     first: Side = plan.problem.first_leg
     sides: tuple[Side, Side] = (first, other(first))
-    pose = plan.pose
-    rows = [pose.hip_x, pose.hip_z, np.broadcast_to(pose.trunk, pose.hip_x.shape)]
+    m = plan.final
+    rows = [m.hip_x, m.hip_z, np.broadcast_to(m.trunk, m.hip_x.shape)]
     for s in sides:
-        leg = getattr(pose, s)
-        rows += [leg.thigh, leg.shank, np.broadcast_to(leg.foot, pose.hip_x.shape)]
+        f = getattr(m, s)
+        rows += [f.x, f.z, f.pitch]
     return np.stack([np.asarray(r, dtype=float) for r in rows]), sides
 
 
@@ -249,99 +242,61 @@ def prepare(plan: Any, form: Formulation) -> Data:
     problem, grid, layout = plan.problem, form.grid, form.layout
     robot, T = problem.robot, problem.sample_time
     w = window_for(plan.gait, GRID)
-    i0, i1 = round(w.t0 / T), round(w.t1 / T)
+    i0 = round(w.t0 / T)
+    i1 = i0 + grid.n_samples - 1
     Y, sides = plan_coordinates(plan)
-    tau = plan.t[i0 : i1 + 1] - w.t0
-    # End conditions: position, velocity, acceleration (central differences) at both ends.
-    A0, A1 = _end_maps(grid)
-    base = np.zeros((grid.n_ctrl, 9))
-    n_end = A0.shape[0]
-    for k in range(9):
-        for i, A, sl in ((i0, A0, slice(0, n_end)), (i1, A1, slice(grid.n_ctrl - n_end, None))):
-            base[sl, k] = np.linalg.solve(A, derivatives(Y[k], i, T)[:n_end])
-    # Foot angles whose control points touch a support phase: 0, the foot flat (the
-    # contract's stance foot), so it is exactly flat from touch-down to lift-off.
-    for leg in (0, 1):
-        k = leg_coords(leg)[2]
-        fixed = np.setdiff1d(np.arange(DEGREE, grid.n_ctrl - DEGREE), layout.free[k])
-        base[fixed, k] = 0.0
-    # Warm start: least-squares fit of the free control points to the plan's samples.
-    Bs = grid.basis(tau)
-    ctrl = base.copy()
-    for k in range(9):
-        free = layout.free[k]
-        if free.size == 0:
-            continue
-        mask = np.ones(grid.n_ctrl, dtype=bool)
-        mask[free] = False
-        rhs = Y[k, i0 : i1 + 1] - Bs[:, mask] @ base[mask, k]
-        ctrl[free, k] = np.linalg.lstsq(Bs[:, free], rhs, rcond=None)[0]
-    te = grid.eval_t
-    abs_e = te + w.t0
-    q_ref = np.stack([np.interp(abs_e, plan.t, Y[k]) for k in range(9)])
-    q_warm = grid.basis(te) @ ctrl  # (n_eval, 9)
-    # Support region at each evaluation time: the intersection over the neighbouring
-    # samples, so a switch breakpoint gets the single support's (stricter) region.
+    s = i0 + grid.nodes
+    sz = s[grid.zmp]
     from planner.pipeline import support_interval
 
     lo_s, hi_s = support_interval(robot, plan.final)
-    k = abs_e / T
-    lo = np.full(te.size, -np.inf)
-    hi = np.full(te.size, np.inf)
-    for idx in (np.floor(k) - 1, np.floor(k), np.ceil(k), np.ceil(k) + 1):
-        i = np.clip(idx.astype(int), 0, plan.t.size - 1)
-        lo = np.maximum(lo, lo_s[i])
-        hi = np.minimum(hi, hi_s[i])
-    zref = np.interp(abs_e, plan.t, plan.zmp_ref)
-    err_a = np.abs(np.interp(abs_e, plan.t, plan.mb_final.zmp - plan.zmp_ref))
-    marg_a = np.minimum(
-        np.interp(abs_e, plan.t, plan.mb_final.zmp) - lo,
-        hi - np.interp(abs_e, plan.t, plan.mb_final.zmp),
-    )
+    lo, hi, zref = lo_s[sz], hi_s[sz], plan.zmp_ref[sz]
+    zmp = plan.mb_final.zmp[sz]
     diag = plan.diagnostics
-    ref_margin = np.minimum(zref - lo, hi - zref)
-    # μ: the analytic plan's smallest margin plus the tightening, but never more than the
-    # reference's own margin less 1 mm (asking for the plan's margin + 0.1 mm where the
-    # reference has 0.2 mm more made the NLP infeasible, measured).
-    m_a = float(diag["min_zmp_margin"])
-    margin = np.minimum(m_a + ZMP_TIGHTENING, ref_margin - 0.001)
-    err = np.full(te.size, ERR_FACTOR * float(diag["max_zmp_error"]))
-    ends = np.zeros(te.size, dtype=bool)
-    ends[0] = ends[-1] = True  # pinned by the end conditions: the plan's own values
-    margin = np.where(ends, np.minimum(margin, marg_a - 1e-6), margin)
-    err = np.where(ends, np.maximum(err, err_a + 1e-6), err)
+    m_a, e_a = float(diag["min_zmp_margin"]), float(diag["max_zmp_error"])
+    margin = np.minimum(m_a + ZMP_TIGHTENING, np.minimum(zmp - lo, hi - zmp))
+    err = np.maximum(e_a - ZMP_TIGHTENING, np.abs(zmp - zref))
     b = problem.boundary
     box = (b.x0, b.x1, b.top)
-    foothold = np.stack([np.interp(abs_e, plan.t, getattr(plan.final, s).x) for s in sides])
-    sep, gap = init_lines(robot, form, q_warm, box)
+    Y0 = Y[:, s]
+    px, pz, joints, soles = (np.asarray(v) for v in form.geometry.map(s.size)(Y0))
+    sep, gap = init_lines(robot, form, px, pz, box)
     delta = np.clip(0.5 * gap, 0.0, CLEARANCE_TIGHTENING)
-    limits = joint_bounds(robot, Y[:, i0 : i1 + 1])
-    p = form.params.pack(base, q_ref, zref, lo, hi, margin, err, box, delta, foothold, limits)
-    x0 = layout.pack(ctrl, sep)
-    return Data(p=p, x0=x0, base=base, i0=i0, i1=i1, sides=sides, tau=tau, limits=limits)
-
-
-def derivatives(y: np.ndarray, i: int, T: float) -> np.ndarray:
-    """Position, velocity, acceleration and jerk of samples y at index i (central
-    differences: the plan's own second-difference scheme for the acceleration)."""
-    return np.array(
-        [
-            y[i],
-            (y[i + 1] - y[i - 1]) / (2 * T),
-            (y[i + 1] - 2 * y[i] + y[i - 1]) / T**2,
-            (y[i + 2] - 2 * y[i + 1] + 2 * y[i - 1] - y[i - 2]) / (2 * T**3),
-        ]
+    floor = np.minimum(FLOOR_MARGIN, np.stack([soles[0:2].min(0), soles[2:4].min(0)]))
+    limits = joint_bounds(robot, joints, Y[:, i0 : i1 + 1])
+    # Linearised ZMP rows: the plan's ZMP gradient at every other sample, and the change
+    # of ZMP each may take: to the support region less the margin and the error bound
+    # (less LIN_TIGHTENING for what the linearisation leaves out), never excluding 0.
+    sl = i0 + lin_samples(grid)
+    pz_, jac = np.zeros(0), np.zeros((27, 0))
+    if sl.size:
+        grad = form.zmp_gradient.map(sl.size)
+        pz_, jac = (np.asarray(v) for v in grad(Y[:, sl - 1], Y[:, sl], Y[:, sl + 1]))
+        pz_ = pz_.reshape(-1)
+    lo_l = np.maximum(lo_s[sl] + m_a, plan.zmp_ref[sl] - e_a) + LIN_TIGHTENING - pz_
+    hi_l = np.minimum(hi_s[sl] - m_a, plan.zmp_ref[sl] + e_a) - LIN_TIGHTENING - pz_
+    lbg, ubg = form.lbg.copy(), form.ubg.copy()
+    rows = form.row_slice("zmp linearised")
+    lbg[rows], ubg[rows] = np.minimum(lo_l, 0.0), np.maximum(hi_l, 0.0)
+    p = form.params.pack(
+        Y[:, s - 1], Y0, Y[:, s + 1], zref, lo, hi, margin, err, box, delta, floor, limits, jac
     )
+    x0 = layout.pack(np.zeros((grid.n_ctrl, 9)), sep)
+    tau = plan.t[i0 : i1 + 1] - w.t0
+    return Data(p=p, x0=x0, lbg=lbg, ubg=ubg, i0=i0, i1=i1, sides=sides, tau=tau, limits=limits)
 
 
-def joint_bounds(robot: RobotModel, Y: np.ndarray) -> np.ndarray:
+def joint_bounds(robot: RobotModel, node_joints: np.ndarray, Y: np.ndarray) -> np.ndarray:
     """(12,) joint bounds: the robot's (the knee's lower one is q_min), widened to the
-    plan's own range Y (9, n) where the analytic plan goes beyond them."""
+    plan's own range in the window where the analytic plan goes beyond them (its joints
+    at every sample of the window, from the coordinates Y (9, n), and at the nodes)."""
     jl = robot.joint_limits
+    pose = pose_of(robot, list(Y))
     out = []
-    for leg in (0, 1):
-        th, sh, ft = (Y[k] for k in leg_coords(leg))
-        for name, v in (("hip", Y[2] - th), ("knee", th - sh), ("ankle", sh - ft)):
+    for leg, angles in enumerate((pose.left, pose.right)):
+        j = joints_from_angles(pose.trunk, angles)
+        for i, name in enumerate(("hip", "knee", "ankle")):
+            v = np.concatenate([np.asarray(getattr(j, name)), node_joints[3 * leg + i]])
             lo, hi = getattr(jl, name)
             if name == "knee":
                 lo = max(lo, robot.knee_min)
@@ -349,34 +304,29 @@ def joint_bounds(robot: RobotModel, Y: np.ndarray) -> np.ndarray:
     return np.asarray(out)
 
 
-def _end_maps(grid: Any) -> tuple[np.ndarray, np.ndarray]:
-    from planner.refine.grid import end_matrices
-
-    return end_matrices(grid)
-
-
 def init_lines(
-    robot: RobotModel, form: Formulation, q: np.ndarray, box: tuple[float, float, float]
+    robot: RobotModel,
+    form: Formulation,
+    px: np.ndarray,
+    pz: np.ndarray,
+    box: tuple[float, float, float],
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Separating lines (n_slots, 3) for configurations q (n_eval, 9) and the gap (m) each
-    achieves: the best of ``DIRECTIONS`` unit normals, offset mid-way in the room left
-    after the tightening (or on the boundary's side when there is no room)."""
-    xs, zs = outline_points(robot, pose_of(list(q.T)))
-    px, pz = np.stack(xs, axis=1), np.stack(zs, axis=1)  # (n_eval, n_points)
+    """Separating lines (n_slots, 3) for the outline points px, pz (n_points, n_nodes) and
+    the gap (m) each achieves: the best of ``DIRECTIONS`` unit normals, offset mid-way in
+    the room left after the tightening (or on the boundary's side when there is none)."""
     ranges = piece_ranges(robot)
     x0, x1, top = box
     corners = np.array([[x0, 0.0], [x0, top], [x1, top], [x1, 0.0]])
-    ang = np.linspace(0.0, 2 * np.pi, DIRECTIONS, endpoint=False)
+    ang = np.linspace(0.0, np.pi, DIRECTIONS // 2 + 1)  # n_z >= 0
     nrm = np.stack([np.cos(ang), np.sin(ang)], axis=1)  # (D, 2)
     o_max = (corners @ nrm.T).max(axis=0)  # (D,)
     slots = form.layout.slots
     sep = np.zeros((len(slots), 3))
     gap = np.zeros(len(slots))
-    for i, s in enumerate(slots):
-        a, b = ranges[3 * s.leg + s.piece]
-        pts = np.stack([px[s.node, a:b], pz[s.node, a:b]], axis=1)
-        p_min = (pts @ nrm.T).min(axis=0)
-        g = p_min - o_max
+    for i, sl in enumerate(slots):
+        a, b = ranges[3 * sl.leg + sl.piece]
+        pts = np.stack([px[a:b, sl.node], pz[a:b, sl.node]], axis=1)
+        g = (pts @ nrm.T).min(axis=0) - o_max
         j = int(np.argmax(g))
         gap[i] = g[j]
         room = max(g[j] - CLEARANCE_TIGHTENING, 0.0)
@@ -386,74 +336,60 @@ def init_lines(
 
 # Output ------------------------------------------------------------------------------------
 def resampled_plan(plan: Any, form: Formulation, data: Data, x: np.ndarray) -> Any:
-    """The plan with the window's motion replaced by the solution, at the sample time."""
+    """The plan with the window's motion corrected by the solution, at the sample time."""
     problem, robot = plan.problem, plan.problem.robot
-    ctrl, _ = form.layout.unpack(x, data.base)
-    q = (form.grid.basis(data.tau) @ ctrl).T  # (9, n_samples)
+    ctrl, _ = form.layout.unpack(x)
+    d = (form.grid.basis(data.tau) @ ctrl).T  # (9, n_samples): the correction
     sl = slice(data.i0, data.i1 + 1)
     m = plan.final
-    hip_x, hip_z, trunk = m.hip_x.copy(), m.hip_z.copy(), np.array(m.trunk, dtype=float)
-    if trunk.shape != hip_x.shape:
-        trunk = np.broadcast_to(trunk, hip_x.shape).copy()
-    hip_x[sl], hip_z[sl], trunk[sl] = q[0], q[1], q[2]
-    pose = pose_of(list(q))
+    hip_x, hip_z = m.hip_x.copy(), m.hip_z.copy()
+    trunk = np.broadcast_to(np.asarray(m.trunk, dtype=float), hip_x.shape).copy()
+    hip_x[sl] += d[0]
+    hip_z[sl] += d[1]
+    trunk[sl] += d[2]
     tracks: dict[str, FootTrack] = {}
     max_slip = 0.0
     for leg, side in enumerate(data.sides):
         f: FootTrack = getattr(m, side)
-        angles = pose.left if leg == 0 else pose.right
-        _, (ax, az) = leg_fk(robot, q[0], q[1], angles)
+        kx, kz, kp = leg_coords(leg)
         x_, z_, pitch = f.x.copy(), f.z.copy(), f.pitch.copy()
-        # The solution's own feet: a stance ankle is on its foothold at the breakpoints
-        # and within STANCE_SLIP between them (re-solving the leg for the exact foothold
-        # would put that micrometre wobble into the finite-difference ZMP).
-        sup = f.support[sl]
-        # ... except that a stance sole never goes under the floor: where the slip band
-        # took it below, the whole leg's ankle is lifted by a smooth ramp (0 at the
-        # window's ends, at most STANCE_SLIP): clipping sample by sample put that
-        # micrometre kink into the finite-difference ZMP (1 to 4 mm, measured).
-        az = az + floor_lift(data.tau, az - f.z[sl], sup)
-        x_[sl], z_[sl], pitch[sl] = ax, az, q[leg_coords(leg)[2]]
-        slip = float(np.max(np.hypot(ax - f.x[sl], az - f.z[sl])[sup], initial=0.0))
-        if slip > SLIP_LIMIT:
-            raise RefinementRejected(f"the {side} stance foot slips {slip * 1000:.2f} mm")
+        # The correction is 0 where the foot bears weight (its control points are); make
+        # it exactly 0 there (the basis evaluation leaves round-off at the switches).
+        d[[kx, kz, kp]] *= ~f.support[sl]
+        x_[sl] += d[kx]
+        z_[sl] += d[kz]
+        pitch[sl] += d[kp]
+        sup = f.support
+        slip = float(np.max(np.hypot(x_ - f.x, z_ - f.z)[sup], initial=0.0))
+        if slip > SLIP_LIMIT or np.any(pitch[sup] != f.pitch[sup]):
+            raise RefinementRejected(f"the {side} stance foot moves ({slip * 1000:.4f} mm)")
         max_slip = max(max_slip, slip)
         tracks[side] = replace(f, x=x_, z=z_, pitch=pitch)
     motion = Motion(m.t, hip_x, hip_z, trunk, tracks["left"], tracks["right"])
-    new_pose = legs(robot, motion)  # the solution's angles again (IK of its own FK)
+    new_pose = legs(robot, motion)
     mb = multibody(robot, new_pose, problem.sample_time)
     from planner.pipeline import verify
 
     diag = verify(problem, motion, new_pose, plan.mb_first, mb, plan.zmp_ref)
-    check_extra(robot, motion, new_pose, sl, data)
+    check_joints(new_pose, sl, data)
     old = plan.diagnostics
-    if diag["max_zmp_error"] > old["max_zmp_error"] + 1e-6:
+    if diag["max_zmp_error"] > old["max_zmp_error"]:
         raise RefinementRejected(
-            f"ZMP error {diag['max_zmp_error']:.4f} m above the analytic plan's "
-            f"{old['max_zmp_error']:.4f} m"
+            f"ZMP error {diag['max_zmp_error']:.6f} m above the analytic plan's "
+            f"{old['max_zmp_error']:.6f} m"
         )
-    if diag["min_zmp_margin"] < old["min_zmp_margin"] - 1e-6:
+    if diag["min_zmp_margin"] < old["min_zmp_margin"]:
         raise RefinementRejected(
-            f"ZMP margin {diag['min_zmp_margin']:.4f} m below the analytic plan's "
-            f"{old['min_zmp_margin']:.4f} m"
+            f"ZMP margin {diag['min_zmp_margin']:.6f} m below the analytic plan's "
+            f"{old['min_zmp_margin']:.6f} m"
         )
     merged = {**old, **diag, "max_stance_slip": round(max_slip, 7)}
     return replace(plan, final=motion, pose=new_pose, mb_final=mb, diagnostics=merged)
 
 
-def floor_lift(tau: np.ndarray, height: np.ndarray, support: np.ndarray) -> np.ndarray:
-    """Smallest D · ramp(t) ≥ the dips under the floor (−height where in support), with
-    ramp a smoothstep from 0 at the window's ends to 1 after LIFT_RAMP."""
-    r = np.clip(np.minimum(tau, tau[-1] - tau) / LIFT_RAMP, 0.0, 1.0)
-    ramp = r * r * (3 - 2 * r)
-    dip = np.where(support, np.maximum(-height, 0.0), 0.0)
-    need = np.where(ramp > 0, dip / np.maximum(ramp, 1e-12), 0.0)
-    return float(need.max(initial=0.0)) * ramp
-
-
-def check_extra(robot: RobotModel, m: Motion, pose: Any, sl: slice, data: Data) -> None:
+def check_joints(pose: Any, sl: slice, data: Data) -> None:
     """Joint bounds of the NLP (the robot's limits, or the analytic plan's own range where
-    it exceeds them) and the floor at every sample of the window."""
+    it exceeds them) at every sample of the window."""
     tol = 1e-6
     for leg, side in enumerate(data.sides):
         j = joints_from_angles(pose.trunk, getattr(pose, side))
@@ -462,9 +398,3 @@ def check_extra(robot: RobotModel, m: Motion, pose: Any, sl: slice, data: Data) 
             v = np.asarray(getattr(j, name))[sl]
             if v.min() < lo - tol or v.max() > hi + tol:
                 raise RefinementRejected(f"{side} {name} joint beyond the analytic plan's range")
-        f = getattr(m, side)
-        ax, az, p = (np.asarray(v)[sl] for v in (f.x, f.z, f.pitch))
-        for px in (-robot.foot.heel, robot.foot.toe):  # the sole's two corners
-            _, z = frame_point(ax, az, p, px, -robot.ankle_height)
-            if np.min(z) < -FLOOR_TOLERANCE:
-                raise RefinementRejected(f"the {side} foot goes under the floor")

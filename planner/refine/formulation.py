@@ -1,23 +1,32 @@
 """The step-over NLP assembled, and its Ipopt solver built once per structure.
 
-Everything that changes from one request to the next — the analytic plan's motion it
-stays close to, the end conditions, footholds, support regions, ZMP reference, safety
-boundary, bounds μ, ε and δ — is a *parameter*; the structure depends only on the robot
-model and the window's phase pattern (durations and intervals per phase), which all
-step-over plans with the same step times share. So a worker builds the solver once
+Everything that changes from one request to the next — the analytic plan's samples at
+the nodes, footholds, support regions, ZMP reference, safety boundary, bounds μ, ε, δ,
+floor heights and joint bounds — is a *parameter*; the structure depends only on the
+robot model, the sample time and the window's phase pattern (durations per phase), which
+all step-over plans with the same step times share. So a worker builds the solver once
 (:func:`formulation_for`, cached) and every later request only solves.
 
-Formulation choices (measured on this machine, see bench/refine.py and the README):
-one SX graph (the node function inlined at every evaluation time), exact Hessian of the
+Formulation choices (measured on this machine, see bench/refine.py and the README): one
+SX graph (the node functions mapped over the nodes and inlined), exact Hessian of the
 Lagrangian, Ipopt with MUMPS; no code generation (gcc time far above any gain).
 
-Parameter vector, in order: base control points (n_ctrl x 9, column-major: the fixed
-ones; free positions are ignored), the plan's coordinates at the evaluation times
-(9 x n_eval, column-major), then per evaluation time the ZMP reference, support lower
-and upper ends, margin μ and error bound ε, then the safety boundary (x0, x1, top), then
-δ per clearance slot, then the foothold x of each leg at each evaluation time (2 x n_eval,
-column-major; read where the leg bears weight), then the 12 joint bounds (low, high of hip,
-knee, ankle of the first leg, then of the second).
+Parameter vector, in order: the plan's coordinates at the samples before, at and after
+every node (three 9 x n_nodes blocks, column-major), then per ZMP node the ZMP
+reference, support lower and upper ends, margin μ and error bound ε, then the safety
+boundary (x0, x1, top), δ per clearance slot, the floor height of each leg's sole
+corners at every node (2 x n_nodes, column-major), the 12 joint bounds (low, high of
+hip, knee, ankle of the first leg, then of the second), and the gradient of the plan's
+ZMP with respect to the coordinates at the samples before, at and after every sample
+that is not a ZMP node (27 x n_lin, column-major).
+
+Between the ZMP nodes, every other sample of the window has one *linearised* ZMP row:
+p_plan + ∇p · (δ[k−1], δ[k], δ[k+1]) within the support region, the margin and the error
+bound (those bounds are the rows' lbg/ubg, set per request). Linear in the unknowns, so
+they add nothing to the Hessian; they stop the correction from spoiling a sample the
+nodes do not see — the analytic plan has single-sample ZMP error spikes (a kink in a
+swing polynomial), where the ZMP is most sensitive to a change of the hip height
+(measured: 3.7 -> 4.8 mm at such a sample 5 ms from a node without them).
 """
 
 from __future__ import annotations
@@ -30,41 +39,34 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+from scipy.sparse import csc_matrix
 
 from planner.refine import costs
 from planner.refine.constraints import (
-    FLOOR_END,
-    FLOOR_MARGIN,
-    NodeData,
     Rows,
     clearance_rows,
+    floor_rows,
+    geometry_function,
     joint_rows,
-    node_function,
-    node_rows,
+    zmp_function,
+    zmp_rows,
 )
-from planner.refine.grid import DEGREE, Grid, GridOptions, Window, grid_for
+from planner.refine.grid import Grid, GridOptions, Window, grid_for
 from planner.refine.variables import Layout, layout_for, swinging
 from planner.robot import RobotModel
 
-# How the ZMP rows get link accelerations: "second_differences" of the spline at t ± T
-# (the plan's own scheme; measured: with "analytic" derivatives the plan's 5 ms ZMP was
-# up to 7 mm off the NLP's at the straddle's support switches), or "analytic".
-ZMP_ACCELERATIONS = "second_differences"
-# s: every sample this close to a double support gets the ZMP rows too (the ZMP moves
-# fastest there; with 0.05 s the largest 5 ms error sat 0.1 s from the straddle, measured)
-ZMP_NEAR_DS = 0.15
-EXPAND = True
-MAX_ITER = 300  # Ipopt iterations: a safety net, the wall-time limit is the real budget
+LINEARISED = False  # linearised ZMP rows between the nodes (see the module docstring)
+MAX_ITER = 200  # Ipopt iterations: a safety net, the wall-time limit is the real budget
 MAX_WALL_TIME = 60.0  # s, absolute cap; a request's own budget is the callback's deadline
 IPOPT_OPTIONS: dict[str, Any] = {
     "ipopt.linear_solver": "mumps",  # shipped with the wheel; never an HSL solver
     "ipopt.hessian_approximation": "exact",
     "ipopt.tol": 1e-6,
-    "ipopt.constr_viol_tol": 1e-6,  # m (rows are in metres): far below the margins
+    "ipopt.constr_viol_tol": 1e-7,  # m (rows are in metres): far below the margins
     "ipopt.acceptable_tol": 1e-4,
-    "ipopt.acceptable_constr_viol_tol": 1e-6,
+    "ipopt.acceptable_constr_viol_tol": 1e-7,
     "ipopt.acceptable_iter": 5,
-    "ipopt.mu_init": 1e-3,  # the warm start is close: a small barrier keeps it
+    "ipopt.mu_init": 1e-3,  # the warm start is feasible and close: a small barrier keeps it
     "ipopt.bound_push": 1e-6,
     "ipopt.bound_frac": 1e-6,
     "ipopt.print_level": 0,
@@ -77,50 +79,25 @@ IPOPT_OPTIONS: dict[str, Any] = {
 
 @dataclass(frozen=True)
 class ParamLayout:
-    n_ctrl: int
-    n_eval: int
+    n_nodes: int
+    n_zmp: int
     n_slots: int
+    n_lin: int
 
     def sizes(self) -> list[int]:
-        e = self.n_eval
-        return [self.n_ctrl * 9, 9 * e, e, e, e, e, e, 3, self.n_slots, 2 * e, 12]
+        n, z = self.n_nodes, self.n_zmp
+        return [9 * n, 9 * n, 9 * n, z, z, z, z, z, 3, self.n_slots, 2 * n, 12, 27 * self.n_lin]
 
     @property
     def n(self) -> int:
         return int(sum(self.sizes()))
 
-    def pack(
-        self,
-        base: np.ndarray,
-        q_ref: np.ndarray,
-        zref: np.ndarray,
-        lo: np.ndarray,
-        hi: np.ndarray,
-        margin: np.ndarray,
-        err: np.ndarray,
-        box: tuple[float, float, float],
-        delta: np.ndarray,
-        foothold: np.ndarray,
-        joint_limits: np.ndarray,
-    ) -> np.ndarray:
-        parts = [
-            np.asarray(base, float).reshape(-1, order="F"),
-            np.asarray(q_ref, float).reshape(-1, order="F"),
-            zref,
-            lo,
-            hi,
-            margin,
-            err,
-            np.asarray(box, float),
-            delta,
-            np.asarray(foothold, float).reshape(-1, order="F"),
-            joint_limits,
-        ]
-        out = np.concatenate([np.asarray(p, float).reshape(-1) for p in parts])
+    def pack(self, *parts: Any) -> np.ndarray:
+        out = np.concatenate([np.asarray(p, float).reshape(-1, order="F") for p in parts])
         assert out.size == self.n
         return out
 
-    def split(self, p: ca.SX) -> list[ca.SX]:
+    def split(self, p: Any) -> list[Any]:
         out, k = [], 0
         for s in self.sizes():
             out.append(p[k : k + s])
@@ -202,7 +179,9 @@ class Formulation:
     ubx: np.ndarray
     lbg: np.ndarray
     ubg: np.ndarray
-    node: ca.Function
+    geometry: ca.Function
+    zmp_gradient: ca.Function  # (y[k-1], y[k], y[k+1]) -> (ZMP, its gradient (27,))
+    swing_mask: np.ndarray  # (2, n_nodes) the leg swings at the node
     row_names: list  # (group, count) in row order
     build_time: float  # s
     lock: threading.Lock = field(default_factory=threading.Lock)
@@ -211,6 +190,15 @@ class Formulation:
     @property
     def n_g(self) -> int:
         return int(self.lbg.size)
+
+    def row_slice(self, name: str) -> slice:
+        """The rows of group ``name`` (a group added once)."""
+        k = 0
+        for nm, n in self.row_names:
+            if nm == name:
+                return slice(k, k + n)
+            k += n
+        raise KeyError(name)
 
     def violations(self, g: np.ndarray) -> dict[str, float]:
         """Largest violation per row group (m or rad) of constraint values g."""
@@ -223,58 +211,56 @@ class Formulation:
         return out
 
 
-def build(
-    robot: RobotModel, window: Window, opts: GridOptions, sample_time: float | None
-) -> Formulation:
+def node_bases(grid: Grid) -> list[np.ndarray]:
+    """Basis matrices (n_nodes, n_ctrl) at the samples before, at and after each node."""
+    T = grid.sample_time
+    return [grid.basis((grid.nodes + d) * T) for d in (-1, 0, 1)]
+
+
+def build(robot: RobotModel, window: Window, opts: GridOptions, sample_time: float) -> Formulation:
     t_start = time.perf_counter()
-    grid = grid_for(window, sample_time, ZMP_NEAR_DS)
+    grid = grid_for(window, sample_time, opts)
     layout = layout_for(window, grid)
-    e = grid.eval_t
-    pl = ParamLayout(grid.n_ctrl, e.size, len(layout.slots))
+    n, nc = grid.nodes.size, grid.n_ctrl
+    z = np.flatnonzero(grid.zmp)
+    lin = lin_samples(grid)
+    pl = ParamLayout(n, z.size, len(layout.slots), lin.size)
     X = ca.SX.sym("x", layout.n_x)
     P = ca.SX.sym("p", pl.n)
-    base, q_ref, zref, lo, hi, margin, err, box, delta, foothold, limits = pl.split(P)
-    base = ca.reshape(base, grid.n_ctrl, 9)
-    q_ref = ca.reshape(q_ref, 9, e.size)
-    # Control points: fixed ones from the parameters, free ones scattered from X.
-    fixed = np.ones((grid.n_ctrl, 9))
-    rows_i, cols_i = [], []
-    for k, (free, off) in enumerate(zip(layout.free, layout.offsets(), strict=True)):
-        fixed[free, k] = 0.0
-        rows_i += list(free + k * grid.n_ctrl)
-        cols_i += list(range(off, off + len(free)))
-    from scipy.sparse import csc_matrix
-
-    S = csc_matrix(
-        (np.ones(len(rows_i)), (rows_i, cols_i)), shape=(9 * grid.n_ctrl, layout.n_motion)
-    )
-    C = base * ca.DM(fixed) + ca.reshape(ca.mtimes(ca.DM(S), X[: layout.n_motion]), grid.n_ctrl, 9)
-    Q = [ca.mtimes(ca.DM(_sparse(grid.basis(e, d))), C).T for d in range(3)]
-    if sample_time is not None:  # second differences: q at t − T and t + T instead
-        Q[1:] = [
-            ca.mtimes(ca.DM(_sparse(grid.basis(e + dt, 0, extrapolate=True))), C).T
-            for dt in (-sample_time, sample_time)
-        ]
+    ym, y0, yp, zref, lo, hi, margin, err, box, delta, floor, limits, jac = pl.split(P)
+    S = layout.scatter()
+    C = ca.reshape(ca.mtimes(ca.DM(csc_matrix(S)), X[: layout.n_motion]), nc, 9)
+    Y = [
+        ca.reshape(yy, 9, n) + ca.mtimes(ca.DM(_sparse(B)), C).T
+        for yy, B in zip((ym, y0, yp), node_bases(grid), strict=True)
+    ]
+    zf = zmp_function(robot, sample_time).map(z.size)
+    num, den = zf(Y[0][:, z.tolist()], Y[1][:, z.tolist()], Y[2][:, z.tolist()])
+    geo = geometry_function(robot)
+    px, pz, joints, soles = geo.map(n)(Y[1])
     rows = Rows([], [], [])
-    mids = 0.5 * (grid.breaks[1:] + grid.breaks[:-1])
-    jerk = ca.mtimes(ca.DM(_sparse(grid.basis(mids, 3))), C)  # at interval midpoints
-    node = node_function(robot, sample_time)
-    outs = node.map(e.size)(*Q)
-    out = dict(zip(node.name_out(), outs, strict=True))
-    data = NodeData(lo, hi, margin, zref, err, box, delta, ca.reshape(foothold, 2, e.size))
-    prim = grid.primary
-    swing_mask = np.stack([prim & swinging(window, leg, e) for leg in (0, 1)])
-    on_break = np.isin(e, grid.breaks)
-    stance_mask = np.stack([on_break & ~swinging(window, leg, e) for leg in (0, 1)])
-    slip_mask = np.stack([prim & ~on_break & ~swinging(window, leg, e) for leg in (0, 1)])
-    node_rows(robot, out, data, swing_mask, stance_mask, slip_mask, floor_margins(window, e), rows)
-    joint_rows(robot, C, np.arange(DEGREE, grid.n_ctrl - DEGREE), limits, rows)
+    data = {"zref": zref.T, "lo": lo.T, "hi": hi.T, "margin": margin.T, "err": err.T}
+    zmp_rows(num, den, data, rows)
+    joint_rows(joints, limits, rows)
+    t = grid.node_t
+    swing_mask = np.stack([swinging(window, leg, t) for leg in (0, 1)])
+    floor_rows(soles, ca.reshape(floor, 2, n), swing_mask, rows)
     sep = ca.reshape(X[layout.sep_slice], 3, len(layout.slots)).T
-    clearance_rows(robot, out, layout.slots, sep, data, rows)
+    clearance_rows(robot, px, pz, layout.slots, sep, box, delta, rows)
+    jac = ca.reshape(jac, 27, lin.size)
+    T = sample_time
+    lin_rows = 0
+    for c, dk in enumerate((-1, 0, 1)):
+        dc = ca.mtimes(ca.DM(_sparse(grid.basis((lin + dk) * T))), C).T  # (9, n_lin)
+        lin_rows = lin_rows + ca.sum1(jac[9 * c : 9 * c + 9, :] * dc)
+    rows.add(lin_rows, 0.0, 0.0, "zmp linearised")
     g = ca.vertcat(*rows.g)
     lbg, ubg = np.concatenate(rows.lb), np.concatenate(rows.ub)
-    h = np.diff(grid.breaks) / window.duration
-    f = costs.cost(Q[0], q_ref, out["num"].T, out["den"].T, zref, jerk, h)
+    H = costs.quadratic_cost(grid, S, window.duration)
+    xm = X[: layout.n_motion]
+    f = ca.bilin(ca.DM(_sparse(H)), xm, xm) + costs.zmp_cost(
+        num.T, den.T, zref, grid.weight[grid.zmp], window.duration
+    )
     lbx = np.full(layout.n_x, -np.inf)
     ubx = np.full(layout.n_x, np.inf)
     lbx[layout.sep_slice] = np.tile([-1.0, 0.0, -np.inf], len(layout.slots))
@@ -295,27 +281,33 @@ def build(
         ubx,
         lbg,
         ubg,
-        node,
+        geo,
+        zmp_gradient(robot, sample_time),
+        swing_mask,
         rows.names,
         time.perf_counter() - t_start,
     )
 
 
-def floor_margins(window: Window, e: np.ndarray) -> np.ndarray:
-    """(2, n_eval) floor margin of each leg's swing sole at the evaluation times."""
-    out = np.zeros((2, e.size))
-    for p in window.phases:
-        if p.swing is not None:
-            away = (e > p.start + FLOOR_END) & (e < p.end - FLOOR_END)
-            out[p.swing, away] = FLOOR_MARGIN
-    return out
+def zmp_gradient(robot: RobotModel, sample_time: float) -> ca.Function:
+    """(y[k-1], y[k], y[k+1]) -> the ZMP p = N / F_z (m) and its gradient (27,)."""
+    ys = [ca.SX.sym(n, 9) for n in ("y_before", "y", "y_after")]
+    num, den = zmp_function(robot, sample_time)(*ys)
+    p = num / den
+    return ca.Function("zmp_gradient", ys, [p, ca.gradient(p, ca.vertcat(*ys))])
 
 
-def _sparse(a: np.ndarray):
-    from scipy.sparse import csc_matrix
+def lin_samples(grid: Grid) -> np.ndarray:
+    """Samples of the window (ends excluded) with a linearised ZMP row: all but the ZMP
+    nodes."""
+    k = np.arange(1, grid.n_samples - 1)
+    if not LINEARISED:
+        return k[:0]
+    return k[~np.isin(k, grid.nodes[grid.zmp])]
 
-    a = np.where(np.abs(a) < 1e-14, 0.0, a)
-    return csc_matrix(a)
+
+def _sparse(a: np.ndarray) -> csc_matrix:
+    return csc_matrix(np.where(np.abs(a) < 1e-14, 0.0, a))
 
 
 _CACHE: dict[Any, Formulation] = {}
@@ -326,12 +318,11 @@ def formulation_for(
     robot: RobotModel, window: Window, opts: GridOptions, sample_time: float
 ) -> tuple[Formulation, bool]:
     """The cached formulation for this structure; True when it was built by this call."""
-    T = sample_time if ZMP_ACCELERATIONS == "second_differences" else None
-    key = (robot, window.structure(), opts, T)
+    key = (robot, window.structure(), opts, sample_time)
     with _CACHE_LOCK:
         f = _CACHE.get(key)
         if f is not None:
             return f, False
-        f = build(robot, window, opts, T)
+        f = build(robot, window, opts, sample_time)
         _CACHE[key] = f
         return f, True

@@ -1,40 +1,38 @@
-"""The refinement window and its time grid: a quartic B-spline on knots aligned with the gait.
+"""The refinement window, the correction spline's knots and the nodes where rows are posed.
 
 Window: from the lift-off of the step before the obstacle (kind ``before``) to the
 touch-down of the step after it (``after``): four slow single supports (the second leg
 to the rear foothold, the first leg over, the second leg over, the first leg beyond)
 and the three short double supports between them. Outside it the analytic plan is kept.
 
-Grid: every coordinate is a B-spline whose node values are its control points (not
-samples: the curve between nodes is the exact polynomial the constraints were posed on,
-and constraints at the breakpoints and interval midpoints then hold at the 5 ms samples
-up to the margins of :mod:`planner.refine.constraints`; interpolating node values, by
-contrast, broke them between nodes). Breakpoints include every support switch;
-
-- the two crossing swings are cut into intervals of about ``crossing_interval`` (40 ms),
-  the step before and the step after into ``step_interval`` (80 ms: ordinary steps
-  away from the obstacle), each with graded intervals of 10, 20, 30 ms at both ends —
-  the ZMP crosses from one foot to the other in the 40 ms double support, which a smooth
-  spline can only follow with short intervals next to it (measured: the warm start's
-  ZMP error at the straddle fell from 11 cm to 1 cm with them);
-- each double support is cut into ``ds_intervals`` (4) equal parts.
-
-Quartic (C³), not cubic: the plan's ZMP is computed from second differences of the 5 ms
-samples, and a jump J of the spline's third derivative at a breakpoint on a sample shows
-in them as J T / 6 of acceleration; with a cubic the straddle's breakpoints put 2.5 cm of
-ZMP error into the plan that the NLP never saw (measured). With a quartic the jerk is
-continuous and what remains is of order T² (see ``ZMP_ACCELERATIONS`` in
-:mod:`planner.refine.formulation`).
+Motion: the analytic plan *plus a correction* δ(t), a quartic B-spline on a coarse knot
+vector (:class:`GridOptions`). The plan already carries everything fast — the 40 ms ZMP
+transfers of the double supports, the swings — at its own 5 ms samples; the correction
+only has to be smooth, so it needs few intervals: each 2 s single support is cut into
+graded intervals (short next to the support switches, where the ZMP error and margin
+are tightest, long in the middle), each double support is one interval. The refined
+motion at a 5 ms sample is the plan's sample plus δ there, exactly, so nothing is
+interpolated (the engineering notes record how interpolating coarse node values broke
+the constraints between nodes). Quartic: δ is C³, so at a breakpoint on a sample its
+jerk does not jump into the plan's second-difference ZMP.
 
 The extended knot vector repeats the first and last interval DEGREE times beyond the
-window, so that position, velocity, acceleration and jerk at each end involve only the
-DEGREE outermost control points: matching the analytic plan there fixes those points
-(the motion is continuous with the plan up to the jerk at both ends).
+window; the DEGREE outermost control points are fixed to 0, so δ and its first three
+derivatives vanish at both ends (the motion joins the analytic plan up to the jerk).
+
+Nodes: 5 ms samples of the window (integer indices from its start) where rows are
+posed — so that at a node the NLP's multibody ZMP, computed from the samples before,
+at and after it by the plan's own second differences, *is* the plan's ZMP there:
+
+- ZMP rows: every sample within ``zmp_near`` of a double support (where the ZMP crosses
+  from one foot to the other and the margins are tightest), every ``zmp_spacing`` in
+  the single supports;
+- clearance rows: every ``clear_spacing`` in the spans of :data:`CLEARANCE_SPANS`, where
+  a leg piece comes within a few centimetres of the safety boundary.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,6 +45,32 @@ WINDOW_KINDS = ("before", "first_over", "second_over", "after")
 # Which leg swings in each window step: the step before and the second crossing move the
 # second (trailing) leg, the first crossing and the step after move the first leg.
 SWING_LEG = {"before": 1, "first_over": 0, "second_over": 1, "after": 0}
+
+# Where a leg piece comes near the safety boundary, as (leg, piece, phase index, start,
+# end): seconds from the start of that phase of the window (negative: from its end).
+# Measured on the analytic plans of 0.10 to 0.20 m obstacles at 1.0 m (0.05 and 0.02 m
+# wide): every sample where a piece is within 4.5 cm of the boundary lies in these spans
+# (widened by 0.1 s); elsewhere every piece is farther, and thighs always are (12 cm or
+# more). A stance foot cannot move (its correction is 0), so it has no rows. Phases:
+# 0 before, 1 ds, 2 first_over, 3 ds, 4 second_over, 5 ds, 6 after.
+CLEARANCE_SPANS: tuple[tuple[int, int, int, float, float], ...] = (
+    (0, 1, 0, 1.3, 2.0),  # first leg's shank, standing in front of the obstacle
+    (0, 1, 1, 0.0, 0.04),
+    (0, 1, 2, 0.0, 0.3),  # ... lifting off
+    (0, 1, 2, 1.3, 2.0),  # ... landing beyond it
+    (0, 1, 3, 0.0, 0.04),
+    (0, 1, 4, 0.0, 0.25),
+    (0, 2, 2, 0.0, 2.0),  # first leg's foot over the obstacle
+    (0, 2, 6, 0.0, 0.8),  # ... lifting off beside the boundary
+    (1, 1, 0, 1.6, 2.0),  # second leg's shank landing behind the obstacle
+    (1, 1, 1, 0.0, 0.04),
+    (1, 1, 2, 1.2, 2.0),  # ... standing there while the hip moves over
+    (1, 1, 3, 0.0, 0.04),
+    (1, 1, 4, 0.0, 0.45),  # ... lifting off
+    (1, 1, 4, 0.85, 1.3),  # ... over the top
+    (1, 2, 0, 1.6, 2.0),  # second leg's foot landing behind the obstacle
+    (1, 2, 4, 0.0, 2.0),  # ... over the obstacle
+)
 
 
 @dataclass(frozen=True)
@@ -61,10 +85,13 @@ class Phase:
 
 @dataclass(frozen=True)
 class GridOptions:
-    crossing_interval: float = 0.04  # s, interior intervals of the two crossing swings
-    step_interval: float = 0.08  # s, interior intervals of the step before and after
-    ends: tuple[float, ...] = (0.01, 0.02, 0.03)  # s, graded intervals at each support end
-    ds_intervals: int = 4  # spline intervals per double support
+    # Fractions of a single support cut into spline intervals (graded: short at the
+    # support switches, long in the middle).
+    single: tuple[float, ...] = (0.05, 0.1, 0.15, 0.2, 0.2, 0.15, 0.1, 0.05)
+    ds_intervals: int = 1  # spline intervals per double support
+    zmp_near: float = 0.03  # s, every sample this close to a double support has ZMP rows
+    zmp_spacing: float = 0.08  # s, ZMP rows elsewhere
+    clear_spacing: float = 0.04  # s, clearance rows in CLEARANCE_SPANS
 
 
 @dataclass(frozen=True)
@@ -74,7 +101,6 @@ class Window:
     t0: float  # s, window start (lift-off of the step before)
     t1: float  # s, window end (touch-down of the step after)
     phases: tuple[Phase, ...]
-    sample_phase: float = 0.0  # s, local time of the first sample at or after t0 (0 here)
 
     @property
     def duration(self) -> float:  # s
@@ -117,64 +143,51 @@ def phases_for(
     for d, _, _ in durations:
         bounds.append(bounds[-1] + d)
     out = []
-    for i, (_, swing, kind) in enumerate(durations):
+    for i, (_, swing, _kind) in enumerate(durations):
         a, b = bounds[i], bounds[i + 1]
-        out.append(Phase(a, b, swing, intervals_for(b - a, swing, kind, opts)))
+        if swing is None:
+            iv = tuple([(b - a) / opts.ds_intervals] * opts.ds_intervals)
+        else:
+            iv = tuple((b - a) * f / sum(opts.single) for f in opts.single)
+        out.append(Phase(a, b, swing, iv))
     return tuple(out)
-
-
-def intervals_for(d: float, swing: int | None, kind: str, opts: GridOptions) -> tuple[float, ...]:
-    """Interval lengths of one phase: a double support in ``ds_intervals`` equal parts;
-    a single support graded — ``ends`` at both ends (the ZMP crosses the double support in
-    40 ms, which a smooth spline can only follow with short intervals next to it), equal
-    intervals of about the target length in between."""
-    if swing is None:
-        return tuple([d / opts.ds_intervals] * opts.ds_intervals)
-    h = opts.crossing_interval if kind in ("first_over", "second_over") else opts.step_interval
-    ends = list(opts.ends)
-    inner = d - 2 * sum(ends)
-    if inner <= 0:
-        ends, inner = [], d
-    n = max(2, math.ceil(inner / h - 1e-9))
-    return tuple(ends + [inner / n] * n + ends[::-1])
 
 
 @dataclass(frozen=True)
 class Grid:
-    """Breakpoints, the extended knot vector and basis matrices (local time)."""
+    """Breakpoints, the extended knot vector and the nodes (local time)."""
 
     breaks: np.ndarray  # s, n + 1 breakpoints from 0 to the window length
     knots: np.ndarray  # s, extended knot vector (n + 1 + 2 DEGREE knots)
-    eval_t: np.ndarray  # s, where constraints are posed: breakpoints, midpoints, samples
     n_ctrl: int  # control points per coordinate (n + DEGREE)
-    primary: np.ndarray  # bool per eval_t: a breakpoint or a midpoint (all constraints)
+    sample_time: float  # s
+    n_samples: int  # samples in the window, both ends included
+    nodes: np.ndarray  # int, sample indices (from the window start) with rows
+    zmp: np.ndarray  # bool per node: ZMP rows there
+    weight: np.ndarray  # s per node: the span of time its ZMP cost term stands for
+    clear_spacing: float  # s, between clearance nodes
 
     @property
     def n_intervals(self) -> int:
         return len(self.breaks) - 1
 
-    def basis(self, t: np.ndarray, deriv: int = 0, extrapolate: bool = False) -> np.ndarray:
+    @property
+    def node_t(self) -> np.ndarray:  # s
+        return self.nodes * self.sample_time
+
+    def basis(self, t: np.ndarray, deriv: int = 0) -> np.ndarray:
         """Matrix B with B @ c = the spline's ``deriv``-th derivative at times ``t``
-        (outside the window: 0, or the end pieces' polynomials if ``extrapolate``)."""
-        eye = np.eye(self.n_ctrl)
-        spl = BSpline(self.knots, eye, DEGREE, extrapolate=extrapolate)
-        out = spl(np.asarray(t, dtype=float), nu=deriv)
-        # The window's last point belongs to the last interval (scipy's half-open pieces).
-        end = np.isclose(t, self.breaks[-1])
-        if np.any(end):
-            out[end] = spl(np.full(int(end.sum()), self.breaks[-1] - 1e-12), nu=deriv)
-        return np.nan_to_num(out)
-
-    def support_of_ctrl(self) -> np.ndarray:
-        """(n_ctrl, 2) local time span on which each control point's basis is non-zero."""
-        j = np.arange(self.n_ctrl)
-        return np.stack([self.knots[j], self.knots[j + DEGREE + 1]], axis=1)
+        (0 outside the window: the correction vanishes there)."""
+        t = np.asarray(t, dtype=float)
+        spl = BSpline(self.knots, np.eye(self.n_ctrl), DEGREE, extrapolate=False)
+        inside = (t >= self.breaks[0] - 1e-12) & (t <= self.breaks[-1] + 1e-12)
+        tt = np.clip(t, self.breaks[0], self.breaks[-1] - 1e-12)
+        out = np.nan_to_num(spl(tt, nu=deriv))
+        out[~inside] = 0.0
+        return out
 
 
-def grid_for(window: Window, sample_time: float | None = None, near: float = 0.0) -> Grid:
-    """The grid of a window; with ``sample_time``, every sample within ``near`` of a
-    double support is an evaluation time too (for the ZMP rows only: the ZMP moves
-    fastest there and the plan is judged on its samples)."""
+def grid_for(window: Window, sample_time: float, opts: GridOptions) -> Grid:
     pieces = [0.0]
     for p in window.phases:
         pieces += [*(p.start + np.cumsum(p.intervals)[:-1]), p.end]
@@ -187,26 +200,49 @@ def grid_for(window: Window, sample_time: float | None = None, near: float = 0.0
             breaks[-1] + h1 * np.arange(1, DEGREE + 1),
         ]
     )
-    mids = 0.5 * (breaks[1:] + breaks[:-1])
-    primary_t = np.concatenate([breaks, mids])
-    extra = np.zeros(0)
-    if sample_time is not None and near > 0:
-        t = np.arange(0.0, breaks[-1] + 1e-9, sample_time) + window.sample_phase
-        ds = [p for p in window.phases if p.swing is None]
-        keep = np.zeros(t.size, dtype=bool)
-        for p in ds:
-            keep |= (t > p.start - near) & (t < p.end + near)
-        extra = t[keep]
-        extra = extra[np.min(np.abs(extra[:, None] - primary_t[None, :]), axis=1) > 1e-9]
-    eval_t = np.concatenate([primary_t, extra])
-    order = np.argsort(eval_t)
-    primary = np.concatenate([np.ones(primary_t.size, bool), np.zeros(extra.size, bool)])
-    return Grid(breaks, knots, eval_t[order], len(breaks) + DEGREE - 1, primary[order])
+    T = sample_time
+    n_samples = round(window.duration / T) + 1
+    t = np.arange(n_samples) * T
+    near = np.zeros(n_samples, dtype=bool)
+    for p in window.phases:
+        if p.swing is None:
+            near |= (t > p.start - opts.zmp_near - 1e-9) & (t < p.end + opts.zmp_near + 1e-9)
+    step = max(1, round(opts.zmp_spacing / T))
+    zmp = near | (np.arange(n_samples) % step == 0)
+    zmp[[0, -1]] = False  # pinned by the end conditions: the plan's own values
+    clear = np.zeros(n_samples, dtype=bool)
+    cstep = max(1, round(opts.clear_spacing / T))
+    for span in clearance_spans(window):
+        _, _, a, b = span
+        k = np.arange(int(np.ceil(a / T - 1e-9)), int(np.floor(b / T + 1e-9)) + 1)
+        clear[k[(k % cstep == 0) | (k == k[0]) | (k == k[-1])]] = True
+    nodes = np.flatnonzero(zmp | clear)
+    zk = np.flatnonzero(zmp)
+    # Each ZMP node stands for the time half-way to its neighbours (a quadrature weight).
+    mid = 0.5 * (zk[1:] + zk[:-1]) * T
+    edges = np.concatenate([[0.0], mid, [t[-1]]])
+    w = np.zeros(nodes.size)
+    w[np.isin(nodes, zk)] = np.diff(edges)
+    return Grid(
+        breaks,
+        knots,
+        breaks.size + DEGREE - 1,
+        T,
+        n_samples,
+        nodes,
+        zmp[nodes],
+        w,
+        opts.clear_spacing,
+    )
 
 
-def end_matrices(grid: Grid) -> tuple[np.ndarray, np.ndarray]:
-    """DEGREE x DEGREE maps from the outermost control points to the derivatives 0 ..
-    DEGREE − 1 (position, velocity, acceleration, jerk) at the window start and end."""
-    t = np.array([grid.breaks[0], grid.breaks[-1]])
-    rows = np.stack([grid.basis(t, d) for d in range(DEGREE)], axis=1)
-    return rows[0][:, :DEGREE], rows[1][:, -DEGREE:]
+def clearance_spans(window: Window) -> list[tuple[int, int, float, float]]:
+    """(leg, piece, start, end) in local time: CLEARANCE_SPANS on this window's phases."""
+    out = []
+    for leg, piece, ph, a, b in CLEARANCE_SPANS:
+        p = window.phases[ph]
+        d = p.end - p.start
+        start = p.start + (a if a >= 0 else d + a)
+        end = p.start + (b if b >= 0 else d + b)
+        out.append((leg, piece, max(start, p.start), min(end, p.end)))
+    return out

@@ -1,31 +1,24 @@
-"""Decision variables of the step-over NLP: spline control points and separating lines.
+"""Decision variables of the step-over NLP: correction control points and separating lines.
 
-Configuration: the 7-link model's own coordinates, nine per instant,
-    q = (hip x, hip z, trunk pitch, thigh, shank, foot angle of the first leg,
-         thigh, shank, foot angle of the second leg)     (absolute link angles, rad),
-each a cubic B-spline (:mod:`planner.refine.grid`). Link poses, CoMs and outline points
-are sums of sines and cosines of these, so the NLP's derivatives stay small (the leg
-inverse kinematics, with its arccosines, would make the exact Hessian about 50 times
-larger: measured); knee ≥ q_min and the joint limits are linear in them.
+Coordinates, nine per instant (the plan's own inputs to the leg inverse kinematics),
+    y = (hip x, hip z, trunk pitch, ankle x, ankle z, foot angle of the first leg,
+         ankle x, ankle z, foot angle of the second leg)          (m, m, rad, ...),
+and the refined motion is y_plan(t) + δ(t), δ a quartic B-spline per coordinate
+(:mod:`planner.refine.grid`). Leg angles follow from y by the planner's own inverse
+kinematics (:func:`planner.kinematics.leg_ik`, evaluated on CasADi symbols), as in the
+plan itself (:func:`planner.motion.legs`).
 
-Stance feet are held by constraints (:mod:`planner.refine.constraints`): the ankle's
-forward kinematics equals the foothold at every breakpoint of the foot's support, and
-the foot angle is exactly 0 there because every control point whose basis touches a
-support phase of that foot is fixed to 0 (a B-spline is constant where its four
-shaping control points are). Holding the ankle at the breakpoints only (not also at the
-midpoints) leaves the hip free — n + 1 conditions on n + 3 control points per angle —
-and the residual slip between breakpoints is micrometres (interpolation error of order
-h⁴); the output puts the stance ankle exactly on its foothold and solves the leg again.
-
-Free control points: for hip, trunk, thighs and shanks all but the three at each end
-(fixed by position, velocity and acceleration of the analytic plan at the window's
-ends); for a foot angle only those whose whole basis support lies inside one of that
-foot's swings. Legs are numbered first/second (not left/right), so one structure serves
-both ``first_leg`` choices.
+Free control points: for hip and trunk all but the DEGREE at each end (those are 0: the
+motion joins the analytic plan up to the jerk); for a leg's ankle and foot only those
+whose whole basis support lies inside one of that leg's swings. Every other one is 0, so
+a stance foot is *exactly* where the plan puts it — on its foothold, flat — at every
+instant, with no constraint (and the swing foot lands where and as the plan lands it).
+Legs are numbered first/second (not left/right), so one structure serves both
+``first_leg`` choices.
 
 Separating lines (clearance, see :mod:`planner.refine.constraints`): per clearance slot
-(an evaluation time and one leg piece) a normal (n_x, n_z) bounded to the unit disc and an
-offset b, three variables.
+(a node and one leg piece) a normal (n_x, n_z) bounded to the unit disc and an offset b,
+three variables.
 """
 
 from __future__ import annotations
@@ -34,28 +27,35 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.refine.grid import DEGREE, Grid, Window
+from planner.refine.grid import DEGREE, Grid, Window, clearance_spans
 
 N_COORD = 9
-COORDS = ("hip_x", "hip_z", "trunk", "thigh1", "shank1", "foot1", "thigh2", "shank2", "foot2")
+COORDS = (
+    "hip_x",
+    "hip_z",
+    "trunk",
+    "ankle_x1",
+    "ankle_z1",
+    "foot1",
+    "ankle_x2",
+    "ankle_z2",
+    "foot2",
+)
 PIECES = ("thigh", "shank", "foot")
 TOL = 1e-9  # s, time comparisons on the grid
 
 
 def leg_coords(leg: int) -> tuple[int, int, int]:
-    """Indices of (thigh, shank, foot) angles of leg 0 (first) or 1 (second)."""
+    """Indices of (ankle x, ankle z, foot angle) of leg 0 (first) or 1 (second)."""
     return (3, 4, 5) if leg == 0 else (6, 7, 8)
 
 
-def swinging(window: Window, leg: int, t: np.ndarray, closed: bool = False) -> np.ndarray:
-    """True where ``leg`` swings at local times t (open intervals unless ``closed``)."""
+def swinging(window: Window, leg: int, t: np.ndarray) -> np.ndarray:
+    """True where ``leg`` swings at local times t (open intervals)."""
     out = np.zeros(np.shape(t), dtype=bool)
     for p in window.phases:
         if p.swing == leg:
-            if closed:
-                out |= (t >= p.start - TOL) & (t <= p.end + TOL)
-            else:
-                out |= (t > p.start + TOL) & (t < p.end - TOL)
+            out |= (t > p.start + TOL) & (t < p.end - TOL)
     return out
 
 
@@ -63,7 +63,7 @@ def swinging(window: Window, leg: int, t: np.ndarray, closed: bool = False) -> n
 class Slot:
     """One clearance slot: separating line between a leg piece and the boundary."""
 
-    node: int  # index into Grid.eval_t
+    node: int  # index into Grid.nodes
     leg: int  # 0 first, 1 second
     piece: int  # index into PIECES
 
@@ -96,15 +96,22 @@ class Layout:
             k += len(f)
         return out
 
+    def scatter(self) -> np.ndarray:
+        """(9 n_ctrl, n_motion) 0/1 matrix: column-major control points from the vector."""
+        S = np.zeros((N_COORD * self.n_ctrl, self.n_motion))
+        for k, (f, o) in enumerate(zip(self.free, self.offsets(), strict=True)):
+            S[f + k * self.n_ctrl, o + np.arange(len(f))] = 1.0
+        return S
+
     def pack(self, ctrl: np.ndarray, sep: np.ndarray) -> np.ndarray:
-        """Decision vector from full control points (n_ctrl, 9) and lines (n_slots, 3)."""
+        """Decision vector from control points (n_ctrl, 9) and lines (n_slots, 3)."""
         parts = [ctrl[f, k] for k, f in enumerate(self.free)]
         parts.append(np.asarray(sep, dtype=float).reshape(-1))
         return np.concatenate(parts)
 
-    def unpack(self, x: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Full control points (fixed ones from ``base``) and the lines from a vector."""
-        ctrl = np.array(base, dtype=float, copy=True)
+    def unpack(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Control points (n_ctrl, 9; fixed ones 0) and the lines (n_slots, 3)."""
+        ctrl = np.zeros((self.n_ctrl, N_COORD))
         for k, (f, o) in enumerate(zip(self.free, self.offsets(), strict=True)):
             ctrl[f, k] = x[o : o + len(f)]
         return ctrl, np.asarray(x[self.sep_slice]).reshape(-1, 3)
@@ -113,39 +120,35 @@ class Layout:
 def layout_for(window: Window, grid: Grid) -> Layout:
     n = grid.n_ctrl
     inner = np.arange(DEGREE, n - DEGREE)
-    span = grid.support_of_ctrl()
+    j = np.arange(n)
+    span = np.stack([grid.knots[j], grid.knots[j + DEGREE + 1]], axis=1)
     free: list[np.ndarray] = [inner, inner, inner]
     for leg in (0, 1):
         ok = np.zeros(n, dtype=bool)
         for p in window.phases:
             if p.swing == leg:
                 ok |= (span[:, 0] >= p.start - TOL) & (span[:, 1] <= p.end + TOL)
-        free += [inner, inner, inner[ok[inner]]]
+        leg_free = inner[ok[inner]]
+        free += [leg_free, leg_free, leg_free]
     return Layout(n, tuple(free), clearance_slots(window, grid))
 
 
 def clearance_slots(window: Window, grid: Grid) -> tuple[Slot, ...]:
-    """Both shanks, and the foot of a swinging leg: at every evaluation time of the two
-    crossing steps and the double supports, at the breakpoints only in the step before
-    and the step after (the legs are 3 cm or more from the boundary there but for the
-    foot landing next to it or lifting off beside it, where the graded breakpoints are
-    10 to 30 ms apart).
-
-    Left out, by measurement on every feasible obstacle of the test grid: the thighs (at
-    least 12 cm from the boundary in all of them: the knee is the lowest thigh point and
-    the shank's l1..l7 outline surrounds it) and a stance foot (it cannot move, its
-    clearance is fixed by the footholds). Both are still checked at every 5 ms sample
-    by the plan's verification; a refined motion that failed it would not be returned."""
-    out = []
-    on_break = np.isin(grid.eval_t, grid.breaks)
-    outer = [p for i, p in enumerate(window.phases) if i in (0, len(window.phases) - 1)]
-    for e, t in enumerate(grid.eval_t):
-        if not grid.primary[e]:
-            continue
-        if not on_break[e] and any(p.start < t < p.end for p in outer):
-            continue
-        for leg in (0, 1):
-            out.append(Slot(e, leg, 1))
-            if swinging(window, leg, np.asarray(t)):
-                out.append(Slot(e, leg, 2))
-    return tuple(out)
+    """A slot per clearance span of :func:`planner.refine.grid.clearance_spans` and node
+    in it, for a shank at any time and for a foot while it swings (a stance foot does
+    not move). Thighs never come near (see :data:`planner.refine.grid.CLEARANCE_SPANS`);
+    every piece is still checked at every 5 ms sample by the plan's verification."""
+    t = grid.node_t
+    out: set[tuple[int, int, int]] = set()
+    for leg, piece, a, b in clearance_spans(window):
+        inside = (t >= a - TOL) & (t <= b + TOL)
+        if piece == 2:
+            inside &= swinging(window, leg, t)
+        # Only the nodes the grid put there for clearance (not every ZMP node).
+        step = max(1, round(grid.clear_spacing / grid.sample_time))
+        k = grid.nodes
+        first, last = int(np.ceil(a / grid.sample_time - 1e-9)), int(b / grid.sample_time + 1e-9)
+        on = (k % step == 0) | (k == first) | (k == last)
+        for e in np.flatnonzero(inside & on):
+            out.add((int(e), leg, piece))
+    return tuple(Slot(e, leg, piece) for e, leg, piece in sorted(out))
