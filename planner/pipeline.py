@@ -5,9 +5,10 @@ feasibility (§IV.A) → footholds and ZMP reference → hip-height profile → 
 hip-height variation (eq. 6) → adapter (B3, eqs. 7-9) → multibody ZMP → second preview
 on ΔZMP → B2 and B3 again on the corrected hip → final IK → checks on every sample.
 
-The result is checked, not trusted: every leg outline against the safety boundary at
-every sample, the knees against q_min, the ZMP against the support region. A plan that
-fails a check is refused with the reason (HTTP 422), never returned.
+The foot planner between the loops is :mod:`planner.crossing`. The result is checked, not
+trusted (:mod:`planner.checks`): every leg outline against the safety boundary at every
+sample, the knees against q_min, the joints, the ZMP against the support region. A plan
+that fails a check is refused with the reason (HTTP 422), never returned.
 """
 
 from __future__ import annotations
@@ -20,35 +21,21 @@ from typing import Any
 import numpy as np
 
 from planner import delta as delta_table
-from planner.adapter import adapt
-from planner.collision import leg_segments, segments_box_distance, segments_hit_box
+from planner.checks import support_interval as support_interval  # re-exported: planner.refine
+from planner.checks import verify
+from planner.crossing import plan_crossings
 from planner.errors import Problem as ProblemError
 from planner.errors import infeasible
-from planner.feasibility import Feasibility, knee_reach, solve
+from planner.feasibility import Feasibility, solve
 from planner.footholds import Gait, Kind, Side, Step, build_gait, other, sample_times, zmp_reference
-from planner.kinematics import KinematicsError, LegAngles, Pose, joints_from_angles, leg_fk, leg_ik
-from planner.limits import sole_height
+from planner.kinematics import KinematicsError, LegAngles, Pose, joints_from_angles, leg_fk
 from planner.motion import FootTrack, Motion, legs, normal_swing_tracks, standing_cog_offset
 from planner.multibody import MultibodyMotion, multibody, second_loop
 from planner.polynomials import boundary, fit
 from planner.preview import PreviewGains, preview, preview_gains
-from planner.problem import Boundary, Problem
+from planner.problem import Problem
 from planner.robot import RobotModel, robot_to_dict
 from planner.schemas import PlanRequest, filled_request
-from planner.swing import (
-    HipPath,
-    Role,
-    Swing,
-    hip_variation,
-    lift_needed,
-    plan_swing,
-    violations,
-)
-
-# Joint ranges a plan must keep (the hip's is reported in diagnostics.joint_limit_excess
-# but not yet enforced: the trailing leg can need more extension than HRP-2's 42 deg).
-ENFORCED_JOINTS = ("knee", "ankle")
-KEEP_VIOLATIONS = 40.0  # violation score below which a re-run keeps the earlier swing
 
 
 def gains_for(problem: Problem) -> PreviewGains:
@@ -109,144 +96,6 @@ def hip_height_profile(robot: RobotModel, gait: Gait, t: np.ndarray, z_ds: float
     up = fit(a0, a1, boundary(a0, zn) + boundary(a1, z_ds))
     down = fit(b0, b1, boundary(b0, z_ds) + boundary(b1, zn))
     return np.select([t <= a0, t < a1, t <= b0, t < b1], [zn, up(t), z_ds, down(t)], zn)
-
-
-# The foot planner between the loops (B2, B3) ------------------------------------------
-@dataclass(frozen=True)
-class CrossingResult:
-    motion: Motion
-    swings: tuple[Swing, ...]
-    corrections: int
-    lift: float  # m, peak ΔZ_h (0 when none)
-    offsets: tuple[tuple[np.ndarray, np.ndarray], ...]  # m, adapter corrections per swing
-    ankles: tuple[tuple[np.ndarray, np.ndarray], ...]  # m, adapted ankle x, z (no ΔZ_h)
-
-
-def plan_crossings(
-    problem: Problem,
-    gait: Gait,
-    m: Motion,
-    hip_z_base: np.ndarray,
-    previous: CrossingResult | None,
-) -> CrossingResult:
-    """B2 and B3 of Fig. 8 for both crossing swings. ``previous`` (the run before the
-    second preview loop) centres the P1/P2 search and seeds the adapter with its
-    corrections: they are remembered, so the second run only adds small ones (§IV.D)."""
-    robot, b = problem.robot, problem.boundary
-    T = problem.sample_time
-    t = m.t
-    hip_z = hip_z_base.copy()
-    swings, offsets, ankles, total, peak = [], [], [], 0, 0.0
-    crossing = [s for s in gait.steps if s.kind in ("first_over", "second_over")]
-    tracks = {"left": m.left, "right": m.right}
-    for i, step in enumerate(crossing):
-        role: Role = "leading" if step.kind == "first_over" else "trailing"
-        prev = previous.swings[i] if previous else None
-        n0, n3 = round(step.t_lift / T), round(step.t_land / T)
-        sl = slice(n0, n3 + 1)
-        hp = HipPath(t, m.hip_x, hip_z)
-        kept = (
-            previous is not None
-            and prev is not None
-            and _still_fits(problem, previous.ankles[i], prev, t[sl], m.hip_x[sl], hip_z[sl])
-        )
-        sw = (
-            prev
-            if kept
-            else plan_swing(robot, b, step, role, hp, problem.gait.apex_clearance, prev)
-        )
-        if sw is None:
-            raise infeasible(
-                f"no collision-free intermediate posture (P1/P2, §IV.B) for the {role} "
-                f"{step.foot} leg: the obstacle is too high or too wide for the swing leg "
-                "at this hip height"
-            )
-        ts = t[sl]
-        lift = np.zeros(ts.shape)
-        if role == "trailing":
-            bx, bz = sw.ankle(ts, m.hip_x[sl], hip_z[sl])
-            leg = leg_ik(robot, m.hip_x[sl], hip_z[sl], bx, bz, sw.pitch(ts), clip=True)
-            n1, n2 = round(sw.p1.t / T) - n0, round(sw.p2.t / T) - n0
-            need = lift_needed(robot, b, m.hip_x[sl], hip_z[sl], leg, 0.01)
-            need[:n1] = 0.0
-            need[n2 + 1 :] = 0.0
-            stance = tracks[other(step.foot)]
-            max_lift = _max_lift(robot, m.hip_x[sl], hip_z[sl], stance.x[sl], stance.z[sl])
-            var = hip_variation(step, ts, need, max_lift)
-            if var is not None:
-                poly, h = var
-                lift = poly(ts)
-                hip_z[sl] = hip_z[sl] + lift
-                peak = max(peak, h)
-        bx, bz = sw.ankle(ts, m.hip_x[sl], hip_z[sl] - lift)
-        seed = None
-        if previous is not None and prev is not None and sw.p1 == prev.p1 and sw.p2 == prev.p2:
-            # Same swing: start from where the earlier run put the ankle (the second loop
-            # compensated that motion), not from its polynomials re-evaluated on the new hip.
-            px, pz = previous.ankles[i]
-            seed = (px - bx, pz - bz)
-        elif previous is not None:
-            seed = previous.offsets[i]
-        ad = adapt(robot, b, sw, ts, m.hip_x[sl], hip_z[sl], lift, seed)
-        total += ad.corrections
-        offsets.append((ad.x - bx, ad.z - bz))
-        ankles.append((ad.x, ad.z))
-        tr = tracks[step.foot]
-        x, z, pitch = tr.x.copy(), tr.z.copy(), tr.pitch.copy()
-        x[sl], z[sl], pitch[sl] = ad.x, ad.z + lift, ad.pitch
-        tracks[step.foot] = replace(tr, x=x, z=z, pitch=pitch)
-        swings.append(sw)
-    out = replace(m, hip_z=hip_z, left=tracks["left"], right=tracks["right"])
-    return CrossingResult(out, tuple(swings), total, peak, tuple(offsets), tuple(ankles))
-
-
-def _still_fits(
-    problem: Problem,
-    ankles: tuple[np.ndarray, np.ndarray],
-    sw: Swing,
-    ts: np.ndarray,
-    hx: np.ndarray,
-    hz: np.ndarray,
-) -> bool:
-    """The earlier run's adapted swing needs at most small repairs on the new hip: keep
-    it (no new P1/P2 search), so the motion the second loop compensated is changed least."""
-    bad = float(
-        violations(problem.robot, problem.boundary, hx, hz, ankles[0], ankles[1], sw.pitch(ts))
-    )
-    return bad <= KEEP_VIOLATIONS
-
-
-def _max_lift(robot: RobotModel, hx, hz, ax, az) -> float:
-    """Largest common hip lift (m) keeping the stance knee bent at least q_min."""
-    dx = np.asarray(ax) - hx
-    room = np.sqrt(np.maximum(knee_reach(robot) ** 2 - dx**2, 0.0)) - (hz - az)
-    return float(max(room.min() - 1e-4, 0.0))
-
-
-# Checks on the final motion ---------------------------------------------------------
-def support_interval(robot: RobotModel, m: Motion) -> tuple[np.ndarray, np.ndarray]:
-    """Support region [lo, hi] (m) per sample: the stance sole or both soles' hull."""
-    heel, toe = robot.foot.heel, robot.foot.toe
-    lo = np.full(m.t.shape, np.inf)
-    hi = np.full(m.t.shape, -np.inf)
-    for f in (m.left, m.right):
-        lo = np.where(f.support, np.minimum(lo, f.x - heel), lo)
-        hi = np.where(f.support, np.maximum(hi, f.x + toe), hi)
-    return lo, hi
-
-
-def leg_clearances(
-    robot: RobotModel, pose: Pose, b: Boundary, obstacle_box: Boundary
-) -> dict[str, Any]:
-    out: dict[str, Any] = {"hits": np.zeros(pose.hip_x.shape, dtype=bool)}
-    dmin = np.inf
-    for leg in (pose.left, pose.right):
-        s = leg_segments(robot, pose.hip_x, pose.hip_z, leg)
-        out["hits"] |= segments_hit_box(s.p, s.q, b).any(axis=-1)
-        d = segments_box_distance(s.p, s.q, obstacle_box.x0, obstacle_box.x1, obstacle_box.top)
-        dmin = min(dmin, float(d.min()))
-    out["min_clearance"] = dmin
-    return out
 
 
 # The plan -----------------------------------------------------------------------------
@@ -386,79 +235,6 @@ def _run_once(problem: Problem, request: PlanRequest) -> Plan:
     timings["total"] = round((time.perf_counter() - t_start) * 1000, 3)
     diag["timings_ms"] = timings
     return Plan(problem, request, f, gait, t, zref, r1.motion, r2.motion, pose, mb1, mb2, diag)
-
-
-def verify(
-    problem: Problem,
-    m: Motion,
-    pose: Pose,
-    mb1: MultibodyMotion,
-    mb2: MultibodyMotion,
-    zref: np.ndarray,
-) -> dict[str, Any]:
-    """The plan's properties on every sample; a violated one refuses the plan."""
-    robot, b, ob = problem.robot, problem.boundary, problem.obstacle
-    obstacle_box = Boundary(ob.distance, ob.distance + ob.width, ob.height)
-    cl = leg_clearances(robot, pose, b, obstacle_box)
-    knees = np.minimum(pose.left.thigh - pose.left.shank, pose.right.thigh - pose.right.shank)
-    lo, hi = support_interval(robot, m)
-    margin = np.minimum(mb2.zmp - lo, hi - mb2.zmp)
-    diag = {
-        "min_clearance": round(cl["min_clearance"], 6),
-        "min_zmp_margin": round(float(margin.min()), 6),
-        "max_zmp_error_first_loop": round(float(np.abs(mb1.zmp - zref).max()), 6),
-        "max_zmp_error": round(float(np.abs(mb2.zmp - zref).max()), 6),
-        "min_knee_angle": round(float(knees.min()), 6),
-    }
-    if cl["hits"].any():
-        k = int(np.flatnonzero(cl["hits"])[0])
-        raise infeasible(
-            f"the legs could not be kept out of the safety boundary (first contact at "
-            f"t = {m.t[k]:.3f} s): the obstacle is too large for a collision-free swing",
-            **diag,
-        )
-    jl = robot.joint_limits
-    over = {"hip": 0.0, "knee": 0.0, "ankle": 0.0}
-    diag["joint_limit_excess"] = over  # rad, largest excursion past each joint's range
-    for side in ("left", "right"):
-        j = joints_from_angles(m.trunk, getattr(pose, side))
-        for name in ("hip", "knee", "ankle"):
-            v = np.asarray(getattr(j, name))
-            lo_j, hi_j = getattr(jl, name)
-            out = (v < lo_j - 1e-6) | (v > hi_j + 1e-6)
-            excess = float(np.maximum(lo_j - v, v - hi_j).max())
-            over[name] = max(over[name], round(max(excess, 0.0), 6))
-            if out.any() and name in ENFORCED_JOINTS:
-                k = int(np.flatnonzero(out)[0])
-                raise infeasible(
-                    f"the {side} {name} would leave its range [{math.degrees(lo_j):.0f}, "
-                    f"{math.degrees(hi_j):.0f}] deg ({math.degrees(float(v[k])):.1f} deg at "
-                    f"t = {m.t[k]:.3f} s)",
-                    **diag,
-                )
-        f = m.foot(side)  # type: ignore[arg-type]
-        low = sole_height(robot, f.x, f.z, f.pitch)
-        if low.min() < -1e-6:
-            k = int(np.argmin(low))
-            raise infeasible(
-                f"the {side} foot would go {-low[k] * 1000:.1f} mm under the floor at "
-                f"t = {m.t[k]:.3f} s",
-                **diag,
-            )
-    if knees.min() < robot.knee_min - 1e-6:
-        k = int(np.argmin(knees))
-        raise infeasible(
-            f"a knee would stretch beyond q_min ({math.degrees(float(knees[k])):.1f} deg at "
-            f"t = {m.t[k]:.3f} s)",
-            **diag,
-        )
-    if margin.min() < 0:
-        k = int(np.argmin(margin))
-        raise infeasible(
-            f"the ZMP would leave the support region by {-margin[k]:.3f} m at t = {m.t[k]:.3f} s",
-            **diag,
-        )
-    return diag
 
 
 def _r(a: np.ndarray, nd: int = 6) -> np.ndarray:

@@ -33,7 +33,8 @@ def paper_crossing(paper_plan):
     height profile without ΔZ_h: (plan, base hip z, CrossingResult)."""
     from dataclasses import replace
 
-    from planner.pipeline import hip_height_profile, plan_crossings
+    from planner.crossing import plan_crossings
+    from planner.pipeline import hip_height_profile
 
     p = paper_plan
     base_z = hip_height_profile(p.problem.robot, p.gait, p.t, p.feasibility.hip_height)

@@ -16,10 +16,11 @@ from planner.adapter import EXIT_MARGIN, adapt, ankle_shift, bump
 from planner.collision import leg_segments, segments_hit_box
 from planner.footholds import Step
 from planner.kinematics import leg_ik
+from planner.points import SwingPoint
 from planner.polynomials import Condition, Poly, boundary, fit
 from planner.problem import Boundary
 from planner.robot import get_builtin
-from planner.swing import Swing, SwingPoint
+from planner.swing import Swing
 
 ROBOT = get_builtin("hrp2")
 B = Boundary(0.97, 1.08, 0.23)  # the paper case's boundary: 0.20 x 0.05 obstacle at 1.0, 3 cm

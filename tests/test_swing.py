@@ -22,8 +22,9 @@ from planner.collision import segments_hit_box
 from planner.footholds import Step
 from planner.kinematics import LegAngles
 from planner.pipeline import hip_height_profile
+from planner.points import POINT_MARGIN, HipPath
 from planner.problem import Boundary
-from planner.swing import FRAME, POINT_MARGIN, HipPath, hip_variation, lift_needed
+from planner.swing import FRAME, hip_variation, lift_needed
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,126 @@
+"""Checks on the final motion: what every returned plan satisfies at every sample.
+
+Every leg outline (thigh, shank, foot; both legs) outside the safety boundary, knees at
+least q_min, the joints within the robot's ranges (those in ENFORCED_JOINTS; the others
+are reported in ``diagnostics.joint_limit_excess``), no sole under the floor, and the
+multibody ZMP inside the support region. :func:`verify` measures the diagnostics and
+refuses the plan (an ``obstacle-infeasible`` problem) at the first violated property.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from planner.collision import leg_segments, segments_box_distance, segments_hit_box
+from planner.errors import infeasible
+from planner.kinematics import Pose, joints_from_angles
+from planner.limits import sole_height
+from planner.motion import Motion
+from planner.multibody import MultibodyMotion
+from planner.problem import Boundary, Problem
+from planner.robot import RobotModel
+
+# Joint ranges a plan must keep (the hip's is reported in diagnostics.joint_limit_excess
+# but not yet enforced: the trailing leg can need more extension than HRP-2's 42 deg).
+ENFORCED_JOINTS = ("knee", "ankle")
+
+
+def support_interval(robot: RobotModel, m: Motion) -> tuple[np.ndarray, np.ndarray]:
+    """Support region [lo, hi] (m) per sample: the stance sole or both soles' hull."""
+    heel, toe = robot.foot.heel, robot.foot.toe
+    lo = np.full(m.t.shape, np.inf)
+    hi = np.full(m.t.shape, -np.inf)
+    for f in (m.left, m.right):
+        lo = np.where(f.support, np.minimum(lo, f.x - heel), lo)
+        hi = np.where(f.support, np.maximum(hi, f.x + toe), hi)
+    return lo, hi
+
+
+def leg_clearances(
+    robot: RobotModel, pose: Pose, b: Boundary, obstacle_box: Boundary
+) -> dict[str, Any]:
+    out: dict[str, Any] = {"hits": np.zeros(pose.hip_x.shape, dtype=bool)}
+    dmin = np.inf
+    for leg in (pose.left, pose.right):
+        s = leg_segments(robot, pose.hip_x, pose.hip_z, leg)
+        out["hits"] |= segments_hit_box(s.p, s.q, b).any(axis=-1)
+        d = segments_box_distance(s.p, s.q, obstacle_box.x0, obstacle_box.x1, obstacle_box.top)
+        dmin = min(dmin, float(d.min()))
+    out["min_clearance"] = dmin
+    return out
+
+
+def verify(
+    problem: Problem,
+    m: Motion,
+    pose: Pose,
+    mb1: MultibodyMotion,
+    mb2: MultibodyMotion,
+    zref: np.ndarray,
+) -> dict[str, Any]:
+    """The plan's properties on every sample; a violated one refuses the plan."""
+    robot, b, ob = problem.robot, problem.boundary, problem.obstacle
+    obstacle_box = Boundary(ob.distance, ob.distance + ob.width, ob.height)
+    cl = leg_clearances(robot, pose, b, obstacle_box)
+    knees = np.minimum(pose.left.thigh - pose.left.shank, pose.right.thigh - pose.right.shank)
+    lo, hi = support_interval(robot, m)
+    margin = np.minimum(mb2.zmp - lo, hi - mb2.zmp)
+    diag = {
+        "min_clearance": round(cl["min_clearance"], 6),
+        "min_zmp_margin": round(float(margin.min()), 6),
+        "max_zmp_error_first_loop": round(float(np.abs(mb1.zmp - zref).max()), 6),
+        "max_zmp_error": round(float(np.abs(mb2.zmp - zref).max()), 6),
+        "min_knee_angle": round(float(knees.min()), 6),
+    }
+    if cl["hits"].any():
+        k = int(np.flatnonzero(cl["hits"])[0])
+        raise infeasible(
+            f"the legs could not be kept out of the safety boundary (first contact at "
+            f"t = {m.t[k]:.3f} s): the obstacle is too large for a collision-free swing",
+            **diag,
+        )
+    jl = robot.joint_limits
+    over = {"hip": 0.0, "knee": 0.0, "ankle": 0.0}
+    diag["joint_limit_excess"] = over  # rad, largest excursion past each joint's range
+    for side in ("left", "right"):
+        j = joints_from_angles(m.trunk, getattr(pose, side))
+        for name in ("hip", "knee", "ankle"):
+            v = np.asarray(getattr(j, name))
+            lo_j, hi_j = getattr(jl, name)
+            out = (v < lo_j - 1e-6) | (v > hi_j + 1e-6)
+            excess = float(np.maximum(lo_j - v, v - hi_j).max())
+            over[name] = max(over[name], round(max(excess, 0.0), 6))
+            if out.any() and name in ENFORCED_JOINTS:
+                k = int(np.flatnonzero(out)[0])
+                raise infeasible(
+                    f"the {side} {name} would leave its range [{math.degrees(lo_j):.0f}, "
+                    f"{math.degrees(hi_j):.0f}] deg ({math.degrees(float(v[k])):.1f} deg at "
+                    f"t = {m.t[k]:.3f} s)",
+                    **diag,
+                )
+        f = m.foot(side)  # type: ignore[arg-type]
+        low = sole_height(robot, f.x, f.z, f.pitch)
+        if low.min() < -1e-6:
+            k = int(np.argmin(low))
+            raise infeasible(
+                f"the {side} foot would go {-low[k] * 1000:.1f} mm under the floor at "
+                f"t = {m.t[k]:.3f} s",
+                **diag,
+            )
+    if knees.min() < robot.knee_min - 1e-6:
+        k = int(np.argmin(knees))
+        raise infeasible(
+            f"a knee would stretch beyond q_min ({math.degrees(float(knees[k])):.1f} deg at "
+            f"t = {m.t[k]:.3f} s)",
+            **diag,
+        )
+    if margin.min() < 0:
+        k = int(np.argmin(margin))
+        raise infeasible(
+            f"the ZMP would leave the support region by {-margin[k]:.3f} m at t = {m.t[k]:.3f} s",
+            **diag,
+        )
+    return diag
