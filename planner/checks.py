@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from planner.collision import leg_segments, segments_box_distance, segments_hit_box
+from planner.collision import leg_segments, min_segments_box_distance, segments_hit_box
 from planner.errors import infeasible
 from planner.kinematics import Pose, joints_from_angles
 from planner.limits import sole_height
@@ -47,8 +47,8 @@ def leg_clearances(
     for leg in (pose.left, pose.right):
         s = leg_segments(robot, pose.hip_x, pose.hip_z, leg)
         out["hits"] |= segments_hit_box(s.p, s.q, b).any(axis=-1)
-        d = segments_box_distance(s.p, s.q, obstacle_box.x0, obstacle_box.x1, obstacle_box.top)
-        dmin = min(dmin, float(d.min()))
+        ob = obstacle_box
+        dmin = min(dmin, min_segments_box_distance(s.p, s.q, ob.x0, ob.x1, ob.top))
     out["min_clearance"] = dmin
     return out
 

@@ -211,3 +211,26 @@ def segments_box_distance(
     for c in box_corners(b)[1:3]:  # the top corners are the only ones above the floor
         d = np.minimum(d, _point_segment_distance(c, p, q))
     return np.where(segments_hit_box(p, q, b), 0.0, d)
+
+
+def min_segments_box_distance(
+    p: np.ndarray, q: np.ndarray, x0: float, x1: float, top: float
+) -> float:
+    """min over all segments of :func:`segments_box_distance` (m), computed exactly on
+    the few segments that can hold it: the distance between a segment's bounding box and
+    the box is a lower bound of its distance, so only segments whose bound is below the
+    best exact distance found among the lowest bounds need the exact computation (a
+    plan's check has ~60 000 segments, nearly all far from the obstacle)."""
+    p = np.asarray(p, dtype=float).reshape(-1, 2)
+    q = np.asarray(q, dtype=float).reshape(-1, 2)
+    lo, hi = np.minimum(p, q), np.maximum(p, q)
+    gx = np.maximum(np.maximum(x0 - hi[:, 0], lo[:, 0] - x1), 0.0)
+    gz = np.maximum(np.maximum(0.0 - hi[:, 1], lo[:, 1] - top), 0.0)
+    bound = np.hypot(gx, gz)
+    k = min(64, bound.size)
+    first = np.argpartition(bound, k - 1)[:k]
+    best = float(segments_box_distance(p[first], q[first], x0, x1, top).min())
+    rest = np.flatnonzero(bound < best)
+    if rest.size:
+        best = min(best, float(segments_box_distance(p[rest], q[rest], x0, x1, top).min()))
+    return best

@@ -280,3 +280,18 @@ def test_leg_segments_match_frame_point_of_each_outline_point() -> None:
     np.testing.assert_array_equal(
         one.p, leg_segments(robot, hx[:1] * 0 + 1.0, 0.55, LegAngles(0.2, -0.1, 0.0)).p[0]
     )
+
+
+def test_min_segments_box_distance_is_the_minimum_of_the_distances() -> None:
+    from planner.collision import min_segments_box_distance
+
+    rng = np.random.default_rng(8)
+    for scale, n in ((0.05, 30), (0.5, 5000), (2.0, 20000)):
+        p = rng.uniform(-scale, scale, (n, 2)) + [0.1, 0.1]
+        q = p + rng.normal(0.0, 0.05, (n, 2))
+        ref = float(segments_box_distance(p, q, B.x0, B.x1, B.top).min())
+        assert min_segments_box_distance(p, q, B.x0, B.x1, B.top) == ref
+    # shaped like a plan's check: [sample, segment, 2]
+    p3, q3 = p.reshape(100, 200, 2), q.reshape(100, 200, 2)
+    ref = float(segments_box_distance(p3, q3, B.x0, B.x1, B.top).min())
+    assert min_segments_box_distance(p3, q3, B.x0, B.x1, B.top) == ref
