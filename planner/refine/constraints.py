@@ -124,6 +124,62 @@ def piece_ranges(robot: RobotModel) -> list[tuple[int, int]]:
     return out
 
 
+def _cross(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
+    return float((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+
+
+def _area(pts: np.ndarray) -> float:
+    x, z = pts[:, 0], pts[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(z, -1)) - np.dot(z, np.roll(x, -1)))
+
+
+def convex_parts(poly: Any) -> list[list[int]]:
+    """Vertex indices of convex polygons covering the closed polygon ``poly`` exactly (cut
+    along diagonals from reflex vertices); one part when it is convex or a polyline of two
+    points. A separating line is exact only for a convex set: for the shank (l1..l7, whose
+    calf point l6 is reflex) one line per hull would keep the boundary out of the concave
+    notch, where the analytic plan does pass the boundary's corner (measured: 1.6 cm of
+    clearance rows violated by the plan itself on the paper's case)."""
+    pts = np.asarray(poly, dtype=float)
+    idx = list(range(len(pts)))
+    return _split(pts, idx) if len(pts) > 3 else [idx]
+
+
+def _split(pts: np.ndarray, idx: list[int]) -> list[list[int]]:
+    sub = pts[idx]
+    sign = np.sign(_area(sub))
+    n = len(idx)
+    reflex = [i for i in range(n) if sign * _cross(sub[i - 1], sub[i], sub[(i + 1) % n]) < -1e-12]
+    if not reflex:
+        return [idx]
+    r = reflex[0]
+    best: list[list[int]] | None = None
+    for d in range(2, n - 1):
+        j = (r + d) % n
+        a = [idx[(r + k) % n] for k in range(d + 1)]
+        b = [idx[(j + k) % n] for k in range(n - d + 1)]
+        areas = [_area(pts[a]), _area(pts[b])]
+        if min(sign * areas[0], sign * areas[1]) <= 0 or abs(sum(areas) - _area(sub)) > 1e-12:
+            continue  # the diagonal leaves the polygon
+        parts = _split(pts, a) + _split(pts, b)
+        if best is None or len(parts) < len(best):
+            best = parts
+    if best is None:
+        raise ValueError("no convex decomposition found")
+    return best
+
+
+def part_points(robot: RobotModel) -> list[list[np.ndarray]]:
+    """Per (leg, piece), as in :func:`piece_ranges`: the indices into the geometry
+    function's px/pz of each convex part's points (:func:`convex_parts`)."""
+    ol = robot.outlines
+    out: list[list[np.ndarray]] = []
+    for a, _b in piece_ranges(robot):
+        poly = (ol.thigh, ol.shank, ol.foot)[len(out) % 3]
+        out.append([a + np.asarray(p) for p in convex_parts(poly)])
+    return out
+
+
 @dataclass(frozen=True)
 class Rows:
     """Constraint rows g with bounds lbg <= g <= ubg (each a list of SX columns)."""
@@ -144,23 +200,24 @@ class Rows:
         self.names.append((name, expr.numel()))
 
 
-def zmp_rows(num: Any, den: Any, data: dict[str, Any], rows: Rows) -> None:
-    """``num``, ``den``: rows (1, n_zmp); ``data``: zref, lo, hi, margin, err (same)."""
-    lo, hi, mu, zref, err = (data[k] for k in ("lo", "hi", "margin", "zref", "err"))
+def zmp_rows(num: Any, den: Any, low: Any, high: Any, rows: Rows) -> None:
+    """``num``, ``den``: rows (1, n_zmp); ``low``, ``high`` (same): the ZMP's bounds at each
+    node — the support region less the margin, intersected with the error bound around
+    the reference (F_z > 0, so two rows carry both requirements)."""
     rows.add(den, MIN_FZ, ca.inf, "vertical force")
-    rows.add(num - (lo + mu) * den, 0.0, ca.inf, "zmp support low")
-    rows.add((hi - mu) * den - num, 0.0, ca.inf, "zmp support high")
-    rows.add(num - (zref - err) * den, 0.0, ca.inf, "zmp error low")
-    rows.add((zref + err) * den - num, 0.0, ca.inf, "zmp error high")
+    rows.add(num - low * den, 0.0, ca.inf, "zmp low")
+    rows.add(high * den - num, 0.0, ca.inf, "zmp high")
 
 
-def joint_rows(joints: Any, limits: Any, rows: Rows) -> None:
-    """``joints`` (6, n_nodes); ``limits`` (12,): low and high bound of hip, knee, ankle of
-    leg 0, then of leg 1 (the knee's low bound is q_min)."""
+def joint_rows(joints: Any, rows: Rows) -> None:
+    """``joints`` (6, n_nodes): hip, knee, ankle of leg 0, then of leg 1, as range rows
+    (their bounds, the joint limits with the knee's low one q_min, are each request's
+    lbg/ubg: :func:`planner.refine.driver.prepare`)."""
     for j in range(6):
-        name = ("hip", "knee", "ankle")[j % 3] + f" {j // 3}"
-        rows.add(joints[j, :] - limits[2 * j], 0.0, ca.inf, name)
-        rows.add(limits[2 * j + 1] - joints[j, :], 0.0, ca.inf, name)
+        rows.add(joints[j, :], -ca.inf, ca.inf, JOINT_ROWS[j])
+
+
+JOINT_ROWS = tuple(f"{name} {leg}" for leg in (0, 1) for name in ("hip", "knee", "ankle"))
 
 
 def floor_rows(soles: Any, floor: Any, mask: np.ndarray, rows: Rows) -> None:
@@ -183,18 +240,18 @@ def clearance_rows(
     rows: Rows,
 ) -> None:
     """Separating-line rows for every slot; ``sep`` is (n_slots, 3): n_x, n_z, b."""
-    ranges = piece_ranges(robot)
+    parts = part_points(robot)
     x0, x1, top = box[0], box[1], box[2]
     corners = ((x0, top), (x1, top))
-    groups: dict[tuple[int, int], list[int]] = {}
+    groups: dict[tuple[int, int, int], list[int]] = {}
     for i, s in enumerate(slots):
-        groups.setdefault((s.leg, s.piece), []).append(i)
-    for (leg, piece), idx in sorted(groups.items()):
-        a, b = ranges[3 * leg + piece]
+        groups.setdefault((s.leg, s.piece, s.part), []).append(i)
+    for (leg, piece, part), idx in sorted(groups.items()):
+        pts = parts[3 * leg + piece][part].tolist()
         nodes = [slots[i].node for i in idx]
-        qx, qz = px[a:b, nodes].T, pz[a:b, nodes].T  # (k, m)
+        qx, qz = px[pts, nodes].T, pz[pts, nodes].T  # (k, m)
         nx, nz, off = sep[idx, 0], sep[idx, 1], sep[idx, 2]
-        m = b - a
+        m = len(pts)
         name = f"clearance {leg} {piece}"
         rep = ca.repmat
         rows.add(

@@ -29,7 +29,7 @@ from planner.footholds import Side, StepTimes, other
 from planner.kinematics import KinematicsError, joints_from_angles
 from planner.motion import FootTrack, Motion, legs
 from planner.multibody import multibody
-from planner.refine.constraints import piece_ranges, pose_of
+from planner.refine.constraints import JOINT_ROWS, part_points, pose_of
 from planner.refine.formulation import Formulation, formulation_for, lin_samples
 from planner.refine.grid import SWING_LEG, WINDOW_KINDS, GridOptions, Window, phases_for, window_for
 from planner.refine.variables import leg_coords
@@ -42,12 +42,14 @@ FLOOR_TOLERANCE = 1e-6  # m, the plan check's own (planner.pipeline.verify)
 # Tightening at the nodes where the analytic plan leaves room for it (it pays for the
 # samples between nodes): the ZMP margin μ = plan's minimum + ZMP_TIGHTENING, the error
 # bound ε = plan's maximum − ZMP_TIGHTENING, clearance δ ≤ CLEARANCE_TIGHTENING, swing
-# soles FLOOR_MARGIN above the floor. Where the plan itself is tighter at a node, the
-# plan's own value there is the bound, so the warm start (the plan) is always feasible.
+# soles FLOOR_MARGIN above the floor, joints JOINT_TIGHTENING inside their bounds. Where
+# the plan itself is tighter at a node, the plan's own value there is the bound, so the
+# warm start (the plan) is always feasible.
 ZMP_TIGHTENING = 0.0005  # m
 LIN_TIGHTENING = 0.0002  # m, on the linearised ZMP rows (see planner.refine.formulation)
 CLEARANCE_TIGHTENING = 0.003  # m
 FLOOR_MARGIN = 0.002  # m
+JOINT_TIGHTENING = 0.003  # rad, joint bounds at the nodes (the samples between them)
 MIN_SOLVE = 0.02  # s, no solve is started with less time than this left
 DIRECTIONS = 720  # candidate normals when initialising the separating lines
 
@@ -278,9 +280,13 @@ def prepare(plan: Any, form: Formulation) -> Data:
     lbg, ubg = form.lbg.copy(), form.ubg.copy()
     rows = form.row_slice("zmp linearised")
     lbg[rows], ubg[rows] = np.minimum(lo_l, 0.0), np.maximum(hi_l, 0.0)
-    p = form.params.pack(
-        Y[:, s - 1], Y0, Y[:, s + 1], zref, lo, hi, margin, err, box, delta, floor, limits, jac
-    )
+    for j, name in enumerate(JOINT_ROWS):
+        rows = form.row_slice(name)
+        lbg[rows] = np.minimum(limits[2 * j] + JOINT_TIGHTENING, joints[j])
+        ubg[rows] = np.maximum(limits[2 * j + 1] - JOINT_TIGHTENING, joints[j])
+    low = np.maximum(lo + margin, zref - err)
+    high = np.minimum(hi - margin, zref + err)
+    p = form.params.pack(Y[:, s - 1], Y0, Y[:, s + 1], zref, low, high, box, delta, floor, jac)
     x0 = layout.pack(np.zeros((grid.n_ctrl, 9)), sep)
     tau = plan.t[i0 : i1 + 1] - w.t0
     return Data(p=p, x0=x0, lbg=lbg, ubg=ubg, i0=i0, i1=i1, sides=sides, tau=tau, limits=limits)
@@ -314,7 +320,7 @@ def init_lines(
     """Separating lines (n_slots, 3) for the outline points px, pz (n_points, n_nodes) and
     the gap (m) each achieves: the best of ``DIRECTIONS`` unit normals, offset mid-way in
     the room left after the tightening (or on the boundary's side when there is none)."""
-    ranges = piece_ranges(robot)
+    parts = part_points(robot)
     x0, x1, top = box
     corners = np.array([[x0, 0.0], [x0, top], [x1, top], [x1, 0.0]])
     ang = np.linspace(0.0, np.pi, DIRECTIONS // 2 + 1)  # n_z >= 0
@@ -324,8 +330,8 @@ def init_lines(
     sep = np.zeros((len(slots), 3))
     gap = np.zeros(len(slots))
     for i, sl in enumerate(slots):
-        a, b = ranges[3 * sl.leg + sl.piece]
-        pts = np.stack([px[a:b, sl.node], pz[a:b, sl.node]], axis=1)
+        k = parts[3 * sl.leg + sl.piece][sl.part]
+        pts = np.stack([px[k, sl.node], pz[k, sl.node]], axis=1)
         g = (pts @ nrm.T).min(axis=0) - o_max
         j = int(np.argmax(g))
         gap[i] = g[j]

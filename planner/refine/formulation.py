@@ -9,16 +9,22 @@ all step-over plans with the same step times share. So a worker builds the solve
 
 Formulation choices (measured on this machine, see bench/refine.py and the README): one
 SX graph (the node functions mapped over the nodes and inlined), exact Hessian of the
-Lagrangian, Ipopt with MUMPS; no code generation (gcc time far above any gain).
+Lagrangian, Ipopt with MUMPS (AMD ordering); no code generation (gcc time far above any
+gain). The correction at every sample a row reads is *lifted* (:class:`Lifting`): its
+own variables, tied to the control points by linear equality rows, so each nonlinear
+row depends on a few variables of its own samples instead of on every control point
+under the basis there — the Hessian is the node Hessians side by side (2.1 M SX
+instructions instead of 4.8 M, 17 instead of 38 ms per iteration) and the build
+halves.
 
 Parameter vector, in order: the plan's coordinates at the samples before, at and after
 every node (three 9 x n_nodes blocks, column-major), then per ZMP node the ZMP
-reference, support lower and upper ends, margin μ and error bound ε, then the safety
-boundary (x0, x1, top), δ per clearance slot, the floor height of each leg's sole
-corners at every node (2 x n_nodes, column-major), the 12 joint bounds (low, high of
-hip, knee, ankle of the first leg, then of the second), and the gradient of the plan's
-ZMP with respect to the coordinates at the samples before, at and after every sample
-that is not a ZMP node (27 x n_lin, column-major).
+reference and the ZMP's lower and upper bound (the support region less the margin μ,
+intersected with the error bound ε around the reference), then the safety boundary
+(x0, x1, top), δ per clearance slot, the floor height of each leg's sole corners at
+every node (2 x n_nodes, column-major), and the gradient of the plan's ZMP with respect
+to the coordinates at the samples before, at and after every sample that is not a ZMP
+node (27 x n_lin, column-major). The joint bounds are the joint rows' lbg/ubg.
 
 Between the ZMP nodes, every other sample of the window has one *linearised* ZMP row:
 p_plan + ∇p · (δ[k−1], δ[k], δ[k+1]) within the support region, the margin and the error
@@ -34,7 +40,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import casadi as ca
@@ -48,6 +54,7 @@ from planner.refine.constraints import (
     floor_rows,
     geometry_function,
     joint_rows,
+    part_points,
     zmp_function,
     zmp_rows,
 )
@@ -55,18 +62,20 @@ from planner.refine.grid import Grid, GridOptions, Window, grid_for
 from planner.refine.variables import Layout, layout_for, swinging
 from planner.robot import RobotModel
 
+LIFT = True  # the correction at the rows' samples as variables (see Lifting)
 LINEARISED = False  # linearised ZMP rows between the nodes (see the module docstring)
 MAX_ITER = 200  # Ipopt iterations: a safety net, the wall-time limit is the real budget
 MAX_WALL_TIME = 60.0  # s, absolute cap; a request's own budget is the callback's deadline
 IPOPT_OPTIONS: dict[str, Any] = {
     "ipopt.linear_solver": "mumps",  # shipped with the wheel; never an HSL solver
+    "ipopt.mumps_pivot_order": 0,  # AMD: measured faster than the automatic choice
     "ipopt.hessian_approximation": "exact",
     "ipopt.tol": 1e-6,
     "ipopt.constr_viol_tol": 1e-7,  # m (rows are in metres): far below the margins
     "ipopt.acceptable_tol": 1e-4,
     "ipopt.acceptable_constr_viol_tol": 1e-7,
     "ipopt.acceptable_iter": 5,
-    "ipopt.mu_init": 1e-3,  # the warm start is feasible and close: a small barrier keeps it
+    "ipopt.mu_init": 1e-6,  # the warm start is feasible and close: a small barrier keeps it
     "ipopt.bound_push": 1e-6,
     "ipopt.bound_frac": 1e-6,
     "ipopt.print_level": 0,
@@ -86,7 +95,7 @@ class ParamLayout:
 
     def sizes(self) -> list[int]:
         n, z = self.n_nodes, self.n_zmp
-        return [9 * n, 9 * n, 9 * n, z, z, z, z, z, 3, self.n_slots, 2 * n, 12, 27 * self.n_lin]
+        return [9 * n, 9 * n, 9 * n, z, z, z, 3, self.n_slots, 2 * n, 27 * self.n_lin]
 
     @property
     def n(self) -> int:
@@ -211,37 +220,81 @@ class Formulation:
         return out
 
 
-def node_bases(grid: Grid) -> list[np.ndarray]:
-    """Basis matrices (n_nodes, n_ctrl) at the samples before, at and after each node."""
-    T = grid.sample_time
-    return [grid.basis((grid.nodes + d) * T) for d in (-1, 0, 1)]
+@dataclass(frozen=True)
+class Lifting:
+    """The correction at the samples the rows read, as variables tied to the control
+    points by linear equality rows ``V = matrix @ x_motion``: one per sample and
+    coordinate whose correction is not identically 0 there (a stance foot's is)."""
+
+    samples: np.ndarray  # int, sorted sample indices (from the window start)
+    coord: np.ndarray  # int per lifted variable: its coordinate (0..8)
+    pos: np.ndarray  # int per lifted variable: its index into ``samples``
+    matrix: csc_matrix  # (n, n_motion): the basis rows of the free control points
+
+    @property
+    def n(self) -> int:
+        return int(self.coord.size)
+
+    def at(self, k: np.ndarray) -> list[int]:
+        """Columns of the (9, n_samples) correction for sample indices k."""
+        return np.searchsorted(self.samples, k).tolist()
+
+    def scatter(self) -> csc_matrix:
+        """(9 n_samples, n) 0/1: the column-major (9, n_samples) correction from V."""
+        rows = self.coord + 9 * self.pos
+        ones = np.ones(self.n)
+        return csc_matrix((ones, (rows, np.arange(self.n))), shape=(9 * self.samples.size, self.n))
+
+
+def lifting(grid: Grid, layout: Layout) -> Lifting:
+    z = grid.nodes[grid.zmp]
+    ks = np.unique(np.concatenate([grid.nodes, z - 1, z + 1]))
+    B = grid.basis(ks * grid.sample_time)
+    B[np.abs(B) < 1e-14] = 0.0
+    blocks, coord, pos = [], [], []
+    offsets = layout.offsets()
+    for c, (free, off) in enumerate(zip(layout.free, offsets, strict=True)):
+        Bc = np.zeros((ks.size, layout.n_motion))
+        Bc[:, off + np.arange(free.size)] = B[:, free]
+        nz = np.flatnonzero(np.any(Bc != 0.0, axis=1))
+        blocks.append(Bc[nz])
+        coord.append(np.full(nz.size, c))
+        pos.append(nz)
+    order = np.lexsort((np.concatenate(coord), np.concatenate(pos)))  # sample-major
+    M = np.concatenate(blocks)[order]
+    return Lifting(ks, np.concatenate(coord)[order], np.concatenate(pos)[order], csc_matrix(M))
 
 
 def build(robot: RobotModel, window: Window, opts: GridOptions, sample_time: float) -> Formulation:
     t_start = time.perf_counter()
     grid = grid_for(window, sample_time, opts)
-    layout = layout_for(window, grid)
+    layout = layout_for(window, grid, tuple(len(p) for p in part_points(robot)[:3]))
     n, nc = grid.nodes.size, grid.n_ctrl
     z = np.flatnonzero(grid.zmp)
     lin = lin_samples(grid)
     pl = ParamLayout(n, z.size, len(layout.slots), lin.size)
+    lift = lifting(grid, layout)
+    layout = replace(layout, n_lift=lift.n if LIFT else 0)
     X = ca.SX.sym("x", layout.n_x)
     P = ca.SX.sym("p", pl.n)
-    ym, y0, yp, zref, lo, hi, margin, err, box, delta, floor, limits, jac = pl.split(P)
+    ym, y0, yp, zref, low, high, box, delta, floor, jac = pl.split(P)
     S = layout.scatter()
-    C = ca.reshape(ca.mtimes(ca.DM(csc_matrix(S)), X[: layout.n_motion]), nc, 9)
-    Y = [
-        ca.reshape(yy, 9, n) + ca.mtimes(ca.DM(_sparse(B)), C).T
-        for yy, B in zip((ym, y0, yp), node_bases(grid), strict=True)
-    ]
+    xm = X[: layout.n_motion]
+    C = ca.reshape(ca.mtimes(ca.DM(csc_matrix(S)), xm), nc, 9)
+    # The correction at the samples the rows read: lifted variables (9, n_samples used).
+    V = X[layout.lift_slice] if LIFT else ca.mtimes(ca.DM(lift.matrix), xm)
+    D = ca.reshape(ca.mtimes(ca.DM(lift.scatter()), V), 9, lift.samples.size)
+    zn = grid.nodes[z]
+    Y = [ca.reshape(yy, 9, n) for yy in (ym, y0, yp)]
+    Yz = [Y[c][:, z.tolist()] + D[:, lift.at(zn + d)] for c, d in enumerate((-1, 0, 1))]
+    Y1 = Y[1] + D[:, lift.at(grid.nodes)]
     zf = zmp_function(robot, sample_time).map(z.size)
-    num, den = zf(Y[0][:, z.tolist()], Y[1][:, z.tolist()], Y[2][:, z.tolist()])
+    num, den = zf(*Yz)
     geo = geometry_function(robot)
-    px, pz, joints, soles = geo.map(n)(Y[1])
+    px, pz, joints, soles = geo.map(n)(Y1)
     rows = Rows([], [], [])
-    data = {"zref": zref.T, "lo": lo.T, "hi": hi.T, "margin": margin.T, "err": err.T}
-    zmp_rows(num, den, data, rows)
-    joint_rows(joints, limits, rows)
+    zmp_rows(num, den, low.T, high.T, rows)
+    joint_rows(joints, rows)
     t = grid.node_t
     swing_mask = np.stack([swinging(window, leg, t) for leg in (0, 1)])
     floor_rows(soles, ca.reshape(floor, 2, n), swing_mask, rows)
@@ -254,10 +307,11 @@ def build(robot: RobotModel, window: Window, opts: GridOptions, sample_time: flo
         dc = ca.mtimes(ca.DM(_sparse(grid.basis((lin + dk) * T))), C).T  # (9, n_lin)
         lin_rows = lin_rows + ca.sum1(jac[9 * c : 9 * c + 9, :] * dc)
     rows.add(lin_rows, 0.0, 0.0, "zmp linearised")
+    if LIFT:
+        rows.add(V - ca.mtimes(ca.DM(lift.matrix), xm), 0.0, 0.0, "lift")
     g = ca.vertcat(*rows.g)
     lbg, ubg = np.concatenate(rows.lb), np.concatenate(rows.ub)
     H = costs.quadratic_cost(grid, S, window.duration)
-    xm = X[: layout.n_motion]
     f = ca.bilin(ca.DM(_sparse(H)), xm, xm) + costs.zmp_cost(
         num.T, den.T, zref, grid.weight[grid.zmp], window.duration
     )

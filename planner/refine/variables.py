@@ -17,8 +17,12 @@ Legs are numbered first/second (not left/right), so one structure serves both
 ``first_leg`` choices.
 
 Separating lines (clearance, see :mod:`planner.refine.constraints`): per clearance slot
-(a node and one leg piece) a normal (n_x, n_z) bounded to the unit disc and an offset b,
-three variables.
+(a node and one convex part of a leg piece) a normal (n_x, n_z) bounded to the unit disc
+and an offset b, three variables.
+
+Lifted corrections (see :mod:`planner.refine.formulation`): the correction of every
+coordinate that can move at every sample a row reads, tied to the control points by
+linear equality rows; last in the decision vector.
 """
 
 from __future__ import annotations
@@ -66,6 +70,7 @@ class Slot:
     node: int  # index into Grid.nodes
     leg: int  # 0 first, 1 second
     piece: int  # index into PIECES
+    part: int = 0  # convex part of the piece (planner.refine.constraints.convex_parts)
 
 
 @dataclass(frozen=True)
@@ -75,6 +80,7 @@ class Layout:
     n_ctrl: int
     free: tuple[np.ndarray, ...]  # per coordinate: indices of its free control points
     slots: tuple[Slot, ...]
+    n_lift: int = 0  # lifted corrections at the samples the rows read (see formulation)
 
     @property
     def n_motion(self) -> int:
@@ -82,11 +88,15 @@ class Layout:
 
     @property
     def n_x(self) -> int:
-        return self.n_motion + 3 * len(self.slots)
+        return self.n_motion + 3 * len(self.slots) + self.n_lift
 
     @property
     def sep_slice(self) -> slice:
         return slice(self.n_motion, self.n_motion + 3 * len(self.slots))
+
+    @property
+    def lift_slice(self) -> slice:
+        return slice(self.n_x - self.n_lift, self.n_x)
 
     def offsets(self) -> list[int]:
         """Start of each coordinate's free block."""
@@ -103,10 +113,12 @@ class Layout:
             S[f + k * self.n_ctrl, o + np.arange(len(f))] = 1.0
         return S
 
-    def pack(self, ctrl: np.ndarray, sep: np.ndarray) -> np.ndarray:
-        """Decision vector from control points (n_ctrl, 9) and lines (n_slots, 3)."""
+    def pack(self, ctrl: np.ndarray, sep: np.ndarray, lift: np.ndarray | None = None) -> np.ndarray:
+        """Decision vector from control points (n_ctrl, 9), lines (n_slots, 3) and the
+        lifted corrections (0, those of a zero correction, when not given)."""
         parts = [ctrl[f, k] for k, f in enumerate(self.free)]
         parts.append(np.asarray(sep, dtype=float).reshape(-1))
+        parts.append(np.zeros(self.n_lift) if lift is None else np.asarray(lift, dtype=float))
         return np.concatenate(parts)
 
     def unpack(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -117,7 +129,8 @@ class Layout:
         return ctrl, np.asarray(x[self.sep_slice]).reshape(-1, 3)
 
 
-def layout_for(window: Window, grid: Grid) -> Layout:
+def layout_for(window: Window, grid: Grid, parts: tuple[int, ...] = (1, 1, 1)) -> Layout:
+    """``parts``: convex parts of each piece (thigh, shank, foot), one slot each."""
     n = grid.n_ctrl
     inner = np.arange(DEGREE, n - DEGREE)
     j = np.arange(n)
@@ -130,10 +143,12 @@ def layout_for(window: Window, grid: Grid) -> Layout:
                 ok |= (span[:, 0] >= p.start - TOL) & (span[:, 1] <= p.end + TOL)
         leg_free = inner[ok[inner]]
         free += [leg_free, leg_free, leg_free]
-    return Layout(n, tuple(free), clearance_slots(window, grid))
+    return Layout(n, tuple(free), clearance_slots(window, grid, parts))
 
 
-def clearance_slots(window: Window, grid: Grid) -> tuple[Slot, ...]:
+def clearance_slots(
+    window: Window, grid: Grid, parts: tuple[int, ...] = (1, 1, 1)
+) -> tuple[Slot, ...]:
     """A slot per clearance span of :func:`planner.refine.grid.clearance_spans` and node
     in it, for a shank at any time and for a foot while it swings (a stance foot does
     not move). Thighs never come near (see :data:`planner.refine.grid.CLEARANCE_SPANS`);
@@ -151,4 +166,6 @@ def clearance_slots(window: Window, grid: Grid) -> tuple[Slot, ...]:
         on = (k % step == 0) | (k == first) | (k == last)
         for e in np.flatnonzero(inside & on):
             out.add((int(e), leg, piece))
-    return tuple(Slot(e, leg, piece) for e, leg, piece in sorted(out))
+    return tuple(
+        Slot(e, leg, piece, part) for e, leg, piece in sorted(out) for part in range(parts[piece])
+    )
