@@ -28,7 +28,12 @@ from planner.kinematics import (
 )
 from planner.motion import FootTrack, Motion, legs
 from planner.multibody import multibody, zmp_terms
-from planner.refine.constraints import geometry_function, geometry_points, zmp_function
+from planner.refine.constraints import (
+    convex_parts,
+    geometry_function,
+    geometry_points,
+    zmp_function,
+)
 from planner.robot import G, get_builtin
 
 ROBOT = get_builtin("hrp2")
@@ -155,3 +160,27 @@ def test_node_zmp_is_the_plans_multibody_zmp(seed):
         num, den = (float(q) for q in zf(y[:, k - 1], y[:, k], y[:, k + 1]))
         assert den == pytest.approx(mb.fz[k] / mg, abs=1e-12)  # F_z / (m g)
         assert num / den == pytest.approx(mb.zmp[k], abs=1e-12)
+
+
+def test_convex_parts_cover_the_outlines_exactly():
+    """The separating lines are exact only for convex sets: the shank (l1..l7, with the
+    reflex calf point) is cut into convex parts whose areas add up to the outline's."""
+
+    def area(p):
+        x, z = p[:, 0], p[:, 1]
+        return 0.5 * (np.dot(x, np.roll(z, -1)) - np.dot(z, np.roll(x, -1)))
+
+    ol = ROBOT.outlines
+    for poly, n_parts in ((ol.shank, 2), (ol.foot, 1), (ol.thigh, 1)):
+        pts = np.asarray(poly, dtype=float)
+        parts = convex_parts(pts)
+        assert len(parts) == n_parts
+        assert set().union(*parts) == set(range(len(pts)))
+        if len(pts) < 3:
+            continue
+        assert sum(area(pts[p]) for p in parts) == pytest.approx(area(pts), abs=1e-15)
+        for p in parts:
+            q = pts[p]
+            d1, d2 = np.roll(q, -1, axis=0) - q, np.roll(q, -2, axis=0) - np.roll(q, -1, axis=0)
+            turn = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+            assert np.all(turn * np.sign(area(q)) > 0)  # every vertex convex

@@ -27,7 +27,7 @@ from planner.refine import refine_plan, warmup
 from planner.refine.driver import FLOOR_TOLERANCE, GRID, SLIP_LIMIT
 from planner.refine.grid import window_for
 
-GRID_CASES = [(0.10, 0.05), (0.12, 0.05)]
+GRID_CASES = [(0.10, 0.05), (0.12, 0.05), (0.15, 0.05), (0.18, 0.02)]
 
 
 def analytic(height: float, width: float):

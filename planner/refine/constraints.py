@@ -200,13 +200,13 @@ class Rows:
         self.names.append((name, expr.numel()))
 
 
-def zmp_rows(num: Any, den: Any, low: Any, high: Any, rows: Rows) -> None:
+def zmp_rows(num: Any, den: Any, low: Any, high: Any, rows: Rows, suffix: str = "") -> None:
     """``num``, ``den``: rows (1, n_zmp); ``low``, ``high`` (same): the ZMP's bounds at each
     node — the support region less the margin, intersected with the error bound around
     the reference (F_z > 0, so two rows carry both requirements)."""
-    rows.add(den, MIN_FZ, ca.inf, "vertical force")
-    rows.add(num - low * den, 0.0, ca.inf, "zmp low")
-    rows.add(high * den - num, 0.0, ca.inf, "zmp high")
+    rows.add(den, MIN_FZ, ca.inf, "vertical force" + suffix)
+    rows.add(num - low * den, 0.0, ca.inf, "zmp low" + suffix)
+    rows.add(high * den - num, 0.0, ca.inf, "zmp high" + suffix)
 
 
 def joint_rows(joints: Any, rows: Rows) -> None:

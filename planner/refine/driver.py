@@ -30,7 +30,7 @@ from planner.kinematics import KinematicsError, joints_from_angles
 from planner.motion import FootTrack, Motion, legs
 from planner.multibody import multibody
 from planner.refine.constraints import JOINT_ROWS, part_points, pose_of
-from planner.refine.formulation import Formulation, formulation_for, lin_samples
+from planner.refine.formulation import MOVABLE, Formulation, formulation_for, lin_samples
 from planner.refine.grid import SWING_LEG, WINDOW_KINDS, GridOptions, Window, phases_for, window_for
 from planner.refine.variables import leg_coords
 from planner.robot import RobotModel
@@ -286,10 +286,57 @@ def prepare(plan: Any, form: Formulation) -> Data:
         ubg[rows] = np.maximum(limits[2 * j + 1] - JOINT_TIGHTENING, joints[j])
     low = np.maximum(lo + margin, zref - err)
     high = np.minimum(hi - margin, zref + err)
-    p = form.params.pack(Y[:, s - 1], Y0, Y[:, s + 1], zref, low, high, box, delta, floor, jac)
+    # Movable ZMP nodes at the plan's own worst samples, with the same bounds.
+    km = movable_nodes(plan, grid, i0, lo_s, hi_s)
+    zm, lom, him, rm = plan.mb_final.zmp[km], lo_s[km], hi_s[km], plan.zmp_ref[km]
+    margin_m = np.minimum(m_a + ZMP_TIGHTENING, np.minimum(zm - lom, him - zm))
+    err_m = np.maximum(e_a - ZMP_TIGHTENING, np.abs(zm - rm))
+    low_m = np.maximum(lom + margin_m, rm - err_m)
+    high_m = np.minimum(him - margin_m, rm + err_m)
+    y_m = np.stack([Y[:, km - 1], Y[:, km], Y[:, km + 1]], axis=2).reshape(9, -1)
+    tm = (np.stack([km - 1, km, km + 1], axis=1).reshape(-1) - i0) * T
+    Bm = grid.basis(tm)  # (3 n_move, n_ctrl)
+    b_m = np.concatenate([Bm[:, f] for f in layout.free], axis=1).T  # (n_motion, 3 n_move)
+    p = form.params.pack(
+        Y[:, s - 1],
+        Y0,
+        Y[:, s + 1],
+        zref,
+        low,
+        high,
+        box,
+        delta,
+        floor,
+        jac,
+        y_m,
+        low_m,
+        high_m,
+        b_m,
+    )
     x0 = layout.pack(np.zeros((grid.n_ctrl, 9)), sep)
     tau = plan.t[i0 : i1 + 1] - w.t0
     return Data(p=p, x0=x0, lbg=lbg, ubg=ubg, i0=i0, i1=i1, sides=sides, tau=tau, limits=limits)
+
+
+def movable_nodes(plan: Any, grid: Any, i0: int, lo_s: np.ndarray, hi_s: np.ndarray) -> np.ndarray:
+    """Absolute sample indices of the movable ZMP nodes (MOVABLE of them): the window's
+    samples (not its two outermost on each side, nor fixed ZMP nodes) where the plan's
+    ZMP error is largest, then where its margin is smallest, alternately."""
+    k = i0 + np.arange(2, grid.n_samples - 2)
+    k = k[~np.isin(k, i0 + grid.nodes[grid.zmp])]
+    z = plan.mb_final.zmp[k]
+    by = [
+        np.argsort(-np.abs(z - plan.zmp_ref[k])),
+        np.argsort(np.minimum(z - lo_s[k], hi_s[k] - z)),
+    ]
+    out: list[int] = []
+    rank = [0, 0]
+    while len(out) < MOVABLE:
+        c = len(out) % 2
+        while int(k[by[c][rank[c]]]) in out:
+            rank[c] += 1
+        out.append(int(k[by[c][rank[c]]]))
+    return np.asarray(out, dtype=int)
 
 
 def joint_bounds(robot: RobotModel, node_joints: np.ndarray, Y: np.ndarray) -> np.ndarray:

@@ -63,7 +63,11 @@ from planner.refine.variables import Layout, layout_for, swinging
 from planner.robot import RobotModel
 
 LIFT = True  # the correction at the rows' samples as variables (see Lifting)
-LINEARISED = False  # linearised ZMP rows between the nodes (see the module docstring)
+LINEARISED = False
+# ZMP nodes placed per request at the plan's own worst ZMP-error and worst-margin samples
+# of the window (their basis rows are parameters), so a constraint sits where the plan is
+# tightest even between the fixed nodes.
+MOVABLE = 2  # linearised ZMP rows between the nodes (see the module docstring)
 MAX_ITER = 200  # Ipopt iterations: a safety net, the wall-time limit is the real budget
 MAX_WALL_TIME = 60.0  # s, absolute cap; a request's own budget is the callback's deadline
 IPOPT_OPTIONS: dict[str, Any] = {
@@ -92,10 +96,13 @@ class ParamLayout:
     n_zmp: int
     n_slots: int
     n_lin: int
+    n_move: int = 0  # movable ZMP nodes (see MOVABLE)
+    n_motion: int = 0
 
     def sizes(self) -> list[int]:
-        n, z = self.n_nodes, self.n_zmp
-        return [9 * n, 9 * n, 9 * n, z, z, z, 3, self.n_slots, 2 * n, 27 * self.n_lin]
+        n, z, m = self.n_nodes, self.n_zmp, self.n_move
+        fixed = [9 * n, 9 * n, 9 * n, z, z, z, 3, self.n_slots, 2 * n, 27 * self.n_lin]
+        return [*fixed, 27 * m, m, m, 3 * m * self.n_motion]
 
     @property
     def n(self) -> int:
@@ -272,17 +279,20 @@ def build(robot: RobotModel, window: Window, opts: GridOptions, sample_time: flo
     n, nc = grid.nodes.size, grid.n_ctrl
     z = np.flatnonzero(grid.zmp)
     lin = lin_samples(grid)
-    pl = ParamLayout(n, z.size, len(layout.slots), lin.size)
     lift = lifting(grid, layout)
-    layout = replace(layout, n_lift=lift.n if LIFT else 0)
+    nm = MOVABLE
+    layout = replace(layout, n_lift=(lift.n if LIFT else 0) + 27 * nm)
+    pl = ParamLayout(n, z.size, len(layout.slots), lin.size, nm, layout.n_motion)
     X = ca.SX.sym("x", layout.n_x)
     P = ca.SX.sym("p", pl.n)
-    ym, y0, yp, zref, low, high, box, delta, floor, jac = pl.split(P)
+    ym, y0, yp, zref, low, high, box, delta, floor, jac, ymove, lowm, highm, bmove = pl.split(P)
     S = layout.scatter()
     xm = X[: layout.n_motion]
     C = ca.reshape(ca.mtimes(ca.DM(csc_matrix(S)), xm), nc, 9)
     # The correction at the samples the rows read: lifted variables (9, n_samples used).
-    V = X[layout.lift_slice] if LIFT else ca.mtimes(ca.DM(lift.matrix), xm)
+    lifted = X[layout.lift_slice]
+    V = lifted[: lift.n] if LIFT else ca.mtimes(ca.DM(lift.matrix), xm)
+    Vm = lifted[lifted.numel() - 27 * nm :]  # movable nodes' samples, 9 per sample
     D = ca.reshape(ca.mtimes(ca.DM(lift.scatter()), V), 9, lift.samples.size)
     zn = grid.nodes[z]
     Y = [ca.reshape(yy, 9, n) for yy in (ym, y0, yp)]
@@ -294,6 +304,13 @@ def build(robot: RobotModel, window: Window, opts: GridOptions, sample_time: flo
     px, pz, joints, soles = geo.map(n)(Y1)
     rows = Rows([], [], [])
     zmp_rows(num, den, low.T, high.T, rows)
+    if nm:
+        # Movable ZMP nodes: the correction at their samples from per-request basis rows.
+        Ym = ca.reshape(ymove, 9, 3 * nm) + ca.reshape(Vm, 9, 3 * nm)
+        num_m, den_m = zmp_function(robot, sample_time).map(nm)(
+            *(Ym[:, [3 * i + c for i in range(nm)]] for c in range(3))
+        )
+        zmp_rows(num_m, den_m, lowm.T, highm.T, rows, " movable")
     joint_rows(joints, rows)
     t = grid.node_t
     swing_mask = np.stack([swinging(window, leg, t) for leg in (0, 1)])
@@ -309,6 +326,16 @@ def build(robot: RobotModel, window: Window, opts: GridOptions, sample_time: flo
     rows.add(lin_rows, 0.0, 0.0, "zmp linearised")
     if LIFT:
         rows.add(V - ca.mtimes(ca.DM(lift.matrix), xm), 0.0, 0.0, "lift")
+    if nm:
+        offs = [*layout.offsets(), layout.n_motion]
+        bm = ca.reshape(bmove, layout.n_motion, 3 * nm)
+        dm = [
+            ca.sum1(bm[offs[c] : offs[c + 1], :] * ca.repmat(xm[offs[c] : offs[c + 1]], 1, 3 * nm))
+            if offs[c + 1] > offs[c]
+            else ca.SX.zeros(1, 3 * nm)
+            for c in range(9)
+        ]
+        rows.add(Vm - ca.vec(ca.vertcat(*dm)), 0.0, 0.0, "lift movable")
     g = ca.vertcat(*rows.g)
     lbg, ubg = np.concatenate(rows.lb), np.concatenate(rows.ub)
     H = costs.quadratic_cost(grid, S, window.duration)
