@@ -287,7 +287,7 @@ def test_min_segments_box_distance_is_the_minimum_of_the_distances() -> None:
 
     rng = np.random.default_rng(8)
     for scale, n in ((0.05, 30), (0.5, 5000), (2.0, 20000)):
-        p = rng.uniform(-scale, scale, (n, 2)) + [0.1, 0.1]
+        p = rng.uniform(-scale, scale, (n, 2)) + np.array([0.1, 0.1])
         q = p + rng.normal(0.0, 0.05, (n, 2))
         ref = float(segments_box_distance(p, q, B.x0, B.x1, B.top).min())
         assert min_segments_box_distance(p, q, B.x0, B.x1, B.top) == ref
