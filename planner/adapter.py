@@ -17,10 +17,13 @@ to the first sample whose prediction collides: the same corrections, one numpy c
 correction. δs: the shortest exit of the penetrating leg part — backwards or up while
 the foot is still in front of the obstacle, up over the top, forwards or up once past it.
 The same mechanism keeps the swing leg within reach (knee bent at least q_min, and not
-folded past the knee limit: the ankle moves along the hip-ankle line), the hip joint
-within its range (the thigh turned back, eq. 8b with δQ_k = 0) and the sole above the
-floor (the ankle lifted). The foot is turned with the shank where the ankle limits need it
-(planner.limits).
+folded past the knee limit: the ankle moves along the hip-ankle line) and the sole above
+the floor (the ankle lifted); a hip-range event (the thigh turned back, eq. 8b with
+δQ_k = 0) exists but is off (HIP_RANGE_EVENTS: the trailing leg needs more extension than
+HRP-2 has; see the README). The foot is turned with the shank where the ankle limits need
+it (planner.limits). The adapter also skips, without evaluating the phase again, samples
+it cannot correct (no room for a bump, no exit, the acceleration budget spent): they
+change nothing, so the violations found ahead of them still stand.
 Jacobians are written for our absolute angles (eq. 8 is the same relation with the
 paper's angles measured from the horizontal).
 """
