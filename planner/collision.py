@@ -87,7 +87,7 @@ def segments_hit_box(p: np.ndarray, q: np.ndarray, b: Boundary) -> np.ndarray:
     # it: eq. 3 is evaluated on the others only (most of a search's legs are far away).
     near = (np.maximum(p[..., 0], q[..., 0]) >= x0) & (np.minimum(p[..., 0], q[..., 0]) <= x1)
     near &= np.minimum(p[..., 1], q[..., 1]) <= top
-    if near.size > 64 and near.mean() < 0.5:
+    if near.size > 64 and 2 * np.count_nonzero(near) < near.size:
         out = np.zeros(near.shape, dtype=bool)
         out[near] = segments_hit_box(p[near], q[near], b)
         return out
@@ -97,27 +97,28 @@ def segments_hit_box(p: np.ndarray, q: np.ndarray, b: Boundary) -> np.ndarray:
     )
     dz = pz - qz
     # A(p, q, o) of eq. 2 at the four corners o1 (x0, 0), o2 (x0, top), o3 (x1, top),
-    # o4 (x1, 0), in oriented_area's order of operations.
-    a_lo = (px * (qz - 0.0) + qx * (0.0 - pz), px * (qz - top) + qx * (top - pz))
-    area = (a_lo[0] + x0 * dz, a_lo[1] + x0 * dz, a_lo[1] + x1 * dz, a_lo[0] + x1 * dz)
-    edges = (
-        (0, 1, (x0, 0.0), (x0, top)),
-        (1, 2, (x0, top), (x1, top)),
-        (2, 3, (x1, top), (x1, 0.0)),
-    )
-    for i, j, (ax, az), (bx, bz) in edges:
-        # A(o_i, o_j, p) and A(o_i, o_j, q)
-        a3 = ax * (bz - pz) + bx * (pz - az) + px * (az - bz)
-        a4 = ax * (bz - qz) + bx * (qz - az) + qx * (az - bz)
-        a1, a2 = area[i], area[j]
-        cross = ~(np.maximum(a1 * a2, a3 * a4) > 0.0)
-        col = (a1 == 0.0) & (a2 == 0.0) & (a3 == 0.0) & (a4 == 0.0)
-        if np.any(col):  # collinear: only overlapping extents meet (segments_intersect)
-            cross = np.where(
-                col, segments_intersect(p, q, np.array([ax, az]), np.array([bx, bz])), cross
-            )
-        hit |= cross
-    return hit
+    # o4 (x1, 0), in oriented_area's order of operations: [corner, ...].
+    e = (-1,) + (1,) * px.ndim
+    oz = np.array([0.0, top]).reshape(e)
+    a_lo = px * (qz - oz) + qx * (oz - pz)
+    area = a_lo[[0, 1, 1, 0]] + np.array([x0, x0, x1, x1]).reshape(e) * dz
+    # The edges o1-o2, o2-o3, o3-o4 at once, on that leading axis (one numpy call per
+    # operation instead of three: most calls are small, so per-call overhead dominates);
+    # each element sees the operations of a single edge's scalar arithmetic.
+    ax, az = np.array([x0, x0, x1]).reshape(e), np.array([0.0, top, top]).reshape(e)
+    bx, bz = np.array([x0, x1, x1]).reshape(e), np.array([top, top, 0.0]).reshape(e)
+    a1, a2 = area[:3], area[1:]
+    # A(o_i, o_j, p) and A(o_i, o_j, q)
+    a3 = ax * (bz - pz) + bx * (pz - az) + px * (az - bz)
+    a4 = ax * (bz - qz) + bx * (qz - az) + qx * (az - bz)
+    cross = ~(np.maximum(a1 * a2, a3 * a4) > 0.0)
+    col = (a1 == 0.0) & (a2 == 0.0) & (a3 == 0.0) & (a4 == 0.0)
+    if np.any(col):  # collinear: only overlapping extents meet (segments_intersect)
+        for i in np.flatnonzero(col.reshape(3, -1).any(axis=1)):
+            o_a = np.array([ax.flat[i], az.flat[i]])
+            o_b = np.array([bx.flat[i], bz.flat[i]])
+            cross[i] = np.where(col[i], segments_intersect(p, q, o_a, o_b), cross[i])
+    return hit | cross.any(axis=0)
 
 
 def _outline_indices(poly: tuple[tuple[float, float], ...]) -> tuple[np.ndarray, np.ndarray]:
@@ -140,11 +141,10 @@ class LegSegments:
 
 
 @lru_cache(maxsize=64)
-def _outline_table(
-    outlines: Outlines,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Every outline point (local x, z), its link (0 thigh, 1 shank, 2 foot), and the
-    segments' start and end point indices and links."""
+def _outline_table(outlines: Outlines) -> tuple[np.ndarray, ...]:
+    """Every outline point's local x and z and link (0 thigh, 1 shank, 2 foot), the
+    segments' start and end point indices, their links, and their local start and end
+    points (read-only: the memo hands the same arrays to every call)."""
     pts, link, starts, ends, seg_link = [], [], [], [], []
     base = 0
     for k, poly in enumerate((outlines.thigh, outlines.shank, outlines.foot)):
@@ -155,36 +155,35 @@ def _outline_table(
         ends.append(j + base)
         seg_link.append(np.full(i.size, k))
         base += len(poly)
-    return (
-        np.asarray(pts, dtype=float),
-        np.asarray(link),
-        np.concatenate(starts),
-        np.concatenate(ends),
-        np.concatenate(seg_link),
-    )
+    loc = np.asarray(pts, dtype=float)
+    si, ei = np.concatenate(starts), np.concatenate(ends)
+    lx, lz, sl = loc[:, 0].copy(), loc[:, 1].copy(), np.concatenate(seg_link)
+    out = (lx, lz, np.asarray(link), si, ei, sl, loc[si], loc[ei])
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 def leg_segments(robot: RobotModel, hip_x, hip_z, leg: LegAngles) -> LegSegments:
     """Outline segments of a leg in world coordinates (vectorised over samples).
 
     Every outline point is transformed once (kinematics.frame_point's arithmetic, for
-    all links in one numpy expression); segments index into those points."""
+    all links in one numpy expression); segments index into those points. The link
+    origins and angles are written into preallocated [..., 3] arrays rather than
+    broadcast and stacked: the searches call this thousands of times on small arrays,
+    where numpy's per-call overhead is most of the cost."""
     knee, ankle = leg_fk(robot, hip_x, hip_z, leg)
-    loc, link, si, ei, seg_link = _outline_table(robot.outlines)
-    f = np.asarray
-    ox = np.stack(np.broadcast_arrays(f(hip_x, float), f(knee[0], float), f(ankle[0], float)), -1)
-    oz = np.stack(np.broadcast_arrays(f(hip_z, float), f(knee[1], float), f(ankle[1], float)), -1)
-    phi = np.broadcast_to(
-        np.stack(
-            np.broadcast_arrays(f(leg.thigh, float), f(leg.shank, float), f(leg.foot, float)), -1
-        ),
-        ox.shape,
-    )
+    lx, lz, link, si, ei, seg_link, loc_p, loc_q = _outline_table(robot.outlines)
+    shape = np.broadcast_shapes(np.shape(ankle[0]), np.shape(ankle[1]), np.shape(leg.foot))
+    ox, oz, phi = (np.empty((*shape, 3)) for _ in range(3))
+    ox[..., 0], ox[..., 1], ox[..., 2] = hip_x, knee[0], ankle[0]
+    oz[..., 0], oz[..., 1], oz[..., 2] = hip_z, knee[1], ankle[1]
+    phi[..., 0], phi[..., 1], phi[..., 2] = leg.thigh, leg.shank, leg.foot
     c, s = np.cos(phi)[..., link], np.sin(phi)[..., link]
-    x = ox[..., link] + (c * loc[:, 0] - s * loc[:, 1])
-    z = oz[..., link] + (s * loc[:, 0] + c * loc[:, 1])
+    x = ox[..., link] + (c * lx - s * lz)
+    z = oz[..., link] + (s * lx + c * lz)
     allp = np.stack((x, z), axis=-1)
-    return LegSegments(allp[..., si, :], allp[..., ei, :], seg_link, loc[si], loc[ei])
+    return LegSegments(allp[..., si, :], allp[..., ei, :], seg_link, loc_p, loc_q)
 
 
 def point_box_distance(p: np.ndarray, x0: float, x1: float, top: float) -> np.ndarray:
