@@ -89,9 +89,9 @@ class GridOptions:
     # support switches, long in the middle).
     single: tuple[float, ...] = (0.05, 0.1, 0.15, 0.2, 0.2, 0.15, 0.1, 0.05)
     ds_intervals: int = 1  # spline intervals per double support
-    zmp_near: float = 0.03  # s, every sample this close to a double support has ZMP rows
-    zmp_spacing: float = 0.08  # s, ZMP rows elsewhere
-    clear_spacing: float = 0.04  # s, clearance rows in CLEARANCE_SPANS
+    zmp_near: float = 0.02  # s, every sample this close to a double support has ZMP rows
+    zmp_spacing: float = 0.16  # s, ZMP rows elsewhere
+    clear_spacing: float = 0.08  # s, clearance rows in CLEARANCE_SPANS
 
 
 @dataclass(frozen=True)
