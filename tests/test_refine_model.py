@@ -184,3 +184,21 @@ def test_convex_parts_cover_the_outlines_exactly():
             d1, d2 = np.roll(q, -1, axis=0) - q, np.roll(q, -2, axis=0) - np.roll(q, -1, axis=0)
             turn = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
             assert np.all(turn * np.sign(area(q)) > 0)  # every vertex convex
+
+
+def test_joint_samples_are_the_plans_closest_to_each_bound():
+    """The movable joint rows sit where the plan comes closest to each joint bound (where
+    a bound widened to the plan's own range is reached, at a single sample)."""
+    from planner.refine.driver import joint_samples
+
+    n = 50
+    wj = np.zeros((6, n))
+    wj[0, 17] = -1.0  # joint 0 reaches its lower bound at sample 17
+    wj[0, 30] = 0.4  # ... and comes closest to its upper bound at 30
+    wj[4, 1] = 5.0  # the two outermost samples at each end do not count
+    wj[4, 40] = 0.9
+    limits = np.tile([-1.0, 1.0], 6)
+    k = joint_samples(wj, limits)
+    assert k.shape == (12,)
+    assert k[0] == 17 and k[1] == 30 and k[9] == 40
+    assert np.all((k >= 2) & (k <= n - 3))

@@ -30,7 +30,13 @@ from planner.kinematics import KinematicsError, joints_from_angles
 from planner.motion import FootTrack, Motion, legs
 from planner.multibody import multibody
 from planner.refine.constraints import JOINT_ROWS, part_points, pose_of
-from planner.refine.formulation import MOVABLE, Formulation, formulation_for, lin_samples
+from planner.refine.formulation import (
+    MOVABLE,
+    MOVABLE_JOINTS,
+    Formulation,
+    formulation_for,
+    lin_samples,
+)
 from planner.refine.grid import SWING_LEG, WINDOW_KINDS, GridOptions, Window, phases_for, window_for
 from planner.refine.variables import leg_coords
 from planner.robot import RobotModel
@@ -265,7 +271,8 @@ def prepare(plan: Any, form: Formulation) -> Data:
     sep, gap = init_lines(robot, form, px, pz, box)
     delta = np.clip(0.5 * gap, 0.0, CLEARANCE_TIGHTENING)
     floor = np.minimum(FLOOR_MARGIN, np.stack([soles[0:2].min(0), soles[2:4].min(0)]))
-    limits = joint_bounds(robot, joints, Y[:, i0 : i1 + 1])
+    wj = window_joints(robot, Y[:, i0 : i1 + 1])
+    limits = joint_bounds(robot, joints, wj)
     # Linearised ZMP rows: the plan's ZMP gradient at every other sample, and the change
     # of ZMP each may take: to the support region less the margin and the error bound
     # (less LIN_TIGHTENING for what the linearisation leaves out), never excluding 0.
@@ -284,6 +291,14 @@ def prepare(plan: Any, form: Formulation) -> Data:
         rows = form.row_slice(name)
         lbg[rows] = np.minimum(limits[2 * j] + JOINT_TIGHTENING, joints[j])
         ubg[rows] = np.maximum(limits[2 * j + 1] - JOINT_TIGHTENING, joints[j])
+    # Movable joint samples: where the plan is closest to each joint bound (row 2 j: the
+    # lower bound of joint j, 2 j + 1: its upper bound), bounded as at the nodes.
+    kj = joint_samples(wj, limits)
+    vj = wj[np.arange(MOVABLE_JOINTS) // 2, kj]
+    rows = form.row_slice("joint movable")
+    lbg[rows] = np.minimum(limits[0::2].repeat(2) + JOINT_TIGHTENING, vj)
+    ubg[rows] = np.maximum(limits[1::2].repeat(2) - JOINT_TIGHTENING, vj)
+    b_j = np.concatenate([grid.basis(kj * T)[:, f] for f in layout.free], axis=1).T
     low = np.maximum(lo + margin, zref - err)
     high = np.minimum(hi - margin, zref + err)
     # Movable ZMP nodes at the plan's own worst samples, with the same bounds.
@@ -312,6 +327,8 @@ def prepare(plan: Any, form: Formulation) -> Data:
         low_m,
         high_m,
         b_m,
+        Y[:, i0 + kj],
+        b_j,
     )
     x0 = layout.pack(np.zeros((grid.n_ctrl, 9)), sep)
     tau = plan.t[i0 : i1 + 1] - w.t0
@@ -339,22 +356,48 @@ def movable_nodes(plan: Any, grid: Any, i0: int, lo_s: np.ndarray, hi_s: np.ndar
     return np.asarray(out, dtype=int)
 
 
-def joint_bounds(robot: RobotModel, node_joints: np.ndarray, Y: np.ndarray) -> np.ndarray:
-    """(12,) joint bounds: the robot's (the knee's lower one is q_min), widened to the
-    plan's own range in the window where the analytic plan goes beyond them (its joints
-    at every sample of the window, from the coordinates Y (9, n), and at the nodes)."""
-    jl = robot.joint_limits
+def window_joints(robot: RobotModel, Y: np.ndarray) -> np.ndarray:
+    """(6, n) hip, knee, ankle of the first leg, then the second, at every sample of the
+    window from the coordinates Y (9, n)."""
     pose = pose_of(robot, list(Y))
     out = []
-    for leg, angles in enumerate((pose.left, pose.right)):
+    for angles in (pose.left, pose.right):
         j = joints_from_angles(pose.trunk, angles)
-        for i, name in enumerate(("hip", "knee", "ankle")):
-            v = np.concatenate([np.asarray(getattr(j, name)), node_joints[3 * leg + i]])
+        out += [np.broadcast_to(np.asarray(getattr(j, n), float), Y.shape[1:]) for n in JOINTS]
+    return np.stack(out)
+
+
+JOINTS = ("hip", "knee", "ankle")
+
+
+def joint_bounds(robot: RobotModel, node_joints: np.ndarray, wj: np.ndarray) -> np.ndarray:
+    """(12,) joint bounds: the robot's (the knee's lower one is q_min), widened to the
+    plan's own range in the window where the analytic plan goes beyond them (its joints
+    ``wj`` at every sample of the window, see :func:`window_joints`, and at the nodes)."""
+    jl = robot.joint_limits
+    out = []
+    for leg in (0, 1):
+        for i, name in enumerate(JOINTS):
+            v = np.concatenate([wj[3 * leg + i], node_joints[3 * leg + i]])
             lo, hi = getattr(jl, name)
             if name == "knee":
                 lo = max(lo, robot.knee_min)
             out += [min(lo, float(v.min())), max(hi, float(v.max()))]
     return np.asarray(out)
+
+
+def joint_samples(wj: np.ndarray, limits: np.ndarray) -> np.ndarray:
+    """Window sample indices (MOVABLE_JOINTS): for joint j, the sample closest to its lower
+    bound, then the one closest to its upper bound (the two outermost samples at each end
+    excluded: the correction vanishes there)."""
+    inner = wj[:, 2:-2]
+    out = []
+    for j in range(MOVABLE_JOINTS // 2):
+        out += [
+            2 + int(np.argmin(inner[j] - limits[2 * j])),
+            2 + int(np.argmin(limits[2 * j + 1] - inner[j])),
+        ]
+    return np.asarray(out, dtype=int)
 
 
 def init_lines(

@@ -68,6 +68,11 @@ LINEARISED = False
 # of the window (their basis rows are parameters), so a constraint sits where the plan is
 # tightest even between the fixed nodes.
 MOVABLE = 2  # linearised ZMP rows between the nodes (see the module docstring)
+# Joint rows placed per request at the plan's own sample closest to each joint bound (a
+# lower and an upper one per joint and leg: 12), the bound being the robot's limit or,
+# where the plan goes beyond it, the plan's own extreme — which the plan reaches at one
+# sample, usually between nodes, where a correction could otherwise push past it.
+MOVABLE_JOINTS = 12
 MAX_ITER = 200  # Ipopt iterations: a safety net, the wall-time limit is the real budget
 MAX_WALL_TIME = 60.0  # s, absolute cap; a request's own budget is the callback's deadline
 IPOPT_OPTIONS: dict[str, Any] = {
@@ -79,7 +84,7 @@ IPOPT_OPTIONS: dict[str, Any] = {
     "ipopt.acceptable_tol": 1e-4,
     "ipopt.acceptable_constr_viol_tol": 1e-7,
     "ipopt.acceptable_iter": 5,
-    "ipopt.mu_init": 1e-6,  # the warm start is feasible and close: a small barrier keeps it
+    "ipopt.mu_init": 1e-8,  # the warm start is feasible and close: a small barrier keeps it
     "ipopt.bound_push": 1e-6,
     "ipopt.bound_frac": 1e-6,
     "ipopt.print_level": 0,
@@ -98,11 +103,13 @@ class ParamLayout:
     n_lin: int
     n_move: int = 0  # movable ZMP nodes (see MOVABLE)
     n_motion: int = 0
+    n_jmove: int = 0  # movable joint samples (see MOVABLE_JOINTS)
 
     def sizes(self) -> list[int]:
         n, z, m = self.n_nodes, self.n_zmp, self.n_move
         fixed = [9 * n, 9 * n, 9 * n, z, z, z, 3, self.n_slots, 2 * n, 27 * self.n_lin]
-        return [*fixed, 27 * m, m, m, 3 * m * self.n_motion]
+        j = self.n_jmove
+        return [*fixed, 27 * m, m, m, 3 * m * self.n_motion, 9 * j, j * self.n_motion]
 
     @property
     def n(self) -> int:
@@ -280,19 +287,23 @@ def build(robot: RobotModel, window: Window, opts: GridOptions, sample_time: flo
     z = np.flatnonzero(grid.zmp)
     lin = lin_samples(grid)
     lift = lifting(grid, layout)
-    nm = MOVABLE
-    layout = replace(layout, n_lift=(lift.n if LIFT else 0) + 27 * nm)
-    pl = ParamLayout(n, z.size, len(layout.slots), lin.size, nm, layout.n_motion)
+    nm, nj = MOVABLE, MOVABLE_JOINTS
+    layout = replace(layout, n_lift=(lift.n if LIFT else 0) + 27 * nm + 9 * nj)
+    pl = ParamLayout(n, z.size, len(layout.slots), lin.size, nm, layout.n_motion, nj)
     X = ca.SX.sym("x", layout.n_x)
     P = ca.SX.sym("p", pl.n)
-    ym, y0, yp, zref, low, high, box, delta, floor, jac, ymove, lowm, highm, bmove = pl.split(P)
+    ym, y0, yp, zref, low, high, box, delta, floor, jac, ymove, lowm, highm, bmove, yj, bj = (
+        pl.split(P)
+    )
     S = layout.scatter()
     xm = X[: layout.n_motion]
     C = ca.reshape(ca.mtimes(ca.DM(csc_matrix(S)), xm), nc, 9)
     # The correction at the samples the rows read: lifted variables (9, n_samples used).
     lifted = X[layout.lift_slice]
     V = lifted[: lift.n] if LIFT else ca.mtimes(ca.DM(lift.matrix), xm)
-    Vm = lifted[lifted.numel() - 27 * nm :]  # movable nodes' samples, 9 per sample
+    n_l = lifted.numel()
+    Vm = lifted[n_l - 27 * nm - 9 * nj : n_l - 9 * nj]  # movable nodes' samples, 9 each
+    Vj = lifted[n_l - 9 * nj :]  # movable joint samples, 9 each
     D = ca.reshape(ca.mtimes(ca.DM(lift.scatter()), V), 9, lift.samples.size)
     zn = grid.nodes[z]
     Y = [ca.reshape(yy, 9, n) for yy in (ym, y0, yp)]
@@ -312,6 +323,9 @@ def build(robot: RobotModel, window: Window, opts: GridOptions, sample_time: flo
         )
         zmp_rows(num_m, den_m, lowm.T, highm.T, rows, " movable")
     joint_rows(joints, rows)
+    if nj:
+        _, _, jm, _ = geo.map(nj)(ca.reshape(yj, 9, nj) + ca.reshape(Vj, 9, nj))
+        rows.add(ca.vertcat(*[jm[i // 2, i] for i in range(nj)]), -ca.inf, ca.inf, "joint movable")
     t = grid.node_t
     swing_mask = np.stack([swinging(window, leg, t) for leg in (0, 1)])
     floor_rows(soles, ca.reshape(floor, 2, n), swing_mask, rows)
@@ -327,15 +341,9 @@ def build(robot: RobotModel, window: Window, opts: GridOptions, sample_time: flo
     if LIFT:
         rows.add(V - ca.mtimes(ca.DM(lift.matrix), xm), 0.0, 0.0, "lift")
     if nm:
-        offs = [*layout.offsets(), layout.n_motion]
-        bm = ca.reshape(bmove, layout.n_motion, 3 * nm)
-        dm = [
-            ca.sum1(bm[offs[c] : offs[c + 1], :] * ca.repmat(xm[offs[c] : offs[c + 1]], 1, 3 * nm))
-            if offs[c + 1] > offs[c]
-            else ca.SX.zeros(1, 3 * nm)
-            for c in range(9)
-        ]
-        rows.add(Vm - ca.vec(ca.vertcat(*dm)), 0.0, 0.0, "lift movable")
+        rows.add(Vm - _basis_rows(layout, bmove, xm, 3 * nm), 0.0, 0.0, "lift movable")
+    if nj:
+        rows.add(Vj - _basis_rows(layout, bj, xm, nj), 0.0, 0.0, "lift joint movable")
     g = ca.vertcat(*rows.g)
     lbg, ubg = np.concatenate(rows.lb), np.concatenate(rows.ub)
     H = costs.quadratic_cost(grid, S, window.duration)
@@ -368,6 +376,20 @@ def build(robot: RobotModel, window: Window, opts: GridOptions, sample_time: flo
         rows.names,
         time.perf_counter() - t_start,
     )
+
+
+def _basis_rows(layout: Layout, b: Any, xm: Any, m: int) -> Any:
+    """The correction (9 m, column-major) at m samples whose basis rows over the free
+    control points are the parameters ``b`` (n_motion x m, column-major)."""
+    offs = [*layout.offsets(), layout.n_motion]
+    bm = ca.reshape(b, layout.n_motion, m)
+    dm = [
+        ca.sum1(bm[offs[c] : offs[c + 1], :] * ca.repmat(xm[offs[c] : offs[c + 1]], 1, m))
+        if offs[c + 1] > offs[c]
+        else ca.SX.zeros(1, m)
+        for c in range(9)
+    ]
+    return ca.vec(ca.vertcat(*dm))
 
 
 def zmp_gradient(robot: RobotModel, sample_time: float) -> ca.Function:
