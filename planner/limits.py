@@ -10,6 +10,7 @@ above the floor.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -49,22 +50,41 @@ def foot_within_ankle_limits(
     if not r.any():
         return np.asarray(pitch, dtype=float).copy()
     n = max(1, round(FOOT_SMOOTH / (2 * T)))  # the two stages together span ±FOOT_SMOOTH
-    w = np.hanning(2 * n + 3)[1:-1]
-    w /= w.sum()
+    w = _hann(n)
 
     def envelope(v: np.ndarray, running: Any) -> np.ndarray:
         m = running(v, 2 * n + 1, mode="nearest")
-        return np.convolve(np.pad(m, n, mode="edge"), w, mode="valid")
+        edged = np.concatenate((np.full(n, m[0]), m, np.full(n, m[-1])))  # np.pad "edge"
+        return np.convolve(edged, w, mode="valid")
 
-    turn = envelope(np.maximum(r, 0.0), maximum_filter1d)
-    turn += envelope(np.minimum(r, 0.0), minimum_filter1d)
+    # A side with nothing to turn has a zero envelope: it is left out (most swings meet
+    # one limit only), the sum is the same.
+    turn = np.zeros(r.shape)
+    if (r > 0.0).any():
+        turn += envelope(np.maximum(r, 0.0), maximum_filter1d)
+    if (r < 0.0).any():
+        turn += envelope(np.minimum(r, 0.0), minimum_filter1d)
     # The bound stays as a safety net (a no-op unless both limits bind within FOOT_SMOOTH).
     out = np.clip(pitch + turn, p_lo, p_hi)
     return np.where(free, out, pitch)
 
 
+@lru_cache(maxsize=16)
+def _hann(n: int) -> np.ndarray:
+    """The Hann window of half-width n the envelope is averaged with (sums to 1)."""
+    w = np.hanning(2 * n + 3)[1:-1]
+    w /= w.sum()
+    w.flags.writeable = False
+    return w
+
+
 def sole_height(robot: RobotModel, ax: np.ndarray, az: np.ndarray, pitch: np.ndarray) -> np.ndarray:
     """Lowest point (m) of the foot outline above the floor, per sample."""
-    foot = np.asarray(robot.outlines.foot, dtype=float)
-    c, s = np.cos(pitch)[..., None], np.sin(pitch)[..., None]
-    return (np.asarray(az)[..., None] + s * foot[:, 0] + c * foot[:, 1]).min(axis=-1)
+    c, s = np.cos(pitch), np.sin(pitch)
+    # np.minimum point by point: the same values as a min over a [..., point] axis,
+    # without numpy's slow reduction over a short last axis (the adapter calls this often).
+    low = None
+    for px, pz in robot.outlines.foot:
+        z = az + s * float(px) + c * float(pz)
+        low = z if low is None else np.minimum(low, z)
+    return np.asarray(low)
