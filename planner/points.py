@@ -238,10 +238,12 @@ def _candidates(robot: RobotModel, b: Boundary, g: Grid, rest: tuple[Chord, ...]
     d = np.hypot(AX - hx, AZ - hz)
     ok = (d <= d_max) & (d > 0.05)
     AX, AZ, PI = AX[ok], AZ[ok], PI[ok]
-    c, sn = np.cos(PI)[:, None], np.sin(PI)[:, None]
-    fx = AX[:, None] + c * foot[None, :, 0] - sn * foot[None, :, 1]
-    fz = AZ[:, None] + sn * foot[None, :, 0] + c * foot[None, :, 1]
-    f_lo, f_hi, f_bottom = fx.min(axis=1), fx.max(axis=1), fz.min(axis=1)
+    # The foot outline as [point, candidate]: the extremes are then reductions over
+    # rows, which numpy does several times faster than over a short last axis.
+    c, sn = np.cos(PI), np.sin(PI)
+    fx = AX + c * foot[:, 0, None] - sn * foot[:, 1, None]
+    fz = AZ + sn * foot[:, 0, None] + c * foot[:, 1, None]
+    f_lo, f_hi, f_bottom = fx.min(axis=0), fx.max(axis=0), fz.min(axis=0)
     ok = f_bottom >= FLOOR_CLEARANCE
     if which == 1:
         ok &= f_hi <= b.x0 - POINT_MARGIN
