@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.collision import leg_segments, segments_hit_box
+from planner.collision import leg_hits_box, leg_segments
 from planner.feasibility import knee_reach
 from planner.kinematics import LegAngles, leg_ik
 from planner.limits import foot_within_ankle_limits, sole_height, thigh_excess
@@ -210,10 +210,9 @@ def adapt(
                 far = np.maximum(dist - reach, fold - dist)
                 pe = foot_within_ankle_limits(robot, leg.shank, pitch[sl], T, free[sl])
                 leg = LegAngles(leg.thigh, leg.shank, pe)
-                seg = leg_segments(robot, hip_x[sl], hip_z[sl], leg)
                 thigh = thigh_excess(robot, 0.0 * leg.thigh, leg.thigh)
                 low = sole_height(robot, X[sl], az, pe)
-                bad = segments_hit_box(seg.p, seg.q, b).any(axis=-1) | (far > 0.0)
+                bad = leg_hits_box(robot, hip_x[sl], hip_z[sl], leg, b) | (far > 0.0)
                 bad |= low < -FLOOR_TOL
                 if HIP_RANGE_EVENTS:
                     bad |= thigh != 0.0

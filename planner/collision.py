@@ -81,17 +81,23 @@ def segments_hit_box(p: np.ndarray, q: np.ndarray, b: Boundary) -> np.ndarray:
     every search and check calls it on thousands of segments: the areas A(p, q, o_i)
     are shared by the edges meeting at o_i, and the areas A(o_i, o_j, ·) are scalars
     times coordinates."""
-    x0, x1, top = b.x0, b.x1, b.top
     p, q = np.broadcast_arrays(np.asarray(p, dtype=float), np.asarray(q, dtype=float))
+    return _hit_box_xz(p[..., 0], p[..., 1], q[..., 0], q[..., 1], b)
+
+
+def _hit_box_xz(
+    px: np.ndarray, pz: np.ndarray, qx: np.ndarray, qz: np.ndarray, b: Boundary
+) -> np.ndarray:
+    """:func:`segments_hit_box` on the segments' coordinates (same-shape arrays)."""
+    x0, x1, top = b.x0, b.x1, b.top
     # A segment whose bounding box misses the closed box has no point in common with
     # it: eq. 3 is evaluated on the others only (most of a search's legs are far away).
-    near = (np.maximum(p[..., 0], q[..., 0]) >= x0) & (np.minimum(p[..., 0], q[..., 0]) <= x1)
-    near &= np.minimum(p[..., 1], q[..., 1]) <= top
+    near = (np.maximum(px, qx) >= x0) & (np.minimum(px, qx) <= x1)
+    near &= np.minimum(pz, qz) <= top
     if near.size > 64 and 2 * np.count_nonzero(near) < near.size:
         out = np.zeros(near.shape, dtype=bool)
-        out[near] = segments_hit_box(p[near], q[near], b)
+        out[near] = _hit_box_xz(px[near], pz[near], qx[near], qz[near], b)
         return out
-    px, pz, qx, qz = p[..., 0], p[..., 1], q[..., 0], q[..., 1]
     hit = ((px > x0) & (px < x1) & (pz < top) & (pz > 0.0)) | (
         (qx > x0) & (qx < x1) & (qz < top) & (qz > 0.0)
     )
@@ -117,6 +123,7 @@ def segments_hit_box(p: np.ndarray, q: np.ndarray, b: Boundary) -> np.ndarray:
         for i in np.flatnonzero(col.reshape(3, -1).any(axis=1)):
             o_a = np.array([ax.flat[i], az.flat[i]])
             o_b = np.array([bx.flat[i], bz.flat[i]])
+            p, q = np.stack((px, pz), axis=-1), np.stack((qx, qz), axis=-1)
             cross[i] = np.where(col[i], segments_intersect(p, q, o_a, o_b), cross[i])
     return hit | cross.any(axis=0)
 
@@ -164,26 +171,47 @@ def _outline_table(outlines: Outlines) -> tuple[np.ndarray, ...]:
     return out
 
 
-def leg_segments(robot: RobotModel, hip_x, hip_z, leg: LegAngles) -> LegSegments:
-    """Outline segments of a leg in world coordinates (vectorised over samples).
+def leg_outline_xz(
+    robot: RobotModel, hip_x, hip_z, leg: LegAngles
+) -> tuple[np.ndarray, np.ndarray]:
+    """World x and z of every outline point of a leg, [point, ...] (vectorised over
+    samples; the point axis first, so that gathering segments copies whole rows and
+    reducing over them is a row reduction, both fast in numpy).
 
     Every outline point is transformed once (kinematics.frame_point's arithmetic, for
-    all links in one numpy expression); segments index into those points. The link
-    origins and angles are written into preallocated [..., 3] arrays rather than
-    broadcast and stacked: the searches call this thousands of times on small arrays,
-    where numpy's per-call overhead is most of the cost."""
+    all links in one numpy expression). The link origins and angles are written into
+    preallocated [3, ...] arrays rather than broadcast and stacked: the searches call
+    this thousands of times on small arrays, where numpy's per-call overhead is most of
+    the cost."""
     knee, ankle = leg_fk(robot, hip_x, hip_z, leg)
-    lx, lz, link, si, ei, seg_link, loc_p, loc_q = _outline_table(robot.outlines)
+    lx, lz, link = _outline_table(robot.outlines)[:3]
     shape = np.broadcast_shapes(np.shape(ankle[0]), np.shape(ankle[1]), np.shape(leg.foot))
-    ox, oz, phi = (np.empty((*shape, 3)) for _ in range(3))
-    ox[..., 0], ox[..., 1], ox[..., 2] = hip_x, knee[0], ankle[0]
-    oz[..., 0], oz[..., 1], oz[..., 2] = hip_z, knee[1], ankle[1]
-    phi[..., 0], phi[..., 1], phi[..., 2] = leg.thigh, leg.shank, leg.foot
-    c, s = np.cos(phi)[..., link], np.sin(phi)[..., link]
-    x = ox[..., link] + (c * lx - s * lz)
-    z = oz[..., link] + (s * lx + c * lz)
-    allp = np.stack((x, z), axis=-1)
+    ox, oz, phi = (np.empty((3, *shape)) for _ in range(3))
+    ox[0], ox[1], ox[2] = hip_x, knee[0], ankle[0]
+    oz[0], oz[1], oz[2] = hip_z, knee[1], ankle[1]
+    phi[0], phi[1], phi[2] = leg.thigh, leg.shank, leg.foot
+    c, s = np.cos(phi)[link], np.sin(phi)[link]
+    e = (-1,) + (1,) * len(shape)
+    lx, lz = lx.reshape(e), lz.reshape(e)
+    return ox[link] + (c * lx - s * lz), oz[link] + (s * lx + c * lz)
+
+
+def leg_segments(robot: RobotModel, hip_x, hip_z, leg: LegAngles) -> LegSegments:
+    """Outline segments of a leg in world coordinates (vectorised over samples):
+    segments index into :func:`leg_outline_xz`'s points."""
+    si, ei, seg_link, loc_p, loc_q = _outline_table(robot.outlines)[3:]
+    x, z = leg_outline_xz(robot, hip_x, hip_z, leg)
+    allp = np.stack((np.moveaxis(x, 0, -1), np.moveaxis(z, 0, -1)), axis=-1)
     return LegSegments(allp[..., si, :], allp[..., ei, :], seg_link, loc_p, loc_q)
+
+
+def leg_hits_box(robot: RobotModel, hip_x, hip_z, leg: LegAngles, b: Boundary) -> np.ndarray:
+    """True per pose [...] where the leg's outline meets the box: the same answers as
+    ``segments_hit_box(s.p, s.q, b).any(axis=-1)`` on ``leg_segments``, with the segment
+    axis first (contiguous coordinate rows, a row reduction at the end)."""
+    si, ei = _outline_table(robot.outlines)[3:5]
+    x, z = leg_outline_xz(robot, hip_x, hip_z, leg)
+    return np.asarray(_hit_box_xz(x[si], z[si], x[ei], z[ei], b).any(axis=0))
 
 
 def point_box_distance(p: np.ndarray, x0: float, x1: float, top: float) -> np.ndarray:

@@ -24,7 +24,7 @@ from typing import Literal
 
 import numpy as np
 
-from planner.collision import leg_segments, segments_hit_box
+from planner.collision import leg_hits_box
 from planner.feasibility import knee_reach
 from planner.footholds import Step
 from planner.kinematics import leg_ik
@@ -264,12 +264,11 @@ def _candidates(robot: RobotModel, b: Boundary, g: Grid, rest: tuple[Chord, ...]
     leg = leg_ik(robot, hx, hz, AX, AZ, PI, clip=True)
     knee = leg.thigh - leg.shank
     ok = knee <= robot.joint_limits.knee[1]
-    s = leg_segments(robot, np.full(AX.shape, hx), np.full(AX.shape, hz), leg)
     # POINT_MARGIN from the boundary = out of the boundary grown by it (a cheaper test
     # than distances; the grown box's corners are square, a little conservative).
     m = POINT_MARGIN
     grown = Boundary(b.x0 - m, b.x1 + m, b.top + m)
-    ok &= ~segments_hit_box(s.p, s.q, grown).any(axis=-1)
+    ok &= ~leg_hits_box(robot, hx, hz, leg, grown)
     if role == "leading":
         # P2 right above the landing: the foot then comes straight down.
         tx = b.x0 - robot.foot.toe - POINT_MARGIN if which == 1 else x_land
@@ -304,8 +303,7 @@ def _chords_clear(
         hx = np.broadcast_to(ch.hip_x[None, :], qx.shape)
         hz = np.broadcast_to(ch.hip_z[None, :], qx.shape)
         leg = leg_ik(robot, hx, hz, qx, qz, w * pitch[:, None], clip=True)
-        s = leg_segments(robot, hx, hz, leg)
-        ok &= ~segments_hit_box(s.p, s.q, b).any(axis=-1).any(axis=-1)
+        ok &= ~leg_hits_box(robot, hx, hz, leg, b).any(axis=-1)
     return ok
 
 

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.collision import leg_segments, segments_hit_box
+from planner.collision import leg_hits_box, leg_segments
 from planner.feasibility import knee_reach
 from planner.footholds import Step
 from planner.kinematics import leg_ik
@@ -227,8 +227,7 @@ def violations(
     fold = knee_reach(robot, robot.joint_limits.knee[1])
     far = np.maximum(dist - knee_reach(robot), fold - dist)
     leg = leg_ik(robot, hx, hz, ax, az, pitch, clip=True)
-    s = leg_segments(robot, hx, hz, leg)
-    hits = segments_hit_box(s.p, s.q, b).any(axis=-1)
+    hits = leg_hits_box(robot, hx, hz, leg, b)
     return hits.sum(-1) + (far > 0).sum(-1) + 100.0 * np.maximum(far, 0.0).sum(-1)
 
 

@@ -295,3 +295,30 @@ def test_min_segments_box_distance_is_the_minimum_of_the_distances() -> None:
     p3, q3 = p.reshape(100, 200, 2), q.reshape(100, 200, 2)
     ref = float(segments_box_distance(p3, q3, B.x0, B.x1, B.top).min())
     assert min_segments_box_distance(p3, q3, B.x0, B.x1, B.top) == ref
+
+
+def test_leg_hits_box_is_any_segment_hit() -> None:
+    """The fused per-pose test (segment axis first) gives exactly
+    segments_hit_box(...).any(-1) on leg_segments, for batches, 2-d batches and one pose,
+    on boxes placed so that many legs cross them."""
+    from planner.collision import leg_hits_box, leg_segments
+    from planner.kinematics import LegAngles
+    from planner.robot import get_builtin
+
+    robot = get_builtin("hrp2")
+    rng = np.random.default_rng(4)
+    n = 2000
+    hx, hz = rng.uniform(0.8, 1.2, n), rng.uniform(0.45, 0.7, n)
+    leg = LegAngles(rng.uniform(-1, 1.5, n), rng.uniform(-1.5, 1, n), rng.uniform(-0.5, 0.5, n))
+    for box in (Boundary(0.9, 1.0, 0.25), Boundary(1.0, 1.3, 0.1), Boundary(0.0, 0.1, 0.2)):
+        s = leg_segments(robot, hx, hz, leg)
+        ref = segments_hit_box(s.p, s.q, box).any(axis=-1)
+        assert 0 < ref.sum() < n or box.x1 < 0.5
+        np.testing.assert_array_equal(leg_hits_box(robot, hx, hz, leg, box), ref)
+        two = LegAngles(*(a.reshape(40, 50) for a in (leg.thigh, leg.shank, leg.foot)))
+        np.testing.assert_array_equal(
+            leg_hits_box(robot, hx.reshape(40, 50), hz.reshape(40, 50), two, box),
+            ref.reshape(40, 50),
+        )
+        one = LegAngles(float(leg.thigh[0]), float(leg.shank[0]), float(leg.foot[0]))
+        assert bool(leg_hits_box(robot, float(hx[0]), float(hz[0]), one, box)) == ref[0]
