@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import types
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -34,17 +35,29 @@ def _is_casadi(x: object) -> bool:
     return type(x).__module__.startswith("casadi")
 
 
-def backend_for(*xs: object) -> types.SimpleNamespace:
-    """The math namespace for these arguments: CasADi if any is symbolic, else numpy."""
-    if any(_is_casadi(x) for x in xs):
-        import casadi as ca
+# The numpy namespace is one constant, the CasADi one built once on first use: every
+# kinematic call asks for one (thousands per plan), so neither is rebuilt per call.
+_NUMPY = types.SimpleNamespace(
+    sin=np.sin, cos=np.cos, atan2=np.arctan2, acos=np.arccos, sqrt=np.sqrt, symbolic=False
+)
 
-        return types.SimpleNamespace(
-            sin=ca.sin, cos=ca.cos, atan2=ca.atan2, acos=ca.acos, sqrt=ca.sqrt, symbolic=True
-        )
+
+@lru_cache(maxsize=1)
+def _casadi() -> types.SimpleNamespace:
+    import casadi as ca
+
     return types.SimpleNamespace(
-        sin=np.sin, cos=np.cos, atan2=np.arctan2, acos=np.arccos, sqrt=np.sqrt, symbolic=False
+        sin=ca.sin, cos=ca.cos, atan2=ca.atan2, acos=ca.acos, sqrt=ca.sqrt, symbolic=True
     )
+
+
+def backend_for(*xs: object) -> types.SimpleNamespace:
+    """The math namespace for these arguments: CasADi if any is symbolic, else numpy
+    (shared namespaces: callers only read them)."""
+    for x in xs:
+        if _is_casadi(x):
+            return _casadi()
+    return _NUMPY
 
 
 def rotate(phi: Num, px: Num, pz: Num) -> tuple[Num, Num]:
