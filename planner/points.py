@@ -58,16 +58,23 @@ class Chord:
     # between P1 and P2 arcs over the obstacle, far from its chord)
 
     def absolute(self, ax: np.ndarray, az: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """World ankle positions [candidate, sample] along the stretch."""
-        w, f = self.w[None, :], self.frame
+        """World ankle positions [sample, candidate] along the stretch (samples first:
+        the tests reduce over the few samples, a fast row reduction in numpy)."""
+        w, f = self.w[:, None], self.frame
+        hx, hz = self.hip_x[:, None], self.hip_z[:, None]
         # A is carried by the polynomials' frame; a rest end stays put in the world.
-        cx = f * self.hip_x[None, :] + ax[:, None] - f * self.hip_a[0]
-        cz = f * self.hip_z[None, :] + az[:, None] - f * self.hip_a[1]
+        cx = f * hx + ax - f * self.hip_a[0]
+        cz = f * hz + az - f * self.hip_a[1]
         if self.clearance:  # next to a rest end: ``other`` is the world rest point
             return w * cx + (1 - w) * self.other[0], w * cz + (1 - w) * self.other[1]
-        ox = f * self.hip_x[None, :] + self.other[0]
-        oz = f * self.hip_z[None, :] + self.other[1]
+        ox = f * hx + self.other[0]
+        oz = f * hz + self.other[1]
         return w * cx + (1 - w) * ox, w * cz + (1 - w) * oz
+
+    def within_reach(self, ax: np.ndarray, az: np.ndarray, reach: float) -> np.ndarray:
+        """True per candidate whose ankle stays within ``reach`` of the hip all along."""
+        qx, qz = self.absolute(ax, az)
+        return (np.hypot(qx - self.hip_x[:, None], qz - self.hip_z[:, None]) <= reach).all(axis=0)
 
 
 def _smooth(s: np.ndarray) -> np.ndarray:
@@ -188,9 +195,10 @@ def _search(
     ok = cand.ok
     d_max = knee_reach(robot)
     for ch in chords:
-        if not ch.clearance and ok.any():
-            qx, qz = ch.absolute(cand.ax, cand.az)
-            ok = ok & (np.hypot(qx - ch.hip_x, qz - ch.hip_z) <= REACH_USE * d_max).all(axis=1)
+        if not ch.clearance and ok.any():  # only the candidates still in the running
+            idx = np.flatnonzero(ok)
+            ok = np.zeros(ok.shape, dtype=bool)
+            ok[idx] = ch.within_reach(cand.ax[idx], cand.az[idx], REACH_USE * d_max)
     AX, AZ, PI = cand.ax, cand.az, cand.pitch
     out: list[tuple[float, float, float]] = []
     order = np.argsort(np.where(ok, cand.cost, np.inf), kind="stable")[: int(ok.sum())]
@@ -255,8 +263,7 @@ def _candidates(robot: RobotModel, b: Boundary, g: Grid, rest: tuple[Chord, ...]
         ok &= f_bottom >= b.top + apex
     AX, AZ, PI = AX[ok], AZ[ok], PI[ok]
     for ch in rest:
-        qx, qz = ch.absolute(AX, AZ)
-        ok = (np.hypot(qx - ch.hip_x, qz - ch.hip_z) <= REACH_USE * d_max).all(axis=1)
+        ok = ch.within_reach(AX, AZ, REACH_USE * d_max)
         AX, AZ, PI = AX[ok], AZ[ok], PI[ok]
     if AX.size == 0:
         e = np.zeros(0)
@@ -298,12 +305,11 @@ def _chords_clear(
     for ch in chords:
         if not ch.clearance:
             continue
-        w = ch.w[None, :]
-        qx, qz = ch.absolute(ax, az)
-        hx = np.broadcast_to(ch.hip_x[None, :], qx.shape)
-        hz = np.broadcast_to(ch.hip_z[None, :], qx.shape)
-        leg = leg_ik(robot, hx, hz, qx, qz, w * pitch[:, None], clip=True)
-        ok &= ~leg_hits_box(robot, hx, hz, leg, b).any(axis=-1)
+        qx, qz = ch.absolute(ax, az)  # [sample, candidate]
+        hx = np.broadcast_to(ch.hip_x[:, None], qx.shape)
+        hz = np.broadcast_to(ch.hip_z[:, None], qx.shape)
+        leg = leg_ik(robot, hx, hz, qx, qz, ch.w[:, None] * pitch, clip=True)
+        ok &= ~leg_hits_box(robot, hx, hz, leg, b).any(axis=0)
     return ok
 
 
