@@ -23,7 +23,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from planner.kinematics import LegAngles, leg_fk
+from planner.kinematics import LegAngles
 from planner.problem import Boundary
 from planner.robot import Outlines, RobotModel
 
@@ -183,14 +183,24 @@ def leg_outline_xz(
     preallocated [3, ...] arrays rather than broadcast and stacked: the searches call
     this thousands of times on small arrays, where numpy's per-call overhead is most of
     the cost."""
-    knee, ankle = leg_fk(robot, hip_x, hip_z, leg)
     lx, lz, link = _outline_table(robot.outlines)[:3]
-    shape = np.broadcast_shapes(np.shape(ankle[0]), np.shape(ankle[1]), np.shape(leg.foot))
+    shape = np.broadcast_shapes(
+        np.shape(hip_x),
+        np.shape(hip_z),
+        np.shape(leg.thigh),
+        np.shape(leg.shank),
+        np.shape(leg.foot),
+    )
     ox, oz, phi = (np.empty((3, *shape)) for _ in range(3))
-    ox[0], ox[1], ox[2] = hip_x, knee[0], ankle[0]
-    oz[0], oz[1], oz[2] = hip_z, knee[1], ankle[1]
     phi[0], phi[1], phi[2] = leg.thigh, leg.shank, leg.foot
-    c, s = np.cos(phi)[link], np.sin(phi)[link]
+    c, s = np.cos(phi), np.sin(phi)
+    # Knee and ankle: kinematics.leg_fk's arithmetic (frame_point of (0, -L)) on the
+    # cosines and sines the outline needs anyway.
+    ox[0], oz[0] = hip_x, hip_z
+    for k, length in ((1, robot.thigh_length), (2, robot.shank_length)):
+        ox[k] = ox[k - 1] + (c[k - 1] * 0.0 - s[k - 1] * -length)
+        oz[k] = oz[k - 1] + (s[k - 1] * 0.0 + c[k - 1] * -length)
+    c, s = c[link], s[link]
     e = (-1,) + (1,) * len(shape)
     lx, lz = lx.reshape(e), lz.reshape(e)
     return ox[link] + (c * lx - s * lz), oz[link] + (s * lx + c * lz)
