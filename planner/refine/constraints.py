@@ -44,6 +44,9 @@ from planner.kinematics import Pose, frame_point, leg_ik, link_states, outline_w
 from planner.multibody import zmp_terms
 from planner.robot import G, RobotModel
 
+# Common subexpressions of the node functions eliminated (the model code computes, e.g.,
+# the pose at the middle sample twice): fewer instructions in every derivative.
+NODE_CSE = True
 MIN_FZ = 0.2  # F_z / (m g): the feet must keep pressing on the floor
 
 
@@ -71,7 +74,12 @@ def zmp_function(robot: RobotModel, sample_time: float) -> ca.Function:
     num, den = zmp_terms(links, [(acc[i], acc[n + i], acc[2 * n + i]) for i in range(n)], G)
     mg = robot.total_mass * G
     return ca.Function(
-        "zmp", [ym, y, yp], [num / mg, den / mg], ["y_before", "y", "y_after"], ["num", "den"]
+        "zmp",
+        [ym, y, yp],
+        [num / mg, den / mg],
+        ["y_before", "y", "y_after"],
+        ["num", "den"],
+        {"cse": NODE_CSE},
     )
 
 
@@ -110,6 +118,7 @@ def geometry_function(robot: RobotModel) -> ca.Function:
         [ca.vertcat(*xs), ca.vertcat(*zs), ca.vertcat(*joints), ca.vertcat(*soles)],
         ["y"],
         ["px", "pz", "joints", "soles"],
+        {"cse": NODE_CSE},
     )
 
 

@@ -73,6 +73,7 @@ MOVABLE = 2  # linearised ZMP rows between the nodes (see the module docstring)
 # where the plan goes beyond it, the plan's own extreme — which the plan reaches at one
 # sample, usually between nodes, where a correction could otherwise push past it.
 MOVABLE_JOINTS = 12
+HESS_CSE = False  # our own Hessian of the Lagrangian, with common subexpressions eliminated
 MAX_ITER = 200  # Ipopt iterations: a safety net, the wall-time limit is the real budget
 MAX_WALL_TIME = 60.0  # s, absolute cap; a request's own budget is the callback's deadline
 IPOPT_OPTIONS: dict[str, Any] = {
@@ -357,6 +358,8 @@ def build(robot: RobotModel, window: Window, opts: GridOptions, sample_time: flo
     best = BestIterate(layout.n_x, lbg.size, lbg, ubg)
     opts_ = dict(IPOPT_OPTIONS)
     opts_["iteration_callback"] = best
+    if HESS_CSE:
+        opts_["hess_lag"] = hessian_of_lagrangian(X, P, f, g)
     solver = ca.nlpsol("refine", "ipopt", {"x": X, "p": P, "f": f, "g": g}, opts_)
     return Formulation(
         robot,
@@ -375,6 +378,22 @@ def build(robot: RobotModel, window: Window, opts: GridOptions, sample_time: flo
         swing_mask,
         rows.names,
         time.perf_counter() - t_start,
+    )
+
+
+def hessian_of_lagrangian(x: Any, p: Any, f: Any, g: Any) -> ca.Function:
+    """The exact Hessian of the Lagrangian (upper triangle), as nlpsol would build it,
+    with common subexpressions eliminated (its own would not)."""
+    lam_f = ca.SX.sym("lam_f")
+    lam_g = ca.SX.sym("lam_g", g.numel())
+    h = ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0])
+    return ca.Function(
+        "nlp_hess_l",
+        [x, p, lam_f, lam_g],
+        [h],
+        ["x", "p", "lam_f", "lam_g"],
+        ["triu_hess_gamma_x_x"],
+        {"cse": True},
     )
 
 
