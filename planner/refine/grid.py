@@ -24,9 +24,9 @@ Nodes: 5 ms samples of the window (integer indices from its start) where rows ar
 posed — so that at a node the NLP's multibody ZMP, computed from the samples before,
 at and after it by the plan's own second differences, *is* the plan's ZMP there:
 
-- ZMP rows: every sample within ``zmp_near`` of a double support (where the ZMP crosses
-  from one foot to the other and the margins are tightest), every ``zmp_spacing`` in
-  the single supports;
+- ZMP rows: every ``near_spacing`` within ``zmp_near`` of a double support (where the
+  ZMP crosses from one foot to the other and the margins are tightest), every
+  ``zmp_spacing`` in the single supports;
 - clearance rows: every ``clear_spacing`` in the spans of :data:`CLEARANCE_SPANS`, where
   a leg piece comes within a few centimetres of the safety boundary.
 """
@@ -89,8 +89,9 @@ class GridOptions:
     # support switches, long in the middle).
     single: tuple[float, ...] = (0.05, 0.1, 0.15, 0.2, 0.2, 0.15, 0.1, 0.05)
     ds_intervals: int = 1  # spline intervals per double support
-    zmp_near: float = 0.02  # s, every sample this close to a double support has ZMP rows
+    zmp_near: float = 0.02  # s, ZMP rows this close to a double support every near_spacing
     zmp_spacing: float = 0.16  # s, ZMP rows elsewhere
+    near_spacing: float = 0.01  # s, between the ZMP rows near a double support
     clear_spacing: float = 0.08  # s, clearance rows in CLEARANCE_SPANS
 
 
@@ -208,6 +209,7 @@ def grid_for(window: Window, sample_time: float, opts: GridOptions) -> Grid:
         if p.swing is None:
             near |= (t > p.start - opts.zmp_near - 1e-9) & (t < p.end + opts.zmp_near + 1e-9)
     step = max(1, round(opts.zmp_spacing / T))
+    near &= np.arange(n_samples) % max(1, round(opts.near_spacing / T)) == 0
     zmp = near | (np.arange(n_samples) % step == 0)
     zmp[[0, -1]] = False  # pinned by the end conditions: the plan's own values
     clear = np.zeros(n_samples, dtype=bool)
