@@ -19,6 +19,7 @@ from P1, so the P2 searches of several P1 candidates share their candidates (a m
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from typing import Literal
 
@@ -41,6 +42,7 @@ REACH_USE = 0.98  # share of the q_min reach the ankle path may use next to P1/P
 CANDIDATES = 3  # P1 and P2 candidates combined per timing
 DISTINCT = 0.03  # m, how far apart candidates must be
 CHECK_BATCH = 16  # candidates whose chords are checked per numpy call
+NARROW = 0.03  # m, half-width of the fine grid around an earlier run's point
 
 
 @dataclass(frozen=True, eq=False)
@@ -187,11 +189,7 @@ def _search(
     candidates between calls whose rest-end chords are the same (the caller's promise):
     only the stretch from P1 differs between them."""
     rest = tuple(ch for ch in chords if ch.clearance)
-    cand = None if memo is None else memo.get(grid)
-    if cand is None:
-        cand = _candidates(robot, b, grid, rest)
-        if memo is not None:
-            memo[grid] = cand
+    cand = _memo_candidates(robot, b, grid, rest, memo)
     ok = cand.ok
     d_max = knee_reach(robot)
     for ch in chords:
@@ -221,6 +219,18 @@ def _search(
         if len(out) >= top:
             break
     return out
+
+
+def _memo_candidates(
+    robot: RobotModel, b: Boundary, grid: Grid, rest: tuple[Chord, ...], memo: Memo | None
+) -> _Candidates:
+    """The grid's candidates, from the memo when it holds them."""
+    cand = None if memo is None else memo.get(grid)
+    if cand is None:
+        cand = _candidates(robot, b, grid, rest)
+        if memo is not None:
+            memo[grid] = cand
+    return cand
 
 
 def _candidates(robot: RobotModel, b: Boundary, g: Grid, rest: tuple[Chord, ...]) -> _Candidates:
@@ -339,7 +349,12 @@ def candidate_pairs(
     chords1 = (_chord(hp, step.t_lift, t1, r0, "from_rest", h1, f),)
     to_rest = _chord(hp, t2, step.t_land, r3, "to_rest", h2, f)
     memo: Memo = {}  # P2's searches differ between P1s only by the stretch from P1
+    checked = False
     for c1 in _point(robot, b, h1, role, 1, apex, prev1, step.x_to, chords1):
+        if not checked:  # once there is a P1: is there any P2, whatever the P1?
+            if not _has_candidates(robot, b, h2, role, apex, prev2, step, to_rest, memo):
+                return []  # no: the rest of P1's search would be wasted
+            checked = True
         p1 = SwingPoint(t1, *c1)
         r1 = (p1.x - f * h1[0], p1.z - f * h1[1])
         chords2 = (_chord(hp, t1, t2, r1, "between", h2, f), to_rest)
@@ -359,13 +374,32 @@ def _point(
     x_land: float,
     chords: tuple[Chord, ...],
     memo: Memo | None = None,
-) -> list[tuple[float, float, float]]:
+) -> Iterator[tuple[float, float, float]]:
     """Candidates, best first: a narrow search around the previous point, then the
-    best few of a coarse search, each refined by a fine one."""
+    best few of a coarse search, each refined by a fine one (lazily: a caller that
+    stops early saves the later searches)."""
     g = Grid(hip, role, which, apex, x_land)
-    out = []
     if prev is not None:
-        out += _search(robot, b, g.around((prev.x, prev.z), 0.03), chords, memo=memo)
+        yield from _search(robot, b, g.around((prev.x, prev.z), NARROW), chords, memo=memo)
     for c in _search(robot, b, g, chords, top=CANDIDATES, memo=memo):
-        out += _search(robot, b, g.around(c[:2], 0.025), chords, memo=memo) or [c]
-    return out
+        yield from _search(robot, b, g.around(c[:2], 0.025), chords, memo=memo) or [c]
+
+
+def _has_candidates(
+    robot: RobotModel,
+    b: Boundary,
+    hip: tuple[float, float],
+    role: Role,
+    apex: float,
+    prev: SwingPoint | None,
+    step: Step,
+    to_rest: Chord,
+    memo: Memo,
+) -> bool:
+    """Whether P2's grids that do not depend on P1 (around the earlier run's P2, and the
+    coarse one) hold any candidate before the stretch from P1 is tested: if not, P2's
+    search finds nothing for any P1 (its fine grids centre on the coarse results). The
+    grids' candidates stay in the memo for the searches."""
+    g = Grid(hip, role, 2, apex, step.x_to)
+    grids = [g] if prev is None else [g.around((prev.x, prev.z), NARROW), g]
+    return any(_memo_candidates(robot, b, gk, (to_rest,), memo).ok.any() for gk in grids)
