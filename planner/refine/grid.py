@@ -91,7 +91,7 @@ class GridOptions:
     ds_intervals: int = 1  # spline intervals per double support
     zmp_near: float = 0.02  # s, ZMP rows this close to a double support every near_spacing
     zmp_spacing: float = 0.16  # s, ZMP rows elsewhere
-    near_spacing: float = 0.01  # s, between the ZMP rows near a double support
+    near_spacing: float = 0.02  # s, between the ZMP rows near a double support
     clear_spacing: float = 0.08  # s, clearance rows in CLEARANCE_SPANS
 
 
