@@ -86,46 +86,66 @@ def segments_hit_box(p: np.ndarray, q: np.ndarray, b: Boundary) -> np.ndarray:
 
 
 def _hit_box_xz(
-    px: np.ndarray, pz: np.ndarray, qx: np.ndarray, qz: np.ndarray, b: Boundary
+    px: np.ndarray,
+    pz: np.ndarray,
+    qx: np.ndarray,
+    qz: np.ndarray,
+    b: Boundary,
+    filtered: bool = False,
 ) -> np.ndarray:
-    """:func:`segments_hit_box` on the segments' coordinates (same-shape arrays)."""
+    """:func:`segments_hit_box` on the segments' coordinates (same-shape arrays);
+    ``filtered``: every segment's bounding box is known to meet the box."""
     x0, x1, top = b.x0, b.x1, b.top
-    # A segment whose bounding box misses the closed box has no point in common with
-    # it: eq. 3 is evaluated on the others only (most of a search's legs are far away).
-    near = (np.maximum(px, qx) >= x0) & (np.minimum(px, qx) <= x1)
-    near &= np.minimum(pz, qz) <= top
-    if near.size > 64 and 2 * np.count_nonzero(near) < near.size:
-        out = np.zeros(near.shape, dtype=bool)
-        out[near] = _hit_box_xz(px[near], pz[near], qx[near], qz[near], b)
-        return out
+    if not filtered:
+        # A segment whose bounding box misses the closed box has no point in common with
+        # it: eq. 3 is evaluated on the others only (most of a search's legs are far away).
+        near = (np.maximum(px, qx) >= x0) & (np.minimum(px, qx) <= x1)
+        near &= np.minimum(pz, qz) <= top
+        if near.size > 64 and 2 * np.count_nonzero(near) < near.size:
+            out = np.zeros(near.shape, dtype=bool)
+            out[near] = _hit_box_xz(px[near], pz[near], qx[near], qz[near], b, True)
+            return out
     hit = ((px > x0) & (px < x1) & (pz < top) & (pz > 0.0)) | (
         (qx > x0) & (qx < x1) & (qz < top) & (qz > 0.0)
     )
-    dz = pz - qz
+    oz, cx, ax, az, bx, bz, az_bz = _edges(x0, x1, top, px.ndim)
     # A(p, q, o) of eq. 2 at the four corners o1 (x0, 0), o2 (x0, top), o3 (x1, top),
     # o4 (x1, 0), in oriented_area's order of operations: [corner, ...].
-    e = (-1,) + (1,) * px.ndim
-    oz = np.array([0.0, top]).reshape(e)
     a_lo = px * (qz - oz) + qx * (oz - pz)
-    area = a_lo[[0, 1, 1, 0]] + np.array([x0, x0, x1, x1]).reshape(e) * dz
+    area = a_lo[[0, 1, 1, 0]] + cx * (pz - qz)
     # The edges o1-o2, o2-o3, o3-o4 at once, on that leading axis (one numpy call per
     # operation instead of three: most calls are small, so per-call overhead dominates);
     # each element sees the operations of a single edge's scalar arithmetic.
-    ax, az = np.array([x0, x0, x1]).reshape(e), np.array([0.0, top, top]).reshape(e)
-    bx, bz = np.array([x0, x1, x1]).reshape(e), np.array([top, top, 0.0]).reshape(e)
     a1, a2 = area[:3], area[1:]
     # A(o_i, o_j, p) and A(o_i, o_j, q)
-    a3 = ax * (bz - pz) + bx * (pz - az) + px * (az - bz)
-    a4 = ax * (bz - qz) + bx * (qz - az) + qx * (az - bz)
+    a3 = ax * (bz - pz) + bx * (pz - az) + px * az_bz
+    a4 = ax * (bz - qz) + bx * (qz - az) + qx * az_bz
     cross = ~(np.maximum(a1 * a2, a3 * a4) > 0.0)
-    col = (a1 == 0.0) & (a2 == 0.0) & (a3 == 0.0) & (a4 == 0.0)
-    if np.any(col):  # collinear: only overlapping extents meet (segments_intersect)
+    zero = area == 0.0  # collinear needs both corner areas 0: rare, tested once first
+    if zero.any():
+        col = zero[:3] & zero[1:] & (a3 == 0.0) & (a4 == 0.0)
         for i in np.flatnonzero(col.reshape(3, -1).any(axis=1)):
+            # collinear: only overlapping extents meet (segments_intersect)
             o_a = np.array([ax.flat[i], az.flat[i]])
             o_b = np.array([bx.flat[i], bz.flat[i]])
             p, q = np.stack((px, pz), axis=-1), np.stack((qx, qz), axis=-1)
             cross[i] = np.where(col[i], segments_intersect(p, q, o_a, o_b), cross[i])
     return hit | cross.any(axis=0)
+
+
+@lru_cache(maxsize=64)
+def _edges(x0: float, x1: float, top: float, ndim: int) -> tuple[np.ndarray, ...]:
+    """The box's constants of :func:`_hit_box_xz`, shaped to broadcast against
+    ``ndim``-dimensional coordinates on a leading axis: the corners' z (o1, o2) and x
+    (o1..o4), the edges' start and end points and z differences (read-only)."""
+    e = (-1,) + (1,) * ndim
+    out = [np.array([0.0, top]), np.array([x0, x0, x1, x1])]
+    ax, az = np.array([x0, x0, x1]), np.array([0.0, top, top])
+    bx, bz = np.array([x0, x1, x1]), np.array([top, top, 0.0])
+    out += [ax, az, bx, bz, az - bz]
+    for a in out:
+        a.flags.writeable = False
+    return tuple(a.reshape(e) for a in out)
 
 
 def _outline_indices(poly: tuple[tuple[float, float], ...]) -> tuple[np.ndarray, np.ndarray]:
