@@ -235,13 +235,28 @@ def leg_segments(robot: RobotModel, hip_x, hip_z, leg: LegAngles) -> LegSegments
     return LegSegments(allp[..., si, :], allp[..., ei, :], seg_link, loc_p, loc_q)
 
 
-def leg_hits_box(robot: RobotModel, hip_x, hip_z, leg: LegAngles, b: Boundary) -> np.ndarray:
+def leg_hits_box(
+    robot: RobotModel,
+    hip_x,
+    hip_z,
+    leg: LegAngles,
+    b: Boundary,
+    foot_box: Boundary | None = None,
+) -> np.ndarray:
     """True per pose [...] where the leg's outline meets the box: the same answers as
     ``segments_hit_box(s.p, s.q, b).any(axis=-1)`` on ``leg_segments``, with the segment
-    axis first (contiguous coordinate rows, a row reduction at the end)."""
-    si, ei = _outline_table(robot.outlines)[3:5]
+    axis first (contiguous coordinate rows, a row reduction at the end). ``foot_box``:
+    another box for the foot's segments (a standing foot is checked against the boundary
+    itself, the rest of the leg against a grown one)."""
+    si, ei, seg_link = _outline_table(robot.outlines)[3:6]
     x, z = leg_outline_xz(robot, hip_x, hip_z, leg)
-    return np.asarray(_hit_box_xz(x[si], z[si], x[ei], z[ei], b).any(axis=0))
+    if foot_box is None:
+        return np.asarray(_hit_box_xz(x[si], z[si], x[ei], z[ei], b).any(axis=0))
+    hit = np.zeros(x.shape[1:], dtype=bool)
+    for part, box in ((seg_link != 2, b), (seg_link == 2, foot_box)):
+        i, j = si[part], ei[part]
+        hit |= _hit_box_xz(x[i], z[i], x[j], z[j], box).any(axis=0)
+    return hit
 
 
 def point_box_distance(p: np.ndarray, x0: float, x1: float, top: float) -> np.ndarray:

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from planner.collision import leg_segments, segments_box_distance, segments_hit_box
+from planner.collision import leg_hits_box, leg_segments, segments_box_distance
 from planner.kinematics import leg_ik
 from planner.problem import Boundary, Problem
 from planner.robot import RobotModel
@@ -85,11 +85,8 @@ def _leg_ok(
         & (ankle >= jl.ankle[0])
         & (ankle <= jl.ankle[1])
     )
-    s = leg_segments(robot, x_h, z_h, leg)
     grown = Boundary(b.x0 - margin, b.x1 + margin, b.top + margin)
-    foot = s.link == 2
-    hit = segments_hit_box(s.p[..., ~foot, :], s.q[..., ~foot, :], grown).any(axis=-1)
-    hit |= segments_hit_box(s.p[..., foot, :], s.q[..., foot, :], b).any(axis=-1)
+    hit = leg_hits_box(robot, x_h, z_h, leg, grown, foot_box=b)
     return reach_ok & limits_ok & ~hit
 
 

@@ -322,3 +322,24 @@ def test_leg_hits_box_is_any_segment_hit() -> None:
         )
         one = LegAngles(float(leg.thigh[0]), float(leg.shank[0]), float(leg.foot[0]))
         assert bool(leg_hits_box(robot, float(hx[0]), float(hz[0]), one, box)) == ref[0]
+
+
+def test_leg_hits_box_with_another_box_for_the_foot() -> None:
+    """foot_box: the foot's segments against it, the others against the main box, as
+    two segments_hit_box calls on leg_segments give."""
+    from planner.collision import leg_hits_box, leg_segments
+    from planner.kinematics import LegAngles
+    from planner.robot import get_builtin
+
+    robot = get_builtin("hrp2")
+    rng = np.random.default_rng(6)
+    n = 2000
+    hx, hz = rng.uniform(0.8, 1.2, n), rng.uniform(0.45, 0.7, n)
+    leg = LegAngles(rng.uniform(-1, 1.5, n), rng.uniform(-1.5, 1, n), rng.uniform(-0.5, 0.5, n))
+    s = leg_segments(robot, hx, hz, leg)
+    foot = s.link == 2
+    grown, box = Boundary(0.88, 1.02, 0.27), Boundary(0.9, 1.0, 0.25)
+    ref = segments_hit_box(s.p[:, ~foot], s.q[:, ~foot], grown).any(axis=-1)
+    ref |= segments_hit_box(s.p[:, foot], s.q[:, foot], box).any(axis=-1)
+    assert 0 < ref.sum() < n
+    np.testing.assert_array_equal(leg_hits_box(robot, hx, hz, leg, grown, foot_box=box), ref)
