@@ -297,19 +297,26 @@ def test_min_segments_box_distance_is_the_minimum_of_the_distances() -> None:
     assert min_segments_box_distance(p3, q3, B.x0, B.x1, B.top) == ref
 
 
+def _random_poses(seed: int, n: int = 2000):
+    """HRP-2 and n random leg poses with the hip around a box near x = 1 m."""
+    from planner.kinematics import LegAngles
+    from planner.robot import get_builtin
+
+    rng = np.random.default_rng(seed)
+    hx, hz = rng.uniform(0.8, 1.2, n), rng.uniform(0.45, 0.7, n)
+    leg = LegAngles(rng.uniform(-1, 1.5, n), rng.uniform(-1.5, 1, n), rng.uniform(-0.5, 0.5, n))
+    return get_builtin("hrp2"), hx, hz, leg
+
+
 def test_leg_hits_box_is_any_segment_hit() -> None:
     """The fused per-pose test (segment axis first) gives exactly
     segments_hit_box(...).any(-1) on leg_segments, for batches, 2-d batches and one pose,
     on boxes placed so that many legs cross them."""
     from planner.collision import leg_hits_box, leg_segments
     from planner.kinematics import LegAngles
-    from planner.robot import get_builtin
 
-    robot = get_builtin("hrp2")
-    rng = np.random.default_rng(4)
-    n = 2000
-    hx, hz = rng.uniform(0.8, 1.2, n), rng.uniform(0.45, 0.7, n)
-    leg = LegAngles(rng.uniform(-1, 1.5, n), rng.uniform(-1.5, 1, n), rng.uniform(-0.5, 0.5, n))
+    robot, hx, hz, leg = _random_poses(4)
+    n = hx.size
     for box in (Boundary(0.9, 1.0, 0.25), Boundary(1.0, 1.3, 0.1), Boundary(0.0, 0.1, 0.2)):
         s = leg_segments(robot, hx, hz, leg)
         ref = segments_hit_box(s.p, s.q, box).any(axis=-1)
@@ -328,14 +335,9 @@ def test_leg_hits_box_with_another_box_for_the_foot() -> None:
     """foot_box: the foot's segments against it, the others against the main box, as
     two segments_hit_box calls on leg_segments give."""
     from planner.collision import leg_hits_box, leg_segments
-    from planner.kinematics import LegAngles
-    from planner.robot import get_builtin
 
-    robot = get_builtin("hrp2")
-    rng = np.random.default_rng(6)
-    n = 2000
-    hx, hz = rng.uniform(0.8, 1.2, n), rng.uniform(0.45, 0.7, n)
-    leg = LegAngles(rng.uniform(-1, 1.5, n), rng.uniform(-1.5, 1, n), rng.uniform(-0.5, 0.5, n))
+    robot, hx, hz, leg = _random_poses(6)
+    n = hx.size
     s = leg_segments(robot, hx, hz, leg)
     foot = s.link == 2
     grown, box = Boundary(0.88, 1.02, 0.27), Boundary(0.9, 1.0, 0.25)
