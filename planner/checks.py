@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from planner.collision import leg_segments, min_segments_box_distance, segments_hit_box
+from planner.collision import leg_segments_xz, min_segments_box_distance, segments_xz_hit_box
 from planner.errors import infeasible
 from planner.kinematics import Pose, joints_from_angles
 from planner.limits import sole_height
@@ -44,11 +44,14 @@ def leg_clearances(
 ) -> dict[str, Any]:
     out: dict[str, Any] = {"hits": np.zeros(pose.hip_x.shape, dtype=bool)}
     dmin = np.inf
+    ob = obstacle_box
     for leg in (pose.left, pose.right):
-        s = leg_segments(robot, pose.hip_x, pose.hip_z, leg)
-        out["hits"] |= segments_hit_box(s.p, s.q, b).any(axis=-1)
-        ob = obstacle_box
-        dmin = min(dmin, min_segments_box_distance(s.p, s.q, ob.x0, ob.x1, ob.top))
+        s = leg_segments_xz(robot, pose.hip_x, pose.hip_z, leg)
+        out["hits"] |= segments_xz_hit_box(s, b)
+        # The closest segment, in any order (the minimum is exact).
+        p = np.stack((s[0].ravel(), s[1].ravel()), axis=-1)
+        q = np.stack((s[2].ravel(), s[3].ravel()), axis=-1)
+        dmin = min(dmin, min_segments_box_distance(p, q, ob.x0, ob.x1, ob.top))
     out["min_clearance"] = dmin
     return out
 

@@ -235,6 +235,22 @@ def leg_segments(robot: RobotModel, hip_x, hip_z, leg: LegAngles) -> LegSegments
     return LegSegments(allp[..., si, :], allp[..., ei, :], seg_link, loc_p, loc_q)
 
 
+SegmentsXZ = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def leg_segments_xz(robot: RobotModel, hip_x, hip_z, leg: LegAngles) -> SegmentsXZ:
+    """The outline segments' start and end coordinates px, pz, qx, qz, each
+    [segment, ...]: :func:`leg_segments` in the layout the box test reads fastest."""
+    si, ei = _outline_table(robot.outlines)[3:5]
+    x, z = leg_outline_xz(robot, hip_x, hip_z, leg)
+    return x[si], z[si], x[ei], z[ei]
+
+
+def segments_xz_hit_box(segments: SegmentsXZ, b: Boundary) -> np.ndarray:
+    """True per pose [...] where any of the [segment, ...] segments meets the box."""
+    return np.asarray(_hit_box_xz(*segments, b).any(axis=0))
+
+
 def leg_hits_box(
     robot: RobotModel,
     hip_x,
@@ -248,10 +264,10 @@ def leg_hits_box(
     axis first (contiguous coordinate rows, a row reduction at the end). ``foot_box``:
     another box for the foot's segments (a standing foot is checked against the boundary
     itself, the rest of the leg against a grown one)."""
+    if foot_box is None:
+        return segments_xz_hit_box(leg_segments_xz(robot, hip_x, hip_z, leg), b)
     si, ei, seg_link = _outline_table(robot.outlines)[3:6]
     x, z = leg_outline_xz(robot, hip_x, hip_z, leg)
-    if foot_box is None:
-        return np.asarray(_hit_box_xz(x[si], z[si], x[ei], z[ei], b).any(axis=0))
     hit = np.zeros(x.shape[1:], dtype=bool)
     for part, box in ((seg_link != 2, b), (seg_link == 2, foot_box)):
         i, j = si[part], ei[part]
