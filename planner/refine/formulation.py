@@ -88,6 +88,9 @@ IPOPT_OPTIONS: dict[str, Any] = {
     "ipopt.mu_init": 1e-8,  # the warm start is feasible and close: a small barrier keeps it
     "ipopt.bound_push": 1e-6,
     "ipopt.bound_frac": 1e-6,
+    # The dual step that minimises the dual infeasibility: 17 -> 14 iterations on the
+    # 0.15 x 0.05 m case, the same count elsewhere.
+    "ipopt.alpha_for_y": "min-dual-infeas",
     "ipopt.print_level": 0,
     "ipopt.sb": "yes",
     "ipopt.max_iter": MAX_ITER,
