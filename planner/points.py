@@ -250,7 +250,10 @@ def _candidates(robot: RobotModel, b: Boundary, g: Grid, rest: tuple[Chord, ...]
         cx, cz = center
     gx = np.arange(cx - half, cx + half + 1e-9, step)
     gz = np.arange(max(cz - half, FLOOR_CLEARANCE + za - 0.1), cz + half + 1e-9, step)
-    AX, AZ, PI = (a.ravel() for a in np.meshgrid(gx, gz, PITCHES, indexing="ij"))
+    # The grid's (x, z, pitch) triples in meshgrid's "ij" order, without its broadcasting.
+    AX = np.repeat(gx, gz.size * PITCHES.size)
+    AZ = np.tile(np.repeat(gz, PITCHES.size), gx.size)
+    PI = np.tile(PITCHES, gx.size * gz.size)
     # Cheapest tests first, each on the survivors of the last: reach, the foot outline
     # (before / past the boundary, above the floor), the path's reach, then the leg.
     d = np.hypot(AX - hx, AZ - hz)
