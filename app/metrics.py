@@ -16,7 +16,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 CONTENT_TYPE = "text/plain; version=0.0.4; charset=utf-8"
 
 # Planning takes tens of milliseconds to seconds; a refinement up to its budget
-# (max_wall_time <= 60 s; about 1 s on the paper's case), plus an ~8 s solver build
+# (max_wall_time <= 60 s; about 0.4 s on the paper's case), plus a ~3 s solver build
 # on a worker's first refinement.
 _BUCKETS = (0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0, 60.0)
 

@@ -53,7 +53,7 @@ class Service:
         if not self.pool.started:
             self.pool.start()  # apps run without a lifespan (plain ASGI) start on first use
         if not self.pool.ready:
-            # Queueing behind a warm-up (~8 s more with the refinement solver) would mostly
+            # Queueing behind a warm-up (~3 s more with the refinement solver) would mostly
             # end in 504s; a 503 with Retry-After sends the client elsewhere now.
             s = self.settings
             raise HTTPProblem(not_ready(), {"Retry-After": str(s.retry_after_s)})

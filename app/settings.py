@@ -68,7 +68,7 @@ class Settings(BaseSettings):
     warm_refine: bool = Field(
         default=False,
         description="build the Ipopt refinement solver in every worker before it counts as "
-        "ready (about 8 s slower start; otherwise the first refinement in each worker pays "
+        "ready (about 3 s slower start; otherwise the first refinement in each worker pays "
         "the build)",
     )
     retry_after_s: int = Field(default=1, ge=1, le=3600, description="Retry-After sent with 503, s")
