@@ -189,7 +189,7 @@ def test_convex_parts_cover_the_outlines_exactly():
 def test_joint_samples_are_the_plans_closest_to_each_bound():
     """The movable joint rows sit where the plan comes closest to each joint bound (where
     a bound widened to the plan's own range is reached, at a single sample)."""
-    from planner.refine.driver import joint_samples
+    from planner.refine.data import joint_samples
 
     n = 50
     wj = np.zeros((6, n))

@@ -12,6 +12,7 @@ it, is posed again with those as constraints and the analytic plan as warm start
 - :mod:`planner.refine.costs`: the cost and its weights;
 - :mod:`planner.refine.formulation`: the NLP assembled and the Ipopt solver, built once
   per structure and cached;
+- :mod:`planner.refine.data`: a request's parameters and row bounds from the analytic plan;
 - :mod:`planner.refine.driver`: from a plan to a refined plan (or the analytic one).
 
 Entry points: :func:`refine_plan` (a request's ``"refine": {"enabled": true,

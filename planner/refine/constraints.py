@@ -14,7 +14,7 @@ zmp_terms`), come:
   ``(N − p F_z) / (m g)``; F_z / (m g) ≥ ``MIN_FZ`` (no flight);
 - ZMP in the support region (the stance sole, or the hull of both soles in double
   support; fixed by the gait) with a margin μ, and within ε of the ZMP reference
-  (μ, ε: parameters per node, see :mod:`planner.refine.driver`);
+  (μ, ε: parameters per node, see :mod:`planner.refine.data`);
 - stance feet: nothing to pose — their correction is 0 (:mod:`planner.refine.variables`);
 - knee ≥ q_min and the hip, knee and ankle joint limits, on the joint angles from the
   inverse kinematics at every node. The bounds are parameters: the robot's limits,
@@ -221,7 +221,7 @@ def zmp_rows(num: Any, den: Any, low: Any, high: Any, rows: Rows, suffix: str = 
 def joint_rows(joints: Any, rows: Rows) -> None:
     """``joints`` (6, n_nodes): hip, knee, ankle of leg 0, then of leg 1, as range rows
     (their bounds, the joint limits with the knee's low one q_min, are each request's
-    lbg/ubg: :func:`planner.refine.driver.prepare`)."""
+    lbg/ubg: :func:`planner.refine.data.prepare`)."""
     for j in range(6):
         rows.add(joints[j, :], -ca.inf, ca.inf, JOINT_ROWS[j])
 
