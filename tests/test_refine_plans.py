@@ -164,3 +164,41 @@ def test_budget_honoured_while_solving(paper_plan, refined_paper):
     assert out.refinement["status"] == "max_time"
     assert out.final is paper_plan.final
     assert elapsed <= budget * 1.1
+
+
+def test_other_step_times_get_their_own_solver():
+    """A plan with non-default step-over times has another window structure: a solver of
+    its own is built (a second one in the process) and the outcome is complete and valid."""
+    req = {
+        "obstacle": {"height": 0.15, "width": 0.05, "distance": 1.0},
+        "gait": {"step_times": {"over_single": 2.2}},
+    }
+    plan = planner.plan(req)
+    refined = refine_plan(plan, 20.0)
+    assert refined.refinement["build_time"] > 0.0  # not the default structure's solver
+    assert refined.refinement["grid"]["window"][1] - refined.refinement["grid"]["window"][0] == (
+        pytest.approx(4 * 2.2 + 3 * 0.04)
+    )
+    check_outcome(plan, refined)
+
+
+@pytest.mark.parametrize(
+    ("refine", "loc"),
+    [
+        ({"enabled": True, "max_wall_time": 0.0}, "max_wall_time"),
+        ({"enabled": True, "max_wall_time": -1.0}, "max_wall_time"),
+        ({"enabled": True, "max_wall_time": 61.0}, "max_wall_time"),
+        ({"enabled": True, "max_wall_time": float("nan")}, "max_wall_time"),
+        ({"enabled": True, "max_wall_time": True}, "max_wall_time"),
+        ({"enabled": True, "max_wall_time": "5"}, "max_wall_time"),
+        ({"enabled": "yes"}, "enabled"),
+        ({"enabled": True, "budget": 5.0}, "budget"),
+    ],
+)
+def test_bad_refine_options_are_refused(refine, loc):
+    req = {"obstacle": {"height": 0.2, "width": 0.05, "distance": 1.0}, "refine": refine}
+    with pytest.raises(Problem) as exc:
+        planner.plan(req)
+    p = exc.value
+    assert p.status == 422 and p.slug == "validation-error"
+    assert [e["loc"] for e in p.document()["errors"]] == [["refine", loc]]
