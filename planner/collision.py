@@ -170,8 +170,9 @@ class LegSegments:
 @lru_cache(maxsize=64)
 def _outline_table(outlines: Outlines) -> tuple[np.ndarray, ...]:
     """Every outline point's local x and z and link (0 thigh, 1 shank, 2 foot), the
-    segments' start and end point indices, their links, and their local start and end
-    points (read-only: the memo hands the same arrays to every call)."""
+    segments' start and end point indices, their links, their local start and end
+    points, and for leg_outline_xz's stacked [x; z] rows the points' link rows and
+    local x and z twice over (read-only: the memo hands the same arrays to every call)."""
     pts, link, starts, ends, seg_link = [], [], [], [], []
     base = 0
     for k, poly in enumerate((outlines.thigh, outlines.shank, outlines.foot)):
@@ -185,7 +186,9 @@ def _outline_table(outlines: Outlines) -> tuple[np.ndarray, ...]:
     loc = np.asarray(pts, dtype=float)
     si, ei = np.concatenate(starts), np.concatenate(ends)
     lx, lz, sl = loc[:, 0].copy(), loc[:, 1].copy(), np.concatenate(seg_link)
-    out = (lx, lz, np.asarray(link), si, ei, sl, loc[si], loc[ei])
+    link6 = np.concatenate((link, np.asarray(link) + 3))  # rows of [c; s] and [x; z]
+    lx2, lz2 = np.concatenate((lx, lx)), np.concatenate((lz, lz))
+    out = (lx, lz, np.asarray(link), si, ei, sl, loc[si], loc[ei], link6, lx2, lz2)
     for a in out:
         a.flags.writeable = False
     return out
@@ -199,37 +202,44 @@ def leg_outline_xz(
     reducing over them is a row reduction, both fast in numpy).
 
     Every outline point is transformed once (kinematics.frame_point's arithmetic, for
-    all links in one numpy expression). The link origins and angles are written into
-    preallocated [3, ...] arrays rather than broadcast and stacked: the searches call
-    this thousands of times on small arrays, where numpy's per-call overhead is most of
-    the cost."""
-    lx, lz, link = _outline_table(robot.outlines)[:3]
-    shape = np.broadcast_shapes(
-        np.shape(hip_x),
-        np.shape(hip_z),
-        np.shape(leg.thigh),
-        np.shape(leg.shank),
-        np.shape(leg.foot),
-    )
-    ox, oz, phi = (np.empty((3, *shape)) for _ in range(3))
-    phi[0], phi[1], phi[2] = leg.thigh, leg.shank, leg.foot
-    c, s = np.cos(phi), np.sin(phi)
-    # Knee and ankle: kinematics.leg_fk's arithmetic (frame_point of (0, -L)) on the
-    # cosines and sines the outline needs anyway.
-    ox[0], oz[0] = hip_x, hip_z
-    for k, length in ((1, robot.thigh_length), (2, robot.shank_length)):
-        ox[k] = ox[k - 1] + (c[k - 1] * 0.0 - s[k - 1] * -length)
-        oz[k] = oz[k - 1] + (s[k - 1] * 0.0 + c[k - 1] * -length)
-    c, s = c[link], s[link]
+    all links in one numpy expression). The searches call this thousands of times on
+    small arrays, where numpy's per-call overhead is most of the cost, so x and z share
+    their numpy calls: the links' cosines and sines are one [6, ...] array (c of thigh,
+    shank, foot, then s) and their origins one [2, 3, ...] array (x, then z, of hip,
+    knee, ankle), each gathered per point in one call (its link's rows, ``link6``);
+    every element still sees frame_point's operations."""
+    link6, lx2, lz2 = _outline_table(robot.outlines)[8:11]
+    n = lx2.size // 2
+    # np.broadcast(...).shape: np.broadcast_shapes' answer in a quarter of its time
+    shape = np.broadcast(hip_x, hip_z, leg.thigh, leg.shank, leg.foot).shape
     e = (-1,) + (1,) * len(shape)
-    lx, lz = lx.reshape(e), lz.reshape(e)
-    return ox[link] + (c * lx - s * lz), oz[link] + (s * lx + c * lz)
+    phi, cs, o = np.empty((3, *shape)), np.empty((6, *shape)), np.empty((2, 3, *shape))
+    phi[0], phi[1], phi[2] = leg.thigh, leg.shank, leg.foot
+    np.cos(phi, out=cs[:3])
+    np.sin(phi, out=cs[3:])
+    # Knee and ankle: kinematics.leg_fk's arithmetic (frame_point of (0, -L)) on the
+    # cosines and sines the outline needs anyway, x += c * 0 - s * -L, z += s * 0 + c * -L:
+    # both joints' increments in one call, then added up the chain, x and z together.
+    neg = np.array([-robot.thigh_length, -robot.shank_length]).reshape(e)
+    c, s = cs[:2], cs[3:5]
+    o[0, 0], o[1, 0] = hip_x, hip_z
+    np.subtract(c * 0.0, s * neg, out=o[0, 1:])
+    np.add(s * 0.0, c * neg, out=o[1, 1:])
+    o[:, 1] += o[:, 0]
+    o[:, 2] += o[:, 1]
+    # Per point: origin + (c lx - s lz, s lx + c lz), as [x; z] rows.
+    g, origin = cs[link6], o.reshape(6, *shape)[link6]
+    u, v = g * lx2.reshape(e), g * lz2.reshape(e)  # [c lx; s lx], [c lz; s lz]
+    np.subtract(u[:n], v[n:], out=u[:n])
+    np.add(u[n:], v[:n], out=u[n:])
+    origin += u
+    return origin[:n], origin[n:]
 
 
 def leg_segments(robot: RobotModel, hip_x, hip_z, leg: LegAngles) -> LegSegments:
     """Outline segments of a leg in world coordinates (vectorised over samples):
     segments index into :func:`leg_outline_xz`'s points."""
-    si, ei, seg_link, loc_p, loc_q = _outline_table(robot.outlines)[3:]
+    si, ei, seg_link, loc_p, loc_q = _outline_table(robot.outlines)[3:8]
     x, z = leg_outline_xz(robot, hip_x, hip_z, leg)
     allp = np.stack((np.moveaxis(x, 0, -1), np.moveaxis(z, 0, -1)), axis=-1)
     return LegSegments(allp[..., si, :], allp[..., ei, :], seg_link, loc_p, loc_q)
