@@ -35,11 +35,23 @@ class Poly:
         c = self.coef
         for _ in range(order):
             c = np.polynomial.polynomial.polyder(c)
-        return np.polynomial.polynomial.polyval(tau, c) / (self.t1 - self.t0) ** order
+        return _horner(tau, c) / (self.t1 - self.t0) ** order
 
     @property
     def degree(self) -> int:
         return int(self.coef.size - 1)
+
+
+def _horner(x: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """np.polynomial.polynomial.polyval(x, c) for float x and 1-D float c: its Horner
+    steps, c0 = c[-i] + c0 * x, with the same operations (in place, and without its
+    argument checks: the plan evaluates a few hundred polynomials, most on short spans,
+    where those and the temporaries are a good part of the cost)."""
+    c0 = c[-1] + x * 0
+    for i in range(2, len(c) + 1):
+        c0 *= x
+        c0 += c[-i]
+    return c0
 
 
 def fit(t0: float, t1: float, conds: list[Condition]) -> Poly:
