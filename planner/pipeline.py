@@ -31,7 +31,7 @@ from planner.footholds import Gait, Kind, Side, Step, build_gait, other, sample_
 from planner.kinematics import KinematicsError, LegAngles, Pose, joints_from_angles, leg_fk
 from planner.motion import FootTrack, Motion, legs, normal_swing_tracks, standing_cog_offset
 from planner.multibody import MultibodyMotion, multibody, second_loop
-from planner.polynomials import boundary, fit, fit_memo
+from planner.polynomials import boundary, fit
 from planner.preview import PreviewGains, preview, preview_gains
 from planner.problem import Problem
 from planner.robot import RobotModel, robot_to_dict
@@ -131,13 +131,7 @@ def run(problem: Problem, request: PlanRequest) -> Plan:
 
     The chain is heuristic: when its result fails a check, the straddle is planned again
     with another knee bend (a longer, lower or a shorter, higher straddle) and the chain
-    rerun; the first plan that passes every check is returned, else the first refusal.
-    Polynomial fits are memoised for the request (polynomials.fit_memo)."""
-    with fit_memo():
-        return _run(problem, request)
-
-
-def _run(problem: Problem, request: PlanRequest) -> Plan:
+    rerun; the first plan that passes every check is returned, else the first refusal."""
     chain_error: ProblemError | None = None
     straddle_error: ProblemError | None = None
     t0 = time.perf_counter()

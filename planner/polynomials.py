@@ -8,9 +8,6 @@ conditions on values and derivatives at given times". Times are normalised to
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from contextlib import contextmanager
-from contextvars import ContextVar
 from dataclasses import dataclass
 from functools import lru_cache
 from math import factorial
@@ -57,42 +54,8 @@ def _horner(x: np.ndarray, c: np.ndarray) -> np.ndarray:
     return c0
 
 
-# Fits made under fit_memo(): a plan fits the same swing polynomials several times
-# (the runs and loops of the chain revisit the same P1/P2 timings), ~170 fits of which
-# ~80 differ. Keyed by the inputs' exact bits (the bytes of their float64s: unlike the
-# floats themselves, they tell 0.0 from -0.0).
-_MEMO: ContextVar[dict[tuple[bytes, tuple[int, ...]], Poly] | None] = ContextVar(
-    "fit_memo", default=None
-)
-
-
-@contextmanager
-def fit_memo() -> Iterator[None]:
-    """Within the block, :func:`fit` returns the same (read-only) Poly for the same
-    inputs instead of solving again: the same numbers, one solve. Scoped to one plan so
-    that a repeated request is timed as a fresh one."""
-    token = _MEMO.set({})
-    try:
-        yield
-    finally:
-        _MEMO.reset(token)
-
-
 def fit(t0: float, t1: float, conds: list[Condition]) -> Poly:
     """The polynomial of degree len(conds) − 1 meeting every condition exactly."""
-    memo = _MEMO.get()
-    if memo is None:
-        return _fit(t0, t1, conds)
-    bits = np.array([t0, t1, *(c.t for c in conds), *(c.value for c in conds)]).tobytes()
-    key = (bits, tuple(c.order for c in conds))
-    poly = memo.get(key)
-    if poly is None:
-        poly = memo[key] = _fit(t0, t1, conds)
-        poly.coef.flags.writeable = False  # shared by every caller with these inputs
-    return poly
-
-
-def _fit(t0: float, t1: float, conds: list[Condition]) -> Poly:
     if t1 <= t0:
         raise ValueError("empty polynomial span")
     n = len(conds)
