@@ -239,7 +239,8 @@ def adapt(
                 u = np.array([hip_x[c] - X[c], hip_z[c] - az[k]])
                 sign = 1.0 if dist[k] > reach else -1.0
                 dp = sign * u / np.hypot(*u) * (far[k] + EXIT_MARGIN)
-            elif thigh[k] != 0.0:  # hip out of range: turn the thigh back (eq. 8b, δQ_k = 0)
+            elif HIP_RANGE_EVENTS and thigh[k] != 0.0:
+                # hip out of range: turn the thigh back (eq. 8b, δQ_k = 0)
                 ft = float(leg.thigh[k])
                 lu = robot.thigh_length
                 dq = float(thigh[k]) + np.sign(float(thigh[k])) * LIMIT_MARGIN
