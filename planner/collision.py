@@ -66,21 +66,14 @@ def box_corners(b: Boundary) -> np.ndarray:
     return np.array([[b.x0, 0.0], [b.x0, b.top], [b.x1, b.top], [b.x1, 0.0]])
 
 
-def _inside(p: np.ndarray, b: Boundary) -> np.ndarray:
-    x, z = p[..., 0], p[..., 1]
-    return (x > b.x0) & (x < b.x1) & (z < b.top) & (z > 0.0)
-
-
 def segments_hit_box(p: np.ndarray, q: np.ndarray, b: Boundary) -> np.ndarray:
     """True where segment (p, q) [..., 2] crosses or lies in the boundary box.
 
     Eq. 3 against o1-o2, o2-o3, o3-o4 (the floor edge is left out: a leg cannot enter
     from below, and a sole lying on the floor is collinear with it, which eq. 3 reports
-    as a contact). Written out for the box's corners, with the same floating-point
-    operations as :func:`segments_intersect` (bit-identical answers, tested), because
-    every search and check calls it on thousands of segments: the areas A(p, q, o_i)
-    are shared by the edges meeting at o_i, and the areas A(o_i, o_j, ·) are scalars
-    times coordinates."""
+    as a contact). Written out for the box's corners (:func:`_hit_box_xz`), with the
+    same floating-point operations as :func:`segments_intersect` (bit-identical answers,
+    tested), because every search and check calls it on thousands of segments."""
     p, q = np.broadcast_arrays(np.asarray(p, dtype=float), np.asarray(q, dtype=float))
     return _hit_box_xz(p[..., 0], p[..., 1], q[..., 0], q[..., 1], b)
 
