@@ -138,16 +138,8 @@ def refine_plan(plan: Any, max_wall_time: float) -> Any:
             t_start,
             reason=f"refined motion rejected: {reason}",
         )
-    info.update(
-        status="solved",
-        ipopt_status=ipopt_status,
-        iterations=iters,
-        solve_time=round(solve_time, 4),
-        total_time=round(time.perf_counter() - t_start, 4),
-        objective=objective,
-        constraint_violation=viol,
-        after=_metrics(new.diagnostics),
-    )
+    _record(info, "solved", ipopt_status, iters, solve_time, objective, viol, t_start)
+    info["after"] = _metrics(new.diagnostics)
     diag = dict(new.diagnostics)
     timings = dict(diag.get("timings_ms", {}))
     timings["refine"] = round((time.perf_counter() - t_call) * 1000, 3)
@@ -186,6 +178,24 @@ def _fallback(
     t_start: float,
     reason: str | None = None,
 ) -> Any:
+    _record(info, status, ipopt_status, iters, solve_time, objective, viol, t_start)
+    info.update(after=info["before"], returned="analytic plan")
+    if reason:
+        info["reason"] = reason
+    return replace(plan, refinement=info)
+
+
+def _record(
+    info: dict[str, Any],
+    status: str,
+    ipopt_status: str,
+    iters: int,
+    solve_time: float,
+    objective: float | None,
+    viol: float | None,
+    t_start: float,
+) -> None:
+    """The solve's part of ``refinement``, the same for a refined and an analytic plan."""
     info.update(
         status=status,
         ipopt_status=ipopt_status,
@@ -194,15 +204,7 @@ def _fallback(
         total_time=round(time.perf_counter() - t_start, 4),
         objective=objective,
         constraint_violation=viol,
-        after=info["before"],
-        returned="analytic plan",
     )
-    if reason:
-        info["reason"] = reason
-    return replace(plan, refinement=info)
-
-
-# Data from the analytic plan -------------------------------------------------------------
 
 
 # Output ------------------------------------------------------------------------------------
