@@ -381,11 +381,17 @@ def _point(
     """Candidates, best first: a narrow search around the previous point, then the
     best few of a coarse search, each refined by a fine one (lazily: a caller that
     stops early saves the later searches)."""
-    g = Grid(hip, role, which, apex, x_land)
-    if prev is not None:
-        yield from _search(robot, b, g.around((prev.x, prev.z), NARROW), chords, memo=memo)
+    *narrow, g = _first_grids(Grid(hip, role, which, apex, x_land), prev)
+    for gn in narrow:
+        yield from _search(robot, b, gn, chords, memo=memo)
     for c in _search(robot, b, g, chords, top=CANDIDATES, memo=memo):
         yield from _search(robot, b, g.around(c[:2], 0.025), chords, memo=memo) or [c]
+
+
+def _first_grids(g: Grid, prev: SwingPoint | None) -> list[Grid]:
+    """The grids a point's search starts with, whatever came before it: narrow around
+    the earlier run's point (if any), then the coarse one ``g``."""
+    return [g] if prev is None else [g.around((prev.x, prev.z), NARROW), g]
 
 
 def _has_candidates(
@@ -403,6 +409,5 @@ def _has_candidates(
     coarse one) hold any candidate before the stretch from P1 is tested: if not, P2's
     search finds nothing for any P1 (its fine grids centre on the coarse results). The
     grids' candidates stay in the memo for the searches."""
-    g = Grid(hip, role, 2, apex, step.x_to)
-    grids = [g] if prev is None else [g.around((prev.x, prev.z), NARROW), g]
+    grids = _first_grids(Grid(hip, role, 2, apex, step.x_to), prev)
     return any(_memo_candidates(robot, b, gk, (to_rest,), memo).ok.any() for gk in grids)
