@@ -210,11 +210,11 @@ def adapt(
                 far = np.maximum(dist - reach, fold - dist)
                 pe = foot_within_ankle_limits(robot, leg.shank, pitch[sl], T, free[sl])
                 leg = LegAngles(leg.thigh, leg.shank, pe)
-                thigh = thigh_excess(robot, 0.0 * leg.thigh, leg.thigh)
                 low = sole_height(robot, X[sl], az, pe)
                 bad = leg_hits_box(robot, hip_x[sl], hip_z[sl], leg, b) | (far > 0.0)
                 bad |= low < -FLOOR_TOL
-                if HIP_RANGE_EVENTS:
+                if HIP_RANGE_EVENTS:  # the trunk upright: the hip joint is −thigh
+                    thigh = thigh_excess(robot, np.zeros_like(leg.thigh), leg.thigh)
                     bad |= thigh != 0.0
                 hits = ev0 + np.flatnonzero(bad)
             ahead_hits = hits[hits >= start]
