@@ -1,8 +1,9 @@
 """Checks on the final motion: what every returned plan satisfies at every sample.
 
 Every leg outline (thigh, shank, foot; both legs) outside the safety boundary, knees at
-least q_min, the joints within the robot's ranges (those in ENFORCED_JOINTS; the others
-are reported in ``diagnostics.joint_limit_excess``), no sole under the floor, and the
+least q_min, the joints within the robot's ranges (knee and ankle always, the hip when
+the request enforces it; every excess is reported in ``diagnostics.joint_limit_excess``),
+no sole under the floor, and the
 multibody ZMP inside the support region. :func:`verify` measures the diagnostics and
 refuses the plan (an ``obstacle-infeasible`` problem) at the first violated property.
 """
@@ -23,8 +24,8 @@ from planner.multibody import MultibodyMotion
 from planner.problem import Boundary, Problem
 from planner.robot import RobotModel
 
-# Joint ranges a plan must keep (the hip's is reported in diagnostics.joint_limit_excess
-# but not yet enforced: the trailing leg can need more extension than HRP-2's 42 deg).
+# Joint ranges every plan must keep; the hip's only when the request asks
+# (Problem.enforce_hip_range): the trailing leg can need more extension than HRP-2's 42 deg.
 ENFORCED_JOINTS = ("knee", "ankle")
 
 
@@ -86,24 +87,23 @@ def verify(
             **diag,
         )
     jl = robot.joint_limits
+    enforced = ENFORCED_JOINTS + (("hip",) if problem.enforce_hip_range else ())
     over = {"hip": 0.0, "knee": 0.0, "ankle": 0.0}
     diag["joint_limit_excess"] = over  # rad, largest excursion past each joint's range
+    worst: tuple[float, str] | None = None  # the enforced range left farthest, and why
     for side in ("left", "right"):
         j = joints_from_angles(m.trunk, getattr(pose, side))
         for name in ("hip", "knee", "ankle"):
             v = np.asarray(getattr(j, name))
-            lo_j, hi_j = getattr(jl, name)
-            out = (v < lo_j - 1e-6) | (v > hi_j + 1e-6)
-            excess = float(np.maximum(lo_j - v, v - hi_j).max())
+            lim = getattr(jl, name)
+            out = (v < lim[0] - 1e-6) | (v > lim[1] + 1e-6)
+            excess = float(np.maximum(lim[0] - v, v - lim[1]).max())
             over[name] = max(over[name], round(max(excess, 0.0), 6))
-            if out.any() and name in ENFORCED_JOINTS:
-                k = int(np.flatnonzero(out)[0])
-                raise infeasible(
-                    f"the {side} {name} would leave its range [{math.degrees(lo_j):.0f}, "
-                    f"{math.degrees(hi_j):.0f}] deg ({math.degrees(float(v[k])):.1f} deg at "
-                    f"t = {m.t[k]:.3f} s)",
-                    **diag,
-                )
+            if out.any() and name in enforced and (worst is None or excess > worst[0]):
+                worst = (excess, _range_reason(side, name, v, lim, out, m.t))
+    if worst is not None:
+        raise infeasible(worst[1], **diag)
+    for side in ("left", "right"):
         f = m.foot(side)  # type: ignore[arg-type]
         low = sole_height(robot, f.x, f.z, f.pitch)
         if low.min() < -1e-6:
@@ -127,3 +127,29 @@ def verify(
             **diag,
         )
     return diag
+
+
+def _range_reason(
+    side: str,
+    name: str,
+    v: np.ndarray,
+    lim: tuple[float, float],
+    out: np.ndarray,
+    t: np.ndarray,
+) -> str:
+    """Why a joint's range refuses the plan: where it leaves the range and how far it goes."""
+    k0 = int(np.flatnonzero(out)[0])
+    k = int(np.argmax(np.maximum(lim[0] - v, v - lim[1])))
+    reason = (
+        f"the {side} {name} would leave its range [{math.degrees(lim[0]):.0f}, "
+        f"{math.degrees(lim[1]):.0f}] deg from t = {t[k0]:.3f} s, reaching "
+        f"{math.degrees(float(v[k])):.1f} deg at t = {t[k]:.3f} s"
+    )
+    if name == "hip":
+        need = "flexion" if v[k] < lim[0] else "extension"
+        reason += (
+            f" (the leg needs more hip {need} than the robot has; without "
+            "enforce_hip_range the plan is returned with the excess in "
+            "diagnostics.joint_limit_excess)"
+        )
+    return reason

@@ -86,6 +86,10 @@ class Problem:
     gait: GaitOptions = field(default_factory=GaitOptions)
     preview: PreviewOptions = field(default_factory=PreviewOptions)
     refine: RefineOptions = field(default_factory=RefineOptions)
+    # Refuse a plan whose hip pitch leaves the robot's range (knee and ankle ranges are
+    # always enforced). Off by default: the trailing leg of the paper's case needs 15 deg
+    # more extension than HRP-2's 42; the excess is then reported, not hidden.
+    enforce_hip_range: bool = False
 
     @property
     def boundary(self) -> Boundary:

@@ -160,6 +160,12 @@ class PlanRequest(BaseModel):
     sample_time: float = _m("output sample time, s", default=0.005, ge=0.002, le=0.02)
     gait: GaitIn = Field(default_factory=GaitIn)
     refine: RefineIn = Field(default_factory=RefineIn)
+    enforce_hip_range: bool = _m(
+        "refuse a plan whose hip pitch leaves the robot model's range (knee and ankle ranges "
+        "are always enforced); off: the excess is reported in diagnostics.joint_limit_excess "
+        "(the trailing leg over a large obstacle can need more extension than HRP-2 has)",
+        default=False,
+    )
 
     @field_validator("robot")
     @classmethod
@@ -193,6 +199,7 @@ def to_problem(req: PlanRequest) -> Problem:
             times=StepTimes(**st.model_dump()),
         ),
         refine=RefineOptions(req.refine.enabled, req.refine.max_wall_time),
+        enforce_hip_range=req.enforce_hip_range,
     )
 
 
