@@ -18,10 +18,11 @@ correction. δs: the shortest exit of the penetrating leg part — backwards or 
 the foot is still in front of the obstacle, up over the top, forwards or up once past it.
 The same mechanism keeps the swing leg within reach (knee bent at least q_min, and not
 folded past the knee limit: the ankle moves along the hip-ankle line) and the sole above
-the floor (the ankle lifted); a hip-range event (the thigh turned back, eq. 8b with
-δQ_k = 0) exists but is off (HIP_RANGE_EVENTS: the trailing leg needs more extension than
-HRP-2 has; see the README). The foot is turned with the shank where the ankle limits need
-it (planner.limits). The adapter also skips, without evaluating the phase again, samples
+the floor (the ankle lifted), and, when the request enforces the hip's range
+(``hip_range``), the hip within it (the thigh turned back, eq. 8b with δQ_k = 0; off by
+default: the trailing leg can need more extension than HRP-2 has, see the README). The
+foot is turned with the shank where the ankle limits need it (planner.limits). The
+adapter also skips, without evaluating the phase again, samples
 it cannot correct (no room for a bump, no exit, the acceleration budget spent): they
 change nothing, so the violations found ahead of them still stand.
 Jacobians are written for our absolute angles (eq. 8 is the same relation with the
@@ -45,7 +46,6 @@ from planner.swing import Swing
 
 LOOKAHEAD = 0.1  # s, n_cd − n: half the width of a correction
 MIN_HALF = 4  # samples: a narrower correction would need too large accelerations
-HIP_RANGE_EVENTS = False  # see the README: the hip range is reported, not yet enforced
 FLOOR_TOL = 1e-6  # m, a sole this far under the floor counts as under it
 LIMIT_MARGIN = 0.02  # rad, kept inside the hip's range by a correction
 MAX_RETRIES = 5  # corrections of one sample that still collides
@@ -164,10 +164,12 @@ def adapt(
     hip_z: np.ndarray,
     lift: np.ndarray,
     seed: tuple[np.ndarray, np.ndarray] | None = None,
+    hip_range: bool = False,
 ) -> Adapted:
     """Run the adapter over one swing. ``t``, ``hip_*`` and ``lift`` (ΔZ_h added to the
     ankle, eq. 6c) are the samples of the swing span [t_lift, t_land]. ``seed``: the
-    corrections of an earlier run, added to the base polynomials first."""
+    corrections of an earlier run, added to the base polynomials first. ``hip_range``:
+    samples whose hip (trunk upright) leaves its range are corrected too."""
     T = float(t[1] - t[0])
     n_of = [round((tk - t[0]) / T) for tk in swing.times]
     n_of[-1] = len(t) - 1
@@ -213,7 +215,7 @@ def adapt(
                 low = sole_height(robot, X[sl], az, pe)
                 bad = leg_hits_box(robot, hip_x[sl], hip_z[sl], leg, b) | (far > 0.0)
                 bad |= low < -FLOOR_TOL
-                if HIP_RANGE_EVENTS:  # the trunk upright: the hip joint is −thigh
+                if hip_range:  # the trunk upright: the hip joint is −thigh
                     thigh = thigh_excess(robot, np.zeros_like(leg.thigh), leg.thigh)
                     bad |= thigh != 0.0
                 hits = ev0 + np.flatnonzero(bad)
@@ -239,7 +241,7 @@ def adapt(
                 u = np.array([hip_x[c] - X[c], hip_z[c] - az[k]])
                 sign = 1.0 if dist[k] > reach else -1.0
                 dp = sign * u / np.hypot(*u) * (far[k] + EXIT_MARGIN)
-            elif HIP_RANGE_EVENTS and thigh[k] != 0.0:
+            elif hip_range and thigh[k] != 0.0:
                 # hip out of range: turn the thigh back (eq. 8b, δQ_k = 0)
                 ft = float(leg.thigh[k])
                 lu = robot.thigh_length

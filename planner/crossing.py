@@ -49,6 +49,7 @@ def plan_crossings(
     corrections: they are remembered, so the second run only adds small ones (§IV.D)."""
     robot, b = problem.robot, problem.boundary
     T = problem.sample_time
+    hip_range = problem.enforce_hip_range  # also planned for, not only checked
     t = m.t
     hip_z = hip_z_base.copy()
     swings, offsets, ankles, total, peak = [], [], [], 0, 0.0
@@ -68,7 +69,7 @@ def plan_crossings(
         sw = (
             prev
             if kept
-            else plan_swing(robot, b, step, role, hp, problem.gait.apex_clearance, prev)
+            else plan_swing(robot, b, step, role, hp, problem.gait.apex_clearance, prev, hip_range)
         )
         if sw is None:
             raise infeasible(
@@ -102,7 +103,7 @@ def plan_crossings(
             seed = (px - bx, pz - bz)
         elif previous is not None:
             seed = previous.offsets[i]
-        ad = adapt(robot, b, sw, ts, m.hip_x[sl], hip_z[sl], lift, seed)
+        ad = adapt(robot, b, sw, ts, m.hip_x[sl], hip_z[sl], lift, seed, hip_range)
         total += ad.corrections
         offsets.append((ad.x - bx, ad.z - bz))
         ankles.append((ad.x, ad.z))

@@ -13,8 +13,10 @@ end, clear:
   in front of the obstacle and the knee as close to o2 as the margin allows; P2 with
   the foot already past the far face, just over the far top corner o3.
 
-A search's grid, tests and costs depend on P1 only through the reach along the stretch
-from P1, so the P2 searches of several P1 candidates share their candidates (a memo).
+When the request enforces the hip's range (``Grid.hip_range``), only points with the hip
+(trunk upright) within it are kept. A search's grid, tests and costs depend on P1 only
+through the reach along the stretch from P1, so the P2 searches of several P1 candidates
+share their candidates (a memo).
 """
 
 from __future__ import annotations
@@ -164,6 +166,7 @@ class Grid:
     center: tuple[float, float] | None = None  # m; None: the default for the point
     half: float = 0.35  # m, half-width of the square grid of ankle positions
     step: float = COARSE_STEP  # m
+    hip_range: bool = False  # keep the hip (trunk upright) within the robot's range
 
     def around(self, center: tuple[float, float], half: float) -> Grid:
         """A fine (5 mm) grid around a point."""
@@ -284,6 +287,9 @@ def _candidates(robot: RobotModel, b: Boundary, g: Grid, rest: tuple[Chord, ...]
     leg = leg_ik(robot, hx, hz, AX, AZ, PI, clip=True)
     knee = leg.thigh - leg.shank
     ok = knee <= robot.joint_limits.knee[1]
+    if g.hip_range:  # the trunk upright: the hip joint is −thigh
+        lo_h, hi_h = robot.joint_limits.hip
+        ok &= (-leg.thigh >= lo_h) & (-leg.thigh <= hi_h)
     # POINT_MARGIN from the boundary = out of the boundary grown by it (a cheaper test
     # than distances; the grown box's corners are square, a little conservative).
     m = POINT_MARGIN
@@ -336,10 +342,12 @@ def candidate_pairs(
     fracs: tuple[float, float],
     previous: tuple[SwingPoint, SwingPoint] | None,
     f: float,
+    hip_range: bool = False,
 ) -> list[tuple[SwingPoint, SwingPoint]]:
     """Candidate (P1, P2) pairs at these fractions of the swing (P2's search depends on
     P1 via its chord), best first; ``previous``: an earlier run's points, searched
-    around first. ``f``: the polynomials' frame (1 hip, 0 world)."""
+    around first. ``f``: the polynomials' frame (1 hip, 0 world). ``hip_range``: only
+    points with the hip within its range."""
     za = robot.ankle_height
     span = step.t_land - step.t_lift
     t1 = float(hp.t[hp.k(step.t_lift + fracs[0] * span)])
@@ -352,16 +360,18 @@ def candidate_pairs(
     chords1 = (_chord(hp, step.t_lift, t1, r0, "from_rest", h1, f),)
     to_rest = _chord(hp, t2, step.t_land, r3, "to_rest", h2, f)
     memo: Memo = {}  # P2's searches differ between P1s only by the stretch from P1
+    g1 = Grid(h1, role, 1, apex, step.x_to, hip_range=hip_range)
+    g2 = Grid(h2, role, 2, apex, step.x_to, hip_range=hip_range)
     checked = False
-    for c1 in _point(robot, b, h1, role, 1, apex, prev1, step.x_to, chords1):
+    for c1 in _point(robot, b, g1, prev1, chords1):
         if not checked:  # once there is a P1: is there any P2, whatever the P1?
-            if not _has_candidates(robot, b, h2, role, apex, prev2, step, to_rest, memo):
+            if not _has_candidates(robot, b, g2, prev2, to_rest, memo):
                 return []  # no: the rest of P1's search would be wasted
             checked = True
         p1 = SwingPoint(t1, *c1)
         r1 = (p1.x - f * h1[0], p1.z - f * h1[1])
         chords2 = (_chord(hp, t1, t2, r1, "between", h2, f), to_rest)
-        for c2 in _point(robot, b, h2, role, 2, apex, prev2, step.x_to, chords2, memo):
+        for c2 in _point(robot, b, g2, prev2, chords2, memo):
             pairs.append((p1, SwingPoint(t2, *c2)))
     return pairs
 
@@ -369,19 +379,15 @@ def candidate_pairs(
 def _point(
     robot: RobotModel,
     b: Boundary,
-    hip: tuple[float, float],
-    role: Role,
-    which: int,
-    apex: float,
+    coarse: Grid,
     prev: SwingPoint | None,
-    x_land: float,
     chords: tuple[Chord, ...],
     memo: Memo | None = None,
 ) -> Iterator[tuple[float, float, float]]:
     """Candidates, best first: a narrow search around the previous point, then the
-    best few of a coarse search, each refined by a fine one (lazily: a caller that
+    best few of the ``coarse`` search, each refined by a fine one (lazily: a caller that
     stops early saves the later searches)."""
-    *narrow, g = _first_grids(Grid(hip, role, which, apex, x_land), prev)
+    *narrow, g = _first_grids(coarse, prev)
     for gn in narrow:
         yield from _search(robot, b, gn, chords, memo=memo)
     for c in _search(robot, b, g, chords, top=CANDIDATES, memo=memo):
@@ -397,11 +403,8 @@ def _first_grids(g: Grid, prev: SwingPoint | None) -> list[Grid]:
 def _has_candidates(
     robot: RobotModel,
     b: Boundary,
-    hip: tuple[float, float],
-    role: Role,
-    apex: float,
+    coarse: Grid,
     prev: SwingPoint | None,
-    step: Step,
     to_rest: Chord,
     memo: Memo,
 ) -> bool:
@@ -409,5 +412,5 @@ def _has_candidates(
     coarse one) hold any candidate before the stretch from P1 is tested: if not, P2's
     search finds nothing for any P1 (its fine grids centre on the coarse results). The
     grids' candidates stay in the memo for the searches."""
-    grids = _first_grids(Grid(hip, role, 2, apex, step.x_to), prev)
+    grids = _first_grids(coarse, prev)
     return any(_memo_candidates(robot, b, gk, (to_rest,), memo).ok.any() for gk in grids)

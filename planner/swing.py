@@ -149,12 +149,13 @@ def plan_swing(
     hp: HipPath,
     apex: float,
     previous: Swing | None = None,
+    hip_range: bool = False,
 ) -> Swing | None:
     """P1, P2 and the eq. 5 polynomials for one crossing swing (None if no P1/P2 exists).
 
     ``previous`` (the first run's swing) is kept when it still works on the new hip:
     the second loop compensated exactly that motion (§IV.D); else its timing and points
-    are tried first."""
+    are tried first. ``hip_range``: P1 and P2 with the hip within its range."""
     za = robot.ankle_height
     span = step.t_land - step.t_lift
     fr = FRAME[role]
@@ -179,7 +180,7 @@ def plan_swing(
             continue
         tried.add(key)
         prev = None if previous is None else (previous.p1, previous.p2)
-        pairs = candidate_pairs(robot, b, step, role, hp, apex, fracs, prev, fr)
+        pairs = candidate_pairs(robot, b, step, role, hp, apex, fracs, prev, fr, hip_range)
         if pairs and len(tried) <= len(TIMINGS):
             times.insert(0, _chord_timing(step, za, hp, *pairs[0], fr))
         stale += bool(pairs)

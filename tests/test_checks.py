@@ -1,9 +1,12 @@
-"""planner.checks: the hip range on request (``enforce_hip_range``) and its refusal reason.
+"""The hip range on request (``enforce_hip_range``): planned for, checked, refused with why.
 
 Knee and ankle ranges are always enforced (tests/test_pipeline.py, test_properties.py);
 the hip range only when the request asks, because the trailing leg of the paper's case
-needs more extension than HRP-2's 42 deg. The numbers a refusal gives are checked against
-the joint angles of the plan the same chain returns when the range is only reported.
+needs more extension than HRP-2's 42 deg. Enforced, the P1/P2 searches (planner.points)
+keep the hip within the range and the adapter corrects samples that leave it
+(planner.adapter); the checks (planner.checks) refuse what is still out, with numbers
+that are checked against the excess they measured. The plans made within the range are
+checked with every property of tests/test_pipeline.py, the joint limits included.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import re
 
 import numpy as np
 import pytest
+from test_pipeline import CHECKS
 
 import planner
 from planner.checks import _range_reason
@@ -26,6 +30,14 @@ PAPER_REQUEST = {
 HIP_RANGE = (math.radians(-125.0), math.radians(42.0))  # HRP-2 (robot.joint_limits.hip)
 
 
+def request(h: float, w: float, margin: float, enforce: bool) -> dict:
+    return {
+        "obstacle": {"height": h, "width": w, "distance": 1.0},
+        "safety_margin": {"horizontal": margin, "vertical": margin},
+        "enforce_hip_range": enforce,
+    }
+
+
 def test_hip_range_is_reported_by_default(paper_document) -> None:
     assert paper_document["request"]["enforce_hip_range"] is False
     hip = np.asarray(paper_document["trajectory"]["joints"]["left_hip"])
@@ -34,30 +46,34 @@ def test_hip_range_is_reported_by_default(paper_document) -> None:
     assert math.degrees(excess) > 10.0  # the trailing leg's extension (README)
 
 
-def test_enforced_hip_range_refuses_the_paper_case_with_the_numbers(paper_document) -> None:
+def test_enforced_hip_range_refuses_the_paper_case() -> None:
+    # Within HRP-2's hip range the trailing leg has no P1/P2 late enough for its foot to
+    # reach the landing (README): refused, with the reason, as any other refusal.
     with pytest.raises(Problem) as exc:
         planner.plan({**PAPER_REQUEST, "enforce_hip_range": True})
     p = exc.value
     assert (p.status, p.slug) == (422, "obstacle-infeasible")
-    assert p.extra["reason"] == p.detail
-    assert "left hip" in p.detail and "extension" in p.detail
+    assert p.extra["reason"] == p.detail and len(p.detail) > 20
+
+
+def test_a_hip_range_refusal_gives_the_side_the_direction_and_the_numbers() -> None:
+    # 0.15 x 0.05 m: the leading (right) hip flexes past -125 deg over the obstacle, even
+    # with the range planned for; the reason's peak is the excess the checks measured.
+    with pytest.raises(Problem) as exc:
+        planner.plan(request(0.15, 0.05, 0.03, True))
+    p = exc.value
+    assert (p.status, p.slug) == (422, "obstacle-infeasible")
+    assert "right hip" in p.detail and "more hip flexion" in p.detail
     assert "enforce_hip_range" in p.detail  # says how to get the plan anyway
-    # The reported peak and the first sample out of range are the report-mode plan's (the
-    # same chain, refused at its checks instead of returned).
-    t = np.asarray(paper_document["trajectory"]["t"])
-    hip = np.asarray(paper_document["trajectory"]["joints"]["left_hip"])
     m = re.search(r"from t = ([\d.]+) s, reaching ([\d.-]+) deg at t = ([\d.]+) s", p.detail)
     assert m, p.detail
     first, peak, t_peak = (float(g) for g in m.groups())
-    out = np.flatnonzero(hip > HIP_RANGE[1] + 1e-6)
-    assert first == pytest.approx(t[out[0]], abs=1e-9)
-    assert peak == pytest.approx(math.degrees(hip.max()), abs=0.05)
-    assert t_peak == pytest.approx(t[np.argmax(hip)], abs=1e-9)
+    assert first < t_peak
     excess = p.extra["joint_limit_excess"]["hip"]
-    assert excess == paper_document["diagnostics"]["joint_limit_excess"]["hip"]
+    assert math.radians(peak) == pytest.approx(HIP_RANGE[0] - excess, abs=math.radians(0.05))
 
 
-def test_enforced_hip_range_leaves_a_plan_within_it_unchanged() -> None:
+def test_enforced_hip_range_changes_nothing_where_the_hip_stays_within_it() -> None:
     req = {**PAPER_REQUEST, "obstacle": {"height": 0.10, "width": 0.05, "distance": 1.0}}
     reported = planner.plan(req).document()
     enforced = planner.plan({**req, "enforce_hip_range": True}).document()
@@ -68,6 +84,20 @@ def test_enforced_hip_range_leaves_a_plan_within_it_unchanged() -> None:
         assert a.min() >= HIP_RANGE[0] and a.max() <= HIP_RANGE[1]
         np.testing.assert_array_equal(a, reported["trajectory"]["joints"][f"{side}_hip"])
     np.testing.assert_array_equal(enforced["trajectory"]["zmp"], reported["trajectory"]["zmp"])
+
+
+@pytest.mark.parametrize(
+    ("h", "w", "margin"),
+    [(0.20, 0.02, 0.02), (0.02, 0.20, 0.03)],  # the trailing hip 12.1 / 6.3 deg out if reported
+)
+def test_enforced_hip_range_is_planned_for(h, w, margin) -> None:
+    reported = planner.plan(request(h, w, margin, False)).document()
+    assert reported["diagnostics"]["joint_limit_excess"]["hip"] > math.radians(5.0)
+    req = request(h, w, margin, True)
+    doc = planner.plan(req).document()
+    assert doc["diagnostics"]["joint_limit_excess"] == {"hip": 0.0, "knee": 0.0, "ankle": 0.0}
+    for check in CHECKS.values():  # every property, joint_limits included
+        check(doc, req)
 
 
 @pytest.mark.parametrize("bad", ["yes", 1, 0, None, [True]])
