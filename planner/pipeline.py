@@ -206,24 +206,28 @@ def _run_once(problem: Problem, request: PlanRequest) -> Plan:
     except KinematicsError as exc:
         raise infeasible(f"a leg cannot follow the planned motion: {exc}") from None
     # The re-run's own adapter corrections are not compensated by the second loop; when
-    # they leave a large ZMP error, the loop and the re-run are repeated on the result
-    # (corrections remembered), keeping a repetition only if it lowers the error.
-    extra = 0
+    # they leave a large ZMP error, the loop and the re-run are repeated, each time on the
+    # latest result (corrections remembered), and the repetition with the lowest error is
+    # kept. A repetition can make the error worse before the next one makes it better
+    # (its own new corrections): stopping at the first that does not improve left
+    # 0.05 x 0.20 m at 12.4 mm (3.7x below the first loop) instead of 2.7 mm.
     hip_x = m2.hip_x
-    for _ in range(EXTRA_LOOPS):
-        err = float(np.abs(mb2.zmp - zref).max())
-        if err <= EXTRA_LOOP_ABOVE:
+    best = (float(np.abs(mb2.zmp - zref).max()), r2, pose, mb2, 0)
+    last, mb_last = r2, mb2
+    for i in range(EXTRA_LOOPS):
+        if float(np.abs(mb_last.zmp - zref).max()) <= EXTRA_LOOP_ABOVE:
             break
-        hip_x = hip_x + second_loop(gains, zref, mb2.zmp)
+        hip_x = hip_x + second_loop(gains, zref, mb_last.zmp)
         try:
-            r3 = plan_crossings(problem, gait, replace(base, hip_x=hip_x), hip_z, r2)
-            pose3 = legs(robot, r3.motion)
+            last = plan_crossings(problem, gait, replace(base, hip_x=hip_x), hip_z, last)
+            pose_last = legs(robot, last.motion)
         except (ProblemError, KinematicsError):
             break
-        mb3 = multibody(robot, pose3, problem.sample_time)
-        if float(np.abs(mb3.zmp - zref).max()) >= err:
-            break
-        r2, pose, mb2, extra = r3, pose3, mb3, extra + 1
+        mb_last = multibody(robot, pose_last, problem.sample_time)
+        err = float(np.abs(mb_last.zmp - zref).max())
+        if err < best[0]:
+            best = (err, last, pose_last, mb_last, i + 1)
+    _, r2, pose, mb2, extra = best
     lap("extra_loops")
     diag = verify(problem, r2.motion, pose, mb1, mb2, zref)
     diag["adapter_corrections"] = r1.corrections + r2.corrections

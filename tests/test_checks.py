@@ -88,7 +88,8 @@ def test_enforced_hip_range_changes_nothing_where_the_hip_stays_within_it() -> N
 
 @pytest.mark.parametrize(
     ("h", "w", "margin"),
-    [(0.20, 0.02, 0.02), (0.02, 0.20, 0.03)],  # the trailing hip 12.1 / 6.3 deg out if reported
+    # the trailing hip 12.1 / 6.3 / 6.8 deg out of range when only reported
+    [(0.20, 0.02, 0.02), (0.02, 0.20, 0.03), (0.05, 0.20, 0.03)],
 )
 def test_enforced_hip_range_is_planned_for(h, w, margin) -> None:
     reported = planner.plan(request(h, w, margin, False)).document()

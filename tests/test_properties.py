@@ -42,12 +42,18 @@ CASES = {
     "h0.08-w0.20-d1.6-m0.02-right": request(0.08, 0.20, 1.6, 0.02, "right"),
     "h0.30-w0.30-d1.0-m0.03-left": request(0.30, 0.30, 1.0, 0.03, "left"),
     "h0.02-w0.30-d1.6-m0.03-right": request(0.02, 0.30, 1.6, 0.03, "right"),
+    # the repeated second loops stopped at the first repetition that did not lower the
+    # ZMP error: 45.9 -> 12.4 mm, 3.7x (< 5x); kept going, 2.7 mm
+    "h0.05-w0.20-d1.0-m0.03-right": request(0.05, 0.20, 1.0, 0.03, "right"),
 }
 
 # (case, property) -> what was measured (after commit 4f9a0fe)
 KNOWN = {
     ("h0.20-w0.02-d1.0-m0.02-right", "joint_limits"): "left (trailing) hip 50.4 deg at "
     "t = 10.04 s, past HRP-2's 42 deg (reported as joint_limit_excess, not enforced)",
+    ("h0.05-w0.20-d1.0-m0.03-right", "joint_limits"): "left (trailing) hip 48.8 deg at "
+    "t = 10.605 s, past HRP-2's 42 deg (reported as joint_limit_excess; within the range "
+    "with enforce_hip_range, tests/test_checks.py)",
 }
 
 
