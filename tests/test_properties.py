@@ -19,7 +19,7 @@ from functools import cache
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, Phase, given, note, settings
+from hypothesis import HealthCheck, Phase, example, given, note, settings
 from hypothesis import strategies as st
 from test_pipeline import CHECKS, check_contract_fields
 
@@ -161,7 +161,7 @@ def test_first_leg_left_mirrors_the_paper_case(paper_document) -> None:
 
 # random obstacles ------------------------------------------------------------------------
 @settings(
-    max_examples=4,
+    max_examples=6,
     deadline=None,
     derandomize=True,
     phases=[Phase.explicit, Phase.generate],  # no shrinking: each example is a full plan
@@ -173,9 +173,14 @@ def test_first_leg_left_mirrors_the_paper_case(paper_document) -> None:
     d=st.sampled_from([1.0, 1.6]),
     m=st.sampled_from([0.02, 0.03]),
     leg=st.sampled_from(["left", "right"]),
+    enforce=st.booleans(),
 )
-def test_random_obstacles_are_planned_with_the_properties_or_refused(h, w, d, m, leg) -> None:
-    req = request(round(h, 3), round(w, 3), d, m, leg)
+# the trailing hip 6.8 deg past HRP-2's range unless enforced: planned within it
+@example(h=0.05, w=0.20, d=1.0, m=0.03, leg="left", enforce=True)
+def test_random_obstacles_are_planned_with_the_properties_or_refused(
+    h, w, d, m, leg, enforce
+) -> None:
+    req = {**request(round(h, 3), round(w, 3), d, m, leg), "enforce_hip_range": enforce}
     note(f"request: {req}")
     try:
         doc = planner.plan(req).document()
@@ -186,7 +191,9 @@ def test_random_obstacles_are_planned_with_the_properties_or_refused(h, w, d, m,
     print(f"{req}: plan")
     check_contract_fields(doc, req)
     for name, check in CHECKS.items():
-        if name in ("joint_limits", "min_clearance_reported"):
-            continue  # known planner bugs, tracked by strict xfails (test_pipeline, KNOWN)
+        if name == "min_clearance_reported" or (name == "joint_limits" and not enforce):
+            # known planner bugs, tracked by strict xfails (test_pipeline, KNOWN); the
+            # joint limits hold whenever the hip range is enforced
+            continue
         check(doc, req)
     assert math.isfinite(doc["diagnostics"]["min_clearance"])
