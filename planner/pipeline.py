@@ -161,7 +161,21 @@ def run(problem: Problem, request: PlanRequest) -> Plan:
         return plan
     error = chain_error or straddle_error
     assert error is not None
+    if (
+        error is chain_error
+        and problem.enforce_hip_range
+        and "enforce_hip_range" not in error.detail
+    ):
+        # The chain was held to the hip's range: say so, the refusal may be due to it.
+        reason = error.detail + HIP_NOTE
+        error = replace(error, detail=reason, extra={**error.extra, "reason": reason})
     raise error
+
+
+HIP_NOTE = (
+    " (planned with the hip kept within its range, as enforce_hip_range asks; without it a "
+    "plan may exist, with the hip's excess reported)"
+)
 
 
 def _run_once(problem: Problem, request: PlanRequest) -> Plan:

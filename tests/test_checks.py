@@ -22,6 +22,7 @@ from test_pipeline import CHECKS
 import planner
 from planner.checks import _range_reason
 from planner.errors import Problem
+from planner.pipeline import HIP_NOTE
 
 PAPER_REQUEST = {
     "obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0},
@@ -54,6 +55,17 @@ def test_enforced_hip_range_refuses_the_paper_case() -> None:
     p = exc.value
     assert (p.status, p.slug) == (422, "obstacle-infeasible")
     assert p.extra["reason"] == p.detail and len(p.detail) > 20
+    # the chain's own reason, and that it was held to the hip's range
+    assert p.detail.startswith("a leg cannot follow the planned motion")
+    assert p.detail.endswith(HIP_NOTE)
+
+
+def test_a_straddle_refusal_is_not_blamed_on_the_hip_range() -> None:
+    # too large for the legs whatever the hip range (the straddle, §IV.A, keeps it anyway)
+    with pytest.raises(Problem) as exc:
+        planner.plan(request(0.60, 0.05, 0.03, True))
+    assert exc.value.extra["stage"] == "straddle"
+    assert HIP_NOTE not in exc.value.detail
 
 
 def test_a_hip_range_refusal_gives_the_side_the_direction_and_the_numbers() -> None:
