@@ -47,6 +47,7 @@ from planner.swing import Swing
 LOOKAHEAD = 0.1  # s, n_cd − n: half the width of a correction
 MIN_HALF = 4  # samples: a narrower correction would need too large accelerations
 FLOOR_TOL = 1e-6  # m, a sole this far under the floor counts as under it
+FREE_RISE = 0.002  # m, ankle rise above its resting height from which the foot may turn
 LIMIT_MARGIN = 0.02  # rad, kept inside the hip's range by a correction
 MAX_RETRIES = 5  # corrections of one sample that still collides
 DAMPING = 0.05  # m, of the damped inverse of J_s
@@ -179,8 +180,10 @@ def adapt(
     if seed is not None and seed[0].shape == X.shape:
         X, Z = X + seed[0], Z + seed[1]
     X0, Z0 = X.copy(), Z.copy()
-    free = np.ones(t.shape, dtype=bool)
-    free[[0, -1]] = False  # the foot rests flat at lift-off and touch-down
+    # The foot may turn (planner.limits) once its sole is off the floor: it rests flat at
+    # lift-off and touch-down and leaves and meets the floor vertically (rest conditions).
+    free = Z + lift - robot.ankle_height > FREE_RISE
+    free[[0, -1]] = False
     reach = knee_reach(robot)
     fold = knee_reach(robot, robot.joint_limits.knee[1])
     total = 0

@@ -42,10 +42,17 @@ def foot_within_ankle_limits(
     the same half-width. Every sample the window averages has seen r at the centre sample, so
     the envelope is at least r there: the limit holds without a final clip, whose kinks
     (a jump in the foot's angular velocity) put single-sample spikes of several mm into
-    the multibody ZMP (measured: 3.7 mm on a 0.18 x 0.02 m obstacle)."""
+    the multibody ZMP (measured: 3.7 mm on a 0.18 x 0.02 m obstacle).
+
+    Next to a resting sample the turn fades in (and out) over FOOT_SMOOTH, and so does the
+    margin, so that a foot whose ankle rests inside the margin does not jump into its
+    turn at the first free sample (it did by 2 deg, the toe going 4.7 mm under the floor,
+    on a long straddle's rear foot): there only the range itself is kept, by the clip."""
     lo, hi = robot.joint_limits.ankle
     shank = np.asarray(shank, dtype=float)
-    p_lo, p_hi = shank - hi + ANKLE_MARGIN, shank - lo - ANKLE_MARGIN
+    fade = _fade(np.asarray(free, dtype=bool), max(1, round(FOOT_SMOOTH / T)))
+    margin = ANKLE_MARGIN * fade
+    p_lo, p_hi = shank - hi + margin, shank - lo - margin
     r = np.clip(pitch, p_lo, p_hi) - pitch
     if not r.any():
         return np.asarray(pitch, dtype=float).copy()
@@ -64,9 +71,24 @@ def foot_within_ankle_limits(
         turn += envelope(np.maximum(r, 0.0), maximum_filter1d)
     if (r < 0.0).any():
         turn += envelope(np.minimum(r, 0.0), minimum_filter1d)
-    # The bound stays as a safety net (a no-op unless both limits bind within FOOT_SMOOTH).
-    out = np.clip(pitch + turn, p_lo, p_hi)
+    # The bound stays as a safety net (a no-op unless both limits bind within FOOT_SMOOTH,
+    # or the ankle leaves its range right next to a rest end).
+    out = np.clip(pitch + fade * turn, p_lo, p_hi)
     return np.where(free, out, pitch)
+
+
+def _fade(free: np.ndarray, n: int) -> np.ndarray:
+    """0 at the resting (not free) samples, rising smoothly (smoothstep) to 1 within n
+    samples of them; 1 everywhere when no sample rests."""
+    rest = np.flatnonzero(~free)
+    if rest.size == 0:
+        return np.ones(free.shape)
+    k = np.arange(free.size)
+    i = np.searchsorted(rest, k)
+    before = np.where(i > 0, k - rest[np.maximum(i - 1, 0)], free.size)
+    after = np.where(i < rest.size, rest[np.minimum(i, rest.size - 1)] - k, free.size)
+    s = np.minimum(np.minimum(before, after) / n, 1.0)
+    return s * s * (3.0 - 2.0 * s)
 
 
 @lru_cache(maxsize=16)

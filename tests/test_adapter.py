@@ -212,3 +212,30 @@ def test_adapt_on_the_paper_swings_without_hip_lift(paper_crossing, i) -> None:
     assert after < before
     assert ad.corrections > 0
     assert (ad.x[0], ad.z[0], ad.x[-1], ad.z[-1]) == (x[0], z[0], x[-1], z[-1])
+
+
+def test_the_foot_turns_only_once_its_sole_is_off_the_floor() -> None:
+    """Found by random requests: 0.006 x 0.143 m with 7.25 cm side margins at 2.6 m. The
+    rear ankle rests 0.5 deg from its limit at the trailing lift-off (a long straddle), so
+    the foot must turn right away; it used to turn 2 deg at the first free sample, with the
+    ankle still on the floor (toe 4.7 mm under it: refused). Now the foot turns from where
+    the ankle is FREE_RISE up, fading in: planned, every sole above the floor, and the
+    trailing foot's pitch continuous at lift-off."""
+    import planner
+    from planner.limits import sole_height
+
+    req = {
+        "obstacle": {"height": 0.006, "width": 0.1432, "distance": 2.6071},
+        "safety_margin": {"horizontal": 0.0725, "vertical": 0.0038},
+    }
+    p = planner.plan(req)
+    trailing = next(s for s in p.gait.steps if s.kind == "second_over")
+    f = p.final.foot(trailing.foot)
+    for side in ("left", "right"):
+        g = p.final.foot(side)
+        assert sole_height(ROBOT, g.x, g.z, g.pitch).min() >= -1e-6
+    T = p.problem.sample_time
+    k0, k3 = round(trailing.t_lift / T), round(trailing.t_land / T)
+    swing = slice(k0, k3 + 1)
+    assert np.abs(f.pitch[swing]).max() > np.radians(1.0)  # it does turn
+    assert np.abs(np.diff(f.pitch[k0 : k0 + 40])).max() < np.radians(0.5)  # no 2 deg step

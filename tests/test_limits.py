@@ -75,3 +75,26 @@ def test_sole_height_of_a_flat_and_a_pitched_foot() -> None:
     heel = ROBOT.foot.heel
     expected = za + np.sin(a) * -heel + np.cos(a) * -za
     np.testing.assert_allclose(sole_height(ROBOT, 0.0, za, a), expected, atol=1e-12)
+
+
+def test_the_turn_fades_in_from_a_rest_end() -> None:
+    """A leg whose ankle rests inside the margin (but within its range) and then needs a
+    turn at once (the rear foot of a long straddle): the turn starts from zero with no
+    jump at the rest end, the ankle stays within its range, and the margin is kept
+    FOOT_SMOOTH after the rest end. (The foot used to turn by the whole need at the first
+    free sample: a 2 deg step that put the toe 4.7 mm under the floor.)"""
+    hi = ROBOT.joint_limits.ankle[1]
+    n = 200
+    k = np.arange(n)
+    shank = hi - 0.5 * ANKLE_MARGIN + 0.002 * k * T / 0.1  # 1 mrad per 50 ms further out
+    pitch = np.zeros(n)
+    free = k > 0  # rests at the first sample
+    out = foot_within_ankle_limits(ROBOT, shank, pitch, T, free)
+    assert out[0] == 0.0
+    step = np.abs(np.diff(out))
+    assert step[0] <= 0.01 * ANKLE_MARGIN  # no jump: the old first step was ~ANKLE_MARGIN / 2
+    ankle = shank - out
+    assert ankle.max() <= hi + 1e-12
+    m = k * T >= FOOT_SMOOTH
+    assert ankle[m].max() <= hi - ANKLE_MARGIN + 1e-12
+    assert np.abs(np.diff(out, 2)).max() < 0.1 * ANKLE_MARGIN  # smooth, not a kink

@@ -45,6 +45,12 @@ CASES = {
     # the repeated second loops stopped at the first repetition that did not lower the
     # ZMP error: 45.9 -> 12.4 mm, 3.7x (< 5x); kept going, 2.7 mm
     "h0.05-w0.20-d1.0-m0.03-right": request(0.05, 0.20, 1.0, 0.03, "right"),
+    # found by random requests: the rear ankle rests within its margin at the trailing
+    # lift-off, and the foot's turn began with a 2 deg step (toe 4.7 mm under the floor)
+    "h0.006-w0.143-d2.6-m0.073/0.004-right": {
+        **request(0.006, 0.1432, 2.6071, 0.0725, "right"),
+        "safety_margin": {"horizontal": 0.0725, "vertical": 0.0038},
+    },
 }
 
 # (case, property) -> what was measured (after commit 4f9a0fe)
@@ -54,6 +60,8 @@ KNOWN = {
     ("h0.05-w0.20-d1.0-m0.03-right", "joint_limits"): "left (trailing) hip 48.8 deg at "
     "t = 10.605 s, past HRP-2's 42 deg (reported as joint_limit_excess; within the range "
     "with enforce_hip_range, tests/test_checks.py)",
+    ("h0.006-w0.143-d2.6-m0.073/0.004-right", "joint_limits"): "left (trailing) hip "
+    "55.6 deg at t = 16.275 s, past HRP-2's 42 deg (reported as joint_limit_excess)",
 }
 
 
