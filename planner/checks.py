@@ -27,6 +27,11 @@ from planner.robot import RobotModel
 # Joint ranges every plan must keep; the hip's only when the request asks
 # (Problem.enforce_hip_range): the trailing leg can need more extension than HRP-2's 42 deg.
 ENFORCED_JOINTS = ("knee", "ankle")
+# m, how far a sole may dip under the floor: ten times the plan document's resolution
+# (1 um), as the tests read it. Next to a rest end a swing foot's edge can dip a few um
+# when the foot angle polynomial has begun to turn before the ankle has risen (seen at
+# 20 ms samples).
+FLOOR_TOL = 1e-5
 
 
 def support_interval(robot: RobotModel, m: Motion) -> tuple[np.ndarray, np.ndarray]:
@@ -106,7 +111,7 @@ def verify(
     for side in ("left", "right"):
         f = m.foot(side)  # type: ignore[arg-type]
         low = sole_height(robot, f.x, f.z, f.pitch)
-        if low.min() < -1e-6:
+        if low.min() < -FLOOR_TOL:
             k = int(np.argmin(low))
             raise infeasible(
                 f"the {side} foot would go {-low[k] * 1000:.1f} mm under the floor at "

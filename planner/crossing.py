@@ -109,7 +109,10 @@ def plan_crossings(
         ankles.append((ad.x, ad.z))
         tr = tracks[step.foot]
         x, z, pitch = tr.x.copy(), tr.z.copy(), tr.pitch.copy()
-        x[sl], z[sl], pitch[sl] = ad.x, ad.z + lift, ad.pitch
+        # Never below its resting height: the hip-frame polynomials meet the hip's
+        # finite-difference velocity at the rest ends, which leaves the world ankle a few
+        # um under it next to them (tens of um at 20 ms samples).
+        x[sl], z[sl], pitch[sl] = ad.x, np.maximum(ad.z + lift, robot.ankle_height), ad.pitch
         tracks[step.foot] = replace(tr, x=x, z=z, pitch=pitch)
         swings.append(sw)
     out = replace(m, hip_z=hip_z, left=tracks["left"], right=tracks["right"])
