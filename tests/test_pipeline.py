@@ -572,3 +572,21 @@ def test_refused_obstacle_is_a_422_problem_with_a_reason() -> None:
     assert (p.status, p.slug) == (422, "obstacle-infeasible")
     assert p.detail and p.extra["reason"] == p.detail
     assert p.document()["type"].endswith("/obstacle-infeasible")
+
+
+def test_a_coarser_sample_time_leaves_no_foot_under_the_floor() -> None:
+    """Found by random requests: at 7.5 ms samples the hip-frame ankle polynomials left the
+    world ankle 4.3 um under its resting height before touch-down (they meet the hip's
+    finite-difference velocity there), and the plan was refused ('0.0 mm under the
+    floor'). The swing ankle is now kept at or above its resting height."""
+    req = {
+        "obstacle": {"height": 0.0947, "width": 0.056, "distance": 0.975},
+        "safety_margin": {"horizontal": 0.0713, "vertical": 0.0252},
+        "first_leg": "left",
+        "sample_time": 0.0075,
+    }
+    doc = planner.plan(req).document()
+    check_feet_above_floor(doc)
+    za = doc["robot"]["ankle_height"]
+    for side in SIDES:
+        assert np.asarray(doc["trajectory"][side]["ankle"]["z"]).min() >= za - 1e-9
