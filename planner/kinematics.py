@@ -28,7 +28,13 @@ Num = Any  # float | np.ndarray | casadi.SX | casadi.MX
 
 
 class KinematicsError(ValueError):
-    """A kinematic target out of the leg's reach."""
+    """A kinematic target out of the leg's reach: at sample ``sample`` (index into the
+    flattened input; 0 for a single pose) the hip-ankle ``distance`` (m)."""
+
+    def __init__(self, message: str, sample: int = 0, distance: float = float("nan")):
+        super().__init__(message)
+        self.sample = sample
+        self.distance = distance
 
 
 def _is_casadi(x: object) -> bool:
@@ -131,7 +137,9 @@ def leg_ik(
                 f"ankle out of reach at sample {k}: hip-ankle distance {dk:.4f} m, leg reach "
                 f"{lu + ll:.4f} m (the knee would have to overstretch)"
                 if dk > lu + ll
-                else f"ankle too close to the hip at sample {k}: {dk:.4f} m"
+                else f"ankle too close to the hip at sample {k}: {dk:.4f} m",
+                k,
+                dk,
             )
         d2 = np.minimum(d2, (lu + ll) ** 2)
     d = b.sqrt(d2)

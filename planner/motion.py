@@ -19,7 +19,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from planner.footholds import Gait, Side, support
-from planner.kinematics import LegAngles, Pose, center_of_mass, leg_ik
+from planner.kinematics import KinematicsError, LegAngles, Pose, center_of_mass, leg_ik
 from planner.multibody import MultibodyMotion, multibody, second_loop
 from planner.polynomials import Condition, boundary, fit
 from planner.preview import PreviewGains, preview
@@ -50,13 +50,25 @@ class Motion:
 def legs(robot: RobotModel, m: Motion) -> Pose:
     """Leg inverse kinematics of both legs over all samples."""
 
-    def leg(f: FootTrack) -> LegAngles:
-        a = leg_ik(robot, m.hip_x, m.hip_z, f.x, f.z, f.pitch)
+    def leg(side: str, f: FootTrack) -> LegAngles:
+        try:
+            a = leg_ik(robot, m.hip_x, m.hip_z, f.x, f.z, f.pitch)
+        except KinematicsError as exc:  # the same error, told in time and side
+            reach = robot.thigh_length + robot.shank_length
+            t = float(np.atleast_1d(m.t)[exc.sample])
+            what = (
+                f"the {side} ankle is out of the leg's reach at t = {t:.3f} s (hip-ankle "
+                f"distance {exc.distance:.4f} m, reach {reach:.4f} m: the knee would have "
+                "to overstretch)"
+                if exc.distance > reach
+                else f"the {side} ankle comes {exc.distance:.4f} m from the hip at t = {t:.3f} s"
+            )
+            raise KinematicsError(what, exc.sample, exc.distance) from None
         # A folded leg can point its shank above the horizontal: keep the angles
         # continuous in time (atan2 would wrap at ±π and break the finite differences).
         return LegAngles(np.unwrap(a.thigh), np.unwrap(a.shank), a.foot)
 
-    return Pose(m.hip_x, m.hip_z, m.trunk, leg(m.left), leg(m.right))
+    return Pose(m.hip_x, m.hip_z, m.trunk, leg("left", m.left), leg("right", m.right))
 
 
 def standing_cog_offset(robot: RobotModel) -> float:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -590,3 +591,16 @@ def test_a_coarser_sample_time_leaves_no_foot_under_the_floor() -> None:
     za = doc["robot"]["ankle_height"]
     for side in SIDES:
         assert np.asarray(doc["trajectory"][side]["ankle"]["z"]).min() >= za - 1e-9
+
+
+def test_an_unreachable_ankle_is_refused_with_its_side_and_time() -> None:
+    # 0.02 x 0.30 m: the leading (right) foot's landing leaves the leg's reach (README)
+    with pytest.raises(Problem) as exc:
+        planner.plan({"obstacle": {"height": 0.02, "width": 0.30, "distance": 1.0}})
+    p = exc.value
+    assert (p.status, p.slug) == (422, "obstacle-infeasible")
+    m = re.search(r"the (left|right) ankle is out of the leg's reach at t = ([\d.]+) s", p.detail)
+    assert m, p.detail
+    assert m.group(1) == "right"
+    assert 5.0 < float(m.group(2)) < 12.0  # in the crossing, not a sample index
+    assert "sample" not in p.detail
