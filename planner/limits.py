@@ -50,6 +50,9 @@ def foot_within_ankle_limits(
     on a long straddle's rear foot): there only the range itself is kept, by the clip."""
     lo, hi = robot.joint_limits.ankle
     shank = np.asarray(shank, dtype=float)
+    p_lo, p_hi = shank - hi + ANKLE_MARGIN, shank - lo - ANKLE_MARGIN
+    if not (np.clip(pitch, p_lo, p_hi) - pitch).any():  # most calls: nothing to turn
+        return np.asarray(pitch, dtype=float).copy()
     fade = _fade(np.asarray(free, dtype=bool), max(1, round(FOOT_SMOOTH / T)))
     margin = ANKLE_MARGIN * fade
     p_lo, p_hi = shank - hi + margin, shank - lo - margin
