@@ -205,3 +205,61 @@ def test_random_obstacles_are_planned_with_the_properties_or_refused(
             continue
         check(doc, req)
     assert math.isfinite(doc["diagnostics"]["min_clearance"])
+
+
+# the whole grid the issue names -------------------------------------------------------
+def _grid_cases() -> dict[str, dict]:
+    cases = {
+        f"h{h:.2f}-w{w:.2f}": request(h, w, 1.0, 0.03, "right")
+        for h in (0.02, 0.05, 0.10, 0.15, 0.20, 0.25, 0.30)
+        for w in (0.02, 0.05, 0.10, 0.20, 0.30)
+    }
+    cases["h0.20-w0.05-left"] = request(0.20, 0.05, 1.0, 0.03, "left")
+    cases["h0.10-w0.05-d1.6-m0.02"] = request(0.10, 0.05, 1.6, 0.02, "right")
+    return cases
+
+
+GRID = _grid_cases()
+# Planned today (README, "Known limits"): a regression guard, not a ceiling. The other 20
+# are refused with a reason, 9 by the straddle (too wide and high) and 11 by the chain.
+GRID_PLANNED = {
+    *(f"h0.02-w{w:.2f}" for w in (0.02, 0.05, 0.10, 0.20)),
+    *(f"h0.05-w{w:.2f}" for w in (0.02, 0.05, 0.10, 0.20)),
+    *(f"h0.10-w{w:.2f}" for w in (0.02, 0.05, 0.10)),
+    *(f"h0.15-w{w:.2f}" for w in (0.02, 0.05)),
+    *(f"h0.20-w{w:.2f}" for w in (0.02, 0.05)),
+    "h0.20-w0.05-left",
+    "h0.10-w0.05-d1.6-m0.02",
+}
+
+
+def check_knee_and_ankle_ranges(doc) -> None:
+    """The knee and ankle ranges, always enforced; the hip's excess as reported."""
+    tr, lim = doc["trajectory"], doc["robot"]["joint_limits"]
+    hip_over = 0.0
+    for side in ("left", "right"):
+        for j in ("knee", "ankle"):
+            v = np.asarray(tr["joints"][f"{side}_{j}"])
+            assert lim[j][0] - 1e-6 <= v.min() and v.max() <= lim[j][1] + 1e-6, (side, j)
+        h = np.asarray(tr["joints"][f"{side}_hip"])
+        hip_over = max(hip_over, float(np.maximum(lim["hip"][0] - h, h - lim["hip"][1]).max()))
+    excess = doc["diagnostics"]["joint_limit_excess"]["hip"]
+    assert excess == pytest.approx(max(hip_over, 0.0), abs=2e-6)
+
+
+@pytest.mark.parametrize("case", list(GRID))
+def test_the_grid_is_planned_with_every_property_or_refused(case) -> None:
+    """Heights and widths 0.02-0.30 m (3 cm margins, 1.0 m), plus the first leg left and
+    another distance and margin: where a plan comes back it has every property (the hip
+    range is only reported by default, see test_checks.py), elsewhere a reason."""
+    req = GRID[case]
+    try:
+        doc = planner.plan(req).document()
+    except Problem as exc:
+        check_refusal(exc)
+        assert case not in GRID_PLANNED, f"planned before, refused now: {exc.detail}"
+        return
+    for name, check in CHECKS.items():
+        if name != "joint_limits":
+            check(doc, req)
+    check_knee_and_ankle_ranges(doc)
