@@ -3,9 +3,9 @@
 Every leg outline (thigh, shank, foot; both legs) outside the safety boundary, knees at
 least q_min, the joints within the robot's ranges (knee and ankle always, the hip when
 the request enforces it; every excess is reported in ``diagnostics.joint_limit_excess``),
-no sole under the floor, and the
-multibody ZMP inside the support region. :func:`verify` measures the diagnostics and
-refuses the plan (an ``obstacle-infeasible`` problem) at the first violated property.
+no sole under the floor, and the multibody ZMP inside the support region. :func:`verify`
+measures the diagnostics and refuses the plan (an ``obstacle-infeasible`` problem) at the
+first violated property (for the joint ranges: the one left farthest).
 """
 
 from __future__ import annotations
