@@ -73,6 +73,15 @@ def plan_examples() -> dict[str, dict[str, Any]]:
             "summary": "With the Ipopt refinement (at most 5 s)",
             "value": {**PAPER, "refine": {"enabled": True, "max_wall_time": 5.0}},
         },
+        "within_joint_limits": {
+            "summary": "Every joint within the robot's range, the hip's included "
+            "(0.20 x 0.02 m, 2 cm margins)",
+            "value": {
+                "obstacle": {"height": 0.20, "width": 0.02, "distance": 1.0},
+                "safety_margin": {"horizontal": 0.02, "vertical": 0.02},
+                "enforce_hip_range": True,
+            },
+        },
         "too_tall": {
             "summary": "An obstacle too tall to step over (plan: 422; feasibility: false)",
             "value": {"obstacle": {"height": 0.60, "width": 0.30, "distance": 1.0}},

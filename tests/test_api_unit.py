@@ -510,6 +510,8 @@ def test_openapi_examples_are_valid_requests(client: TestClient) -> None:
         PlanRequest.model_validate(ex["value"])  # the docs' "Try it out" sends these
         r = client.post("/v1/feasibility", json=ex["value"])
         assert r.status_code == 200, name
+        if name == "within_joint_limits":  # what its summary promises
+            assert r.json()["feasible"] is True
     assert plan_examples()["paper"]["value"] == PAPER
     batch = batch_examples()["two"]["value"]
     assert client.post("/v1/plans", json=batch).status_code == 200
