@@ -154,7 +154,7 @@ def _range_reason(
         need = "flexion" if v[k] < lim[0] else "extension"
         reason += (
             f" (the leg needs more hip {need} than the robot has; without "
-            "enforce_hip_range the plan is returned with the excess in "
+            "enforce_hip_range a plan may come back, with the excess reported in "
             "diagnostics.joint_limit_excess)"
         )
     return reason

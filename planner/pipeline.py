@@ -119,7 +119,7 @@ class Plan:
         return plan_document(self)
 
 
-EXTRA_LOOPS = 3  # repetitions of (second loop, re-run) at most
+EXTRA_LOOPS = 5  # repetitions of (second loop, re-run) at most
 EXTRA_LOOP_ABOVE = 0.004  # m, ZMP error above which they are tried
 # rad: the straddle knee bends tried in order: 45 deg, then 25 deg for wide obstacles
 # (35 and 55 deg were tried too and never rescued a refused case)

@@ -69,20 +69,33 @@ def test_a_straddle_refusal_is_not_blamed_on_the_hip_range() -> None:
 
 
 def test_a_hip_range_refusal_gives_the_side_the_direction_and_the_numbers() -> None:
-    # 0.15 x 0.05 m: the leading (right) hip flexes past -125 deg over the obstacle, even
-    # with the range planned for; the reason's peak is the excess the checks measured.
+    # 0.05 x 0.30 m: the trailing (left) hip extends past 42 deg even with the range
+    # planned for; the reason's peak is the excess the checks measured.
     with pytest.raises(Problem) as exc:
-        planner.plan(request(0.15, 0.05, 0.03, True))
+        planner.plan(request(0.05, 0.30, 0.03, True))
     p = exc.value
     assert (p.status, p.slug) == (422, "obstacle-infeasible")
-    assert "right hip" in p.detail and "more hip flexion" in p.detail
-    assert "enforce_hip_range" in p.detail  # says how to get the plan anyway
+    assert "left hip" in p.detail and "more hip extension" in p.detail
+    assert "enforce_hip_range" in p.detail  # says how a plan may be had anyway
     m = re.search(r"from t = ([\d.]+) s, reaching ([\d.-]+) deg at t = ([\d.]+) s", p.detail)
     assert m, p.detail
     first, peak, t_peak = (float(g) for g in m.groups())
     assert first < t_peak
     excess = p.extra["joint_limit_excess"]["hip"]
-    assert math.radians(peak) == pytest.approx(HIP_RANGE[0] - excess, abs=math.radians(0.05))
+    assert math.radians(peak) == pytest.approx(HIP_RANGE[1] + excess, abs=math.radians(0.05))
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="planner limit, measured after commit bc59d83 with 5 repeated loops: planned "
+    "within the hip range (the leading hip's flexion corrected) but the final ZMP error is "
+    "22.1 mm, only 2.1x below the first loop's 47.2 mm (the hip corrections of the re-runs "
+    "are not compensated as well as the collision ones); inside the support region",
+)
+def test_enforced_lower_obstacle_keeps_the_second_loop_ratio() -> None:
+    req = request(0.15, 0.05, 0.03, True)
+    doc = planner.plan(req).document()
+    CHECKS["second_loop_5x"](doc, req)
 
 
 def test_enforced_hip_range_changes_nothing_where_the_hip_stays_within_it() -> None:
