@@ -108,6 +108,7 @@ def verify(
                 worst = (excess, _range_reason(side, name, v, lim, out, m.t))
     if worst is not None:
         raise infeasible(worst[1], **diag)
+    diag["max_joint_speed"], diag["max_joint_acceleration"] = _joint_rates(m, pose, problem)
     for side in ("left", "right"):
         f = m.foot(side)  # type: ignore[arg-type]
         low = sole_height(robot, f.x, f.z, f.pitch)
@@ -158,3 +159,22 @@ def _range_reason(
             "diagnostics.joint_limit_excess)"
         )
     return reason
+
+
+def _joint_rates(
+    m: Motion, pose: Pose, problem: Problem
+) -> tuple[dict[str, float], dict[str, float]]:
+    """Largest joint speed (rad/s, central differences) and acceleration (rad/s², second
+    differences) per joint, over both legs: the plan does not limit them (the robot model
+    has no speed or torque limits), an integrator compares them with the robot's."""
+    T = problem.sample_time
+    speed = {"hip": 0.0, "knee": 0.0, "ankle": 0.0}
+    acc = dict(speed)
+    for side in ("left", "right"):
+        j = joints_from_angles(m.trunk, getattr(pose, side))
+        for name in speed:
+            v = np.asarray(getattr(j, name), dtype=float)
+            speed[name] = max(speed[name], round(float(np.abs(np.gradient(v, T)).max()), 4))
+            a = np.abs(v[2:] - 2.0 * v[1:-1] + v[:-2]).max() / (T * T)
+            acc[name] = max(acc[name], round(float(a), 3))
+    return speed, acc

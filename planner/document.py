@@ -119,6 +119,18 @@ class Diagnostics(BaseModel):
     min_knee_angle: float = _f("smallest knee flexion over the motion, rad")
     hip_height_raised: bool = _f("true if the hip was raised above nominal to clear the obstacle")
     adapter_corrections: int = _f("samples the trajectory adapter had to correct (count)")
+    joint_limit_excess: dict[str, float] = _f(
+        "largest excursion past each joint's range (hip, knee, ankle), rad; knee and ankle are "
+        "always 0 (enforced), the hip's is only reported unless the request sets "
+        "enforce_hip_range"
+    )
+    max_joint_speed: dict[str, float] = _f(
+        "largest speed of each joint over both legs (hip, knee, ankle), rad/s: not limited by "
+        "the planner, to compare with the robot's own limits"
+    )
+    max_joint_acceleration: dict[str, float] = _f(
+        "largest acceleration of each joint over both legs (hip, knee, ankle), rad/s²"
+    )
     timings_ms: dict[str, float] = _f(
         "wall-clock time per planning stage, ms. The only part of a plan that varies between "
         "identical requests; empty when the request asked for ?timings=false"

@@ -604,3 +604,18 @@ def test_an_unreachable_ankle_is_refused_with_its_side_and_time() -> None:
     assert m.group(1) == "right"
     assert 5.0 < float(m.group(2)) < 12.0  # in the crossing, not a sample index
     assert "sample" not in p.detail
+
+
+def test_joint_speeds_and_accelerations_are_reported(paper_document) -> None:
+    """diagnostics.max_joint_speed / max_joint_acceleration are the largest finite
+    differences of the document's own joint series (the planner does not limit them: the
+    robot model has no speed limits; an integrator compares them with its robot's)."""
+    d, tr = paper_document["diagnostics"], paper_document["trajectory"]
+    T = paper_document["request"]["sample_time"]
+    for name in ("hip", "knee", "ankle"):
+        v = [np.asarray(tr["joints"][f"{side}_{name}"]) for side in SIDES]
+        speed = max(float(np.abs(np.gradient(x, T)).max()) for x in v)
+        acc = max(float(np.abs(np.diff(x, 2)).max()) / T**2 for x in v)
+        assert d["max_joint_speed"][name] == pytest.approx(speed, abs=1e-3)
+        assert d["max_joint_acceleration"][name] == pytest.approx(acc, abs=0.5)
+        assert 0.5 < speed < 50.0  # the legs move, and no sample jumps
