@@ -20,7 +20,7 @@ reported as ``build_time``.
 from __future__ import annotations
 
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -91,13 +91,13 @@ def refine_plan(plan: Any, max_wall_time: float) -> Any:
     }
     # Not even started when the budget cannot cover the preparation measured last time.
     if max_wall_time < form.prep_time + POST_RESERVE + MIN_SOLVE:
-        return _fallback(plan, info, "max_time", "Not_Started", 0, 0.0, None, None, t_start)
+        return _fallback(plan, info, NOT_STARTED, t_start)
     t_prep = time.perf_counter()
     data = prepare(plan, form)
     form.prep_time = time.perf_counter() - t_prep
     left = deadline - time.perf_counter() - POST_RESERVE
     if left < MIN_SOLVE:
-        return _fallback(plan, info, "max_time", "Not_Started", 0, 0.0, None, None, t_start)
+        return _fallback(plan, info, NOT_STARTED, t_start)
     with form.lock:
         form.best.reset(deadline=time.perf_counter() + left)
         form.best.lbg, form.best.ubg = data.lbg, data.ubg
@@ -116,29 +116,18 @@ def refine_plan(plan: Any, max_wall_time: float) -> Any:
     g = np.asarray(res["g"]).reshape(-1)
     viol = float(np.max(np.maximum(np.maximum(data.lbg - g, g - data.ubg), 0.0), initial=0))
     objective = float(res["f"])
+    if status != "solved" and best_x is not None:
+        viol, objective = best_key
+    solve = Solve(status, ipopt_status, iters, solve_time, objective, viol)
     if status != "solved":
-        if best_x is not None:
-            viol, objective = best_key
-        return _fallback(
-            plan, info, status, ipopt_status, iters, solve_time, objective, viol, t_start
-        )
+        return _fallback(plan, info, solve, t_start)
     try:
         new = resampled_plan(plan, form, data, x)
     except (PlanProblem, KinematicsError, RefinementRejected) as exc:
         reason = exc.detail if isinstance(exc, PlanProblem) else str(exc)
-        return _fallback(
-            plan,
-            info,
-            "failed",
-            ipopt_status,
-            iters,
-            solve_time,
-            objective,
-            viol,
-            t_start,
-            reason=f"refined motion rejected: {reason}",
-        )
-    _record(info, "solved", ipopt_status, iters, solve_time, objective, viol, t_start)
+        rejected = replace(solve, status="failed")
+        return _fallback(plan, info, rejected, t_start, f"refined motion rejected: {reason}")
+    _record(info, solve, t_start)
     info["after"] = _metrics(new.diagnostics)
     diag = dict(new.diagnostics)
     timings = dict(diag.get("timings_ms", {}))
@@ -166,44 +155,41 @@ def _status(ipopt_status: str, timed_out: bool) -> str:
     return "failed"
 
 
+@dataclass(frozen=True)
+class Solve:
+    """What a solve (or its absence) gives ``refinement``."""
+
+    status: str  # the outcome: solved, max_time, infeasible, failed
+    ipopt_status: str  # Ipopt's return status
+    iterations: int  # count
+    solve_time: float  # s, Ipopt's wall time
+    objective: float | None
+    violation: float | None  # largest constraint violation
+
+
+NOT_STARTED = Solve("max_time", "Not_Started", 0, 0.0, None, None)
+
+
 def _fallback(
-    plan: Any,
-    info: dict[str, Any],
-    status: str,
-    ipopt_status: str,
-    iters: int,
-    solve_time: float,
-    objective: float | None,
-    viol: float | None,
-    t_start: float,
-    reason: str | None = None,
+    plan: Any, info: dict[str, Any], solve: Solve, t_start: float, reason: str | None = None
 ) -> Any:
-    _record(info, status, ipopt_status, iters, solve_time, objective, viol, t_start)
+    _record(info, solve, t_start)
     info.update(after=info["before"], returned="analytic plan")
     if reason:
         info["reason"] = reason
     return replace(plan, refinement=info)
 
 
-def _record(
-    info: dict[str, Any],
-    status: str,
-    ipopt_status: str,
-    iters: int,
-    solve_time: float,
-    objective: float | None,
-    viol: float | None,
-    t_start: float,
-) -> None:
+def _record(info: dict[str, Any], solve: Solve, t_start: float) -> None:
     """The solve's part of ``refinement``, the same for a refined and an analytic plan."""
     info.update(
-        status=status,
-        ipopt_status=ipopt_status,
-        iterations=iters,
-        solve_time=round(solve_time, 4),
+        status=solve.status,
+        ipopt_status=solve.ipopt_status,
+        iterations=solve.iterations,
+        solve_time=round(solve.solve_time, 4),
         total_time=round(time.perf_counter() - t_start, 4),
-        objective=objective,
-        constraint_violation=viol,
+        objective=solve.objective,
+        constraint_violation=solve.violation,
     )
 
 
