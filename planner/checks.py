@@ -17,7 +17,7 @@ import numpy as np
 
 from planner.collision import leg_segments_xz, min_segments_box_distance, segments_xz_hit_box
 from planner.errors import infeasible
-from planner.kinematics import Pose, joints_from_angles
+from planner.kinematics import LegJoints, Pose, joints_from_angles
 from planner.limits import sole_height
 from planner.motion import Motion
 from planner.multibody import MultibodyMotion
@@ -32,6 +32,7 @@ ENFORCED_JOINTS = ("knee", "ankle")
 # when the foot angle polynomial has begun to turn before the ankle has risen (seen at
 # 20 ms samples).
 FLOOR_TOL = 1e-5
+SIDES = ("left", "right")
 
 
 def support_interval(robot: RobotModel, m: Motion) -> tuple[np.ndarray, np.ndarray]:
@@ -96,8 +97,8 @@ def verify(
     over = {"hip": 0.0, "knee": 0.0, "ankle": 0.0}
     diag["joint_limit_excess"] = over  # rad, largest excursion past each joint's range
     worst: tuple[float, str] | None = None  # the enforced range left farthest, and why
-    for side in ("left", "right"):
-        j = joints_from_angles(m.trunk, getattr(pose, side))
+    joints = {side: joints_from_angles(m.trunk, getattr(pose, side)) for side in SIDES}
+    for side, j in joints.items():
         for name in ("hip", "knee", "ankle"):
             v = np.asarray(getattr(j, name))
             lim = getattr(jl, name)
@@ -108,8 +109,8 @@ def verify(
                 worst = (excess, _range_reason(side, name, v, lim, out, m.t))
     if worst is not None:
         raise infeasible(worst[1], **diag)
-    diag["max_joint_speed"], diag["max_joint_acceleration"] = _joint_rates(m, pose, problem)
-    for side in ("left", "right"):
+    diag["max_joint_speed"], diag["max_joint_acceleration"] = _joint_rates(joints, problem)
+    for side in SIDES:
         f = m.foot(side)  # type: ignore[arg-type]
         low = sole_height(robot, f.x, f.z, f.pitch)
         if low.min() < -FLOOR_TOL:
@@ -162,7 +163,7 @@ def _range_reason(
 
 
 def _joint_rates(
-    m: Motion, pose: Pose, problem: Problem
+    joints: dict[str, LegJoints], problem: Problem
 ) -> tuple[dict[str, float], dict[str, float]]:
     """Largest joint speed (rad/s, central differences) and acceleration (rad/s², second
     differences) per joint, over both legs: the plan does not limit them (the robot model
@@ -170,8 +171,7 @@ def _joint_rates(
     T = problem.sample_time
     speed = {"hip": 0.0, "knee": 0.0, "ankle": 0.0}
     acc = dict(speed)
-    for side in ("left", "right"):
-        j = joints_from_angles(m.trunk, getattr(pose, side))
+    for j in joints.values():
         for name in speed:
             v = np.asarray(getattr(j, name), dtype=float)
             speed[name] = max(speed[name], round(float(np.abs(np.gradient(v, T)).max()), 4))

@@ -124,6 +124,11 @@ EXTRA_LOOP_ABOVE = 0.004  # m, ZMP error above which they are tried
 # rad: the straddle knee bends tried in order: 45 deg, then 25 deg for wide obstacles
 # (35 and 55 deg were tried too and never rescued a refused case)
 STRADDLE_KNEES = (0.7854, 0.4363)
+# Appended to a chain refusal under enforce_hip_range: the refusal may be due to it.
+HIP_NOTE = (
+    " (planned with the hip kept within its range, as enforce_hip_range asks; without it a "
+    "plan may exist, with the hip's excess reported)"
+)
 
 
 def run(problem: Problem, request: PlanRequest) -> Plan:
@@ -170,12 +175,6 @@ def run(problem: Problem, request: PlanRequest) -> Plan:
         reason = error.detail + HIP_NOTE
         error = replace(error, detail=reason, extra={**error.extra, "reason": reason})
     raise error
-
-
-HIP_NOTE = (
-    " (planned with the hip kept within its range, as enforce_hip_range asks; without it a "
-    "plan may exist, with the hip's excess reported)"
-)
 
 
 def _run_once(problem: Problem, request: PlanRequest) -> Plan:
