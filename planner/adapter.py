@@ -219,7 +219,7 @@ def adapt(
                 bad = leg_hits_box(robot, hip_x[sl], hip_z[sl], leg, b) | (far > 0.0)
                 bad |= low < -FLOOR_TOL
                 if hip_range:  # the trunk upright: the hip joint is −thigh
-                    thigh = thigh_excess(robot, np.zeros_like(leg.thigh), leg.thigh)
+                    thigh = thigh_excess(robot, 0.0, leg.thigh)
                     bad |= thigh != 0.0
                 hits = ev0 + np.flatnonzero(bad)
             ahead_hits = hits[hits >= start]

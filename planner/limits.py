@@ -22,7 +22,7 @@ ANKLE_MARGIN = 0.02  # rad, kept from the ankle limits when the foot is turned
 FOOT_SMOOTH = 0.1  # s, window that smooths the foot's turn where a limit binds
 
 
-def thigh_excess(robot: RobotModel, trunk: np.ndarray, thigh: np.ndarray) -> np.ndarray:
+def thigh_excess(robot: RobotModel, trunk: np.ndarray | float, thigh: np.ndarray) -> np.ndarray:
     """Signed amount (rad) the thigh is beyond the hip's range (0 inside): positive when
     the thigh must turn counter-clockwise (forward) to come back."""
     lo, hi = robot.joint_limits.hip

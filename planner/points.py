@@ -31,6 +31,7 @@ from planner.collision import leg_hits_box
 from planner.feasibility import knee_reach
 from planner.footholds import Step
 from planner.kinematics import leg_ik
+from planner.limits import thigh_excess
 from planner.problem import Boundary
 from planner.robot import RobotModel
 
@@ -287,9 +288,8 @@ def _candidates(robot: RobotModel, b: Boundary, g: Grid, rest: tuple[Chord, ...]
     leg = leg_ik(robot, hx, hz, AX, AZ, PI, clip=True)
     knee = leg.thigh - leg.shank
     ok = knee <= robot.joint_limits.knee[1]
-    if g.hip_range:  # the trunk upright: the hip joint is −thigh
-        lo_h, hi_h = robot.joint_limits.hip
-        ok &= (-leg.thigh >= lo_h) & (-leg.thigh <= hi_h)
+    if g.hip_range:  # the trunk upright
+        ok &= thigh_excess(robot, 0.0, leg.thigh) == 0.0
     # POINT_MARGIN from the boundary = out of the boundary grown by it (a cheaper test
     # than distances; the grown box's corners are square, a little conservative).
     m = POINT_MARGIN
