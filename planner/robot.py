@@ -79,6 +79,16 @@ class JointLimits:
 
 
 @dataclass(frozen=True)
+class JointCaps:
+    """A positive bound per pitch joint kind (both legs alike): a speed limit (rad/s) or a
+    torque limit (N m), as a robot description's ``<limit velocity effort>`` gives them."""
+
+    hip: float
+    knee: float
+    ankle: float
+
+
+@dataclass(frozen=True)
 class RobotModel:
     name: str
     thigh_length: float  # m, hip pitch axis -> knee
@@ -90,6 +100,8 @@ class RobotModel:
     links: Links
     outlines: Outlines
     joint_limits: JointLimits
+    speed_limits: JointCaps | None = None  # rad/s per joint; None: the robot gives none
+    torque_limits: JointCaps | None = None  # N m per joint; None: the robot gives none
     notes: dict[str, str] = field(default_factory=dict, compare=False, hash=False)
 
     def __post_init__(self) -> None:
@@ -216,6 +228,11 @@ def _validate(r: RobotModel) -> None:
             raise RobotModelError(("joint_limits", name), "must be [low, high] within ±pi")
     if r.joint_limits.knee[1] < r.knee_min:
         raise RobotModelError(("joint_limits", "knee"), "upper limit is below knee_min")
+    for group, upper in (("speed_limits", 1000.0), ("torque_limits", 1e5)):
+        caps = getattr(r, group)
+        if caps is not None:
+            for name in ("hip", "knee", "ankle"):
+                _positive((group, name), getattr(caps, name), upper)
 
 
 # Built-in HRP-2 -----------------------------------------------------------------------
@@ -238,6 +255,10 @@ HRP2_NOTES = {
     "outlines.foot": "the sole plate, 0.035 m thick, heel to toe",
     "joint_limits": "hrp2_14 public model pitch limits: hip [-125, 42] deg, knee [-2, 150] "
     "deg, ankle [-75, 42] deg",
+    "speed_limits": "hrp2_14 URDF / HRP2JRLmainsmall.wrl (sot-torque-control, "
+    "share/metapod/data/hrp2_14/) <limit velocity>: hip 4.42233, knee 3.9801, ankle 5.07937 rad/s",
+    "torque_limits": "hrp2_14 URDF <limit effort> (same files): hip 151.4, knee 168.3, ankle "
+    "131.6 N m; the URDF does not say whether rated or peak: used as the limit",
 }
 
 
@@ -279,6 +300,8 @@ def _hrp2() -> RobotModel:
         links=links,
         outlines=outlines,
         joint_limits=JointLimits(hip=(d(-125), d(42)), knee=(d(-2), d(150)), ankle=(d(-75), d(42))),
+        speed_limits=JointCaps(hip=4.42233, knee=3.9801, ankle=5.07937),
+        torque_limits=JointCaps(hip=151.4, knee=168.3, ankle=131.6),
         notes=HRP2_NOTES,
     )
     # Place the trunk CoM so that the whole-body CoM is 0.814 m high in half-sitting.
@@ -323,8 +346,23 @@ def robot_to_dict(r: RobotModel) -> dict[str, Any]:
         },
         "outlines": {f.name: [list(p) for p in getattr(ol, f.name)] for f in fields(ol)},
         "joint_limits": {f.name: list(getattr(jl, f.name)) for f in fields(jl)},
+        "speed_limits": _caps_dict(r.speed_limits),
+        "torque_limits": _caps_dict(r.torque_limits),
         "notes": dict(r.notes),
     }
+
+
+def _caps_dict(caps: JointCaps | None) -> dict[str, float] | None:
+    return None if caps is None else {f.name: getattr(caps, f.name) for f in fields(caps)}
+
+
+def _caps(d: Any, group: str) -> JointCaps | None:
+    src = d.get(group)
+    if src is None:
+        return None
+    if not isinstance(src, dict):
+        raise RobotModelError((group,), "must be an object {hip, knee, ankle}")
+    return JointCaps(**{k: _num((group, k), _get(d, (group, k))) for k in ("hip", "knee", "ankle")})
 
 
 def _num(loc: tuple[str | int, ...], v: Any) -> float:
@@ -352,7 +390,8 @@ def _get(d: Any, loc: tuple[str | int, ...]) -> Any:
 def robot_from_dict(d: dict[str, Any]) -> RobotModel:
     """Build (and validate) a model from the contract's JSON shape; every error names
     its field (``RobotModelError.loc``). Missing ``joint_limits`` default to HRP-2's;
-    ``notes`` is optional."""
+    missing ``speed_limits`` / ``torque_limits`` stay missing (none is invented: the plan says
+    which limits it could not check); ``notes`` is optional."""
     links = {}
     for k in ("trunk", "thigh", "shank", "foot"):
         loc = ("links", k)
@@ -392,5 +431,7 @@ def robot_from_dict(d: dict[str, Any]) -> RobotModel:
         links=Links(**links),
         outlines=Outlines(**outlines),
         joint_limits=JointLimits(**jl),
+        speed_limits=_caps(d, "speed_limits"),
+        torque_limits=_caps(d, "torque_limits"),
         notes={str(k): str(v) for k, v in notes.items()},
     )

@@ -132,6 +132,13 @@ class JointLimitsIn(BaseModel):
     ankle: Point = _m("[low, high] ankle pitch, rad")
 
 
+class JointCapsIn(BaseModel):
+    model_config = _STRICT
+    hip: float = _m("hip pitch", gt=0.0)
+    knee: float = _m("knee", gt=0.0)
+    ankle: float = _m("ankle pitch", gt=0.0)
+
+
 class RobotModelIn(BaseModel):
     """A full planar robot model (the contract's robot model)."""
 
@@ -146,6 +153,12 @@ class RobotModelIn(BaseModel):
     links: LinksIn
     outlines: OutlinesIn
     joint_limits: JointLimitsIn | None = _m("pitch joint limits (default: HRP-2's)", default=None)
+    speed_limits: JointCapsIn | None = _m(
+        "joint speed limits, rad/s (none given: speeds are reported, not limited)", default=None
+    )
+    torque_limits: JointCapsIn | None = _m(
+        "joint torque limits, N m (none given: torques are reported, not limited)", default=None
+    )
     notes: dict[str, str] | None = _m("sources and stand-in marks", default=None)
 
 

@@ -179,6 +179,33 @@ def test_dict_without_optional_fields(hrp2: RobotModel) -> None:
     assert back.notes == {}
 
 
+def test_hrp2_speed_and_torque_limits_from_its_urdf(hrp2: RobotModel) -> None:
+    # hrp2_14 URDF <limit velocity effort> of the pitch joints (JOINT2, JOINT3, JOINT4)
+    assert hrp2.speed_limits is not None and hrp2.torque_limits is not None
+    assert (hrp2.speed_limits.hip, hrp2.speed_limits.knee, hrp2.speed_limits.ankle) == (
+        4.42233,
+        3.9801,
+        5.07937,
+    )
+    assert (hrp2.torque_limits.hip, hrp2.torque_limits.knee, hrp2.torque_limits.ankle) == (
+        151.4,
+        168.3,
+        131.6,
+    )
+    assert "URDF" in hrp2.notes["speed_limits"] and "URDF" in hrp2.notes["torque_limits"]
+
+
+def test_custom_robot_without_speed_or_torque_limits_gets_none_invented(
+    hrp2: RobotModel,
+) -> None:
+    d = robot_to_dict(hrp2)
+    del d["speed_limits"]
+    d["torque_limits"] = None
+    back = robot_from_dict(d)
+    assert back.speed_limits is None and back.torque_limits is None
+    assert robot_to_dict(back)["speed_limits"] is None
+
+
 # Bad models ---------------------------------------------------------------------------
 Mutator = Callable[[dict[str, Any]], None]
 
@@ -248,6 +275,12 @@ BAD: list[tuple[str, Mutator, tuple[str | int, ...]]] = [
         _set(("joint_limits", "knee"), [-0.1, 0.2]),
         ("joint_limits", "knee"),
     ),
+    ("zero hip speed", _set(("speed_limits", "hip"), 0.0), ("speed_limits", "hip")),
+    ("NaN knee speed", _set(("speed_limits", "knee"), NAN), ("speed_limits", "knee")),
+    ("negative torque", _set(("torque_limits", "ankle"), -5.0), ("torque_limits", "ankle")),
+    ("inf torque", _set(("torque_limits", "hip"), math.inf), ("torque_limits", "hip")),
+    ("torque not a number", _set(("torque_limits", "knee"), "big"), ("torque_limits", "knee")),
+    ("speed limits a list", _set(("speed_limits",), [1.0, 2.0, 3.0]), ("speed_limits",)),
     ("empty name", _set(("name",), ""), ("name",)),
     ("missing link", lambda d: d["links"].pop("foot"), ("links", "foot")),
     ("missing field", lambda d: d.pop("thigh_length"), ("thigh_length",)),
