@@ -1,4 +1,7 @@
-"""Joint torques of the 7-link model by inverse dynamics (paper §III's model, Fig. 2).
+"""Joint torques of the 7-link model by inverse dynamics (the paper's §III model).
+
+Not a block of the paper (which plans kinematics and the ZMP only): issue "Executable
+plans", item 2, so that a plan can be checked against the robot's torque limits.
 
 What it computes: at every sample, the hip, knee and ankle torques of both legs that make
 the 7 links follow the planned motion while the ground pushes back where the plan says, at
@@ -17,7 +20,19 @@ clipped to [0, 1] (a ZMP under a toe puts the whole weight on that foot), 0.5/0.
 the ankles side by side. The double-support split of a real robot is statically
 indeterminate (it depends on its force control); this rule moves the load smoothly from
 the rear foot to the front foot as the ZMP travels between them, which is how the ZMP
-reference shifts the weight.
+reference shifts the weight. :func:`support_weight_terms` gives the same shares before
+clipping as a + b p, affine in the ZMP, for an optimiser's symbolic rows.
+
+What the rule cannot see (measured on the paper's case, 0.20 x 0.05 m obstacle): with the
+ankles side by side the sagittal ZMP says nothing about the split (in 3-D the lateral ZMP
+decides it), so 0.5/0.5 holds until lift-off and the stance share then jumps to 1 in one
+sample: the knee torque jumps by up to 68 N m there. At a touchdown the ZMP sits at the
+rear sole's centre, 1.5 cm ahead of its ankle, so the new foot takes about 8 % at once; and
+the ZMP can leave a 40 ms double support before reaching the front ankle (up to 40 % jump
+at that lift-off). These jumps are in the split only: the total reaction, and so the
+torques of single support, where the peaks are, are not affected. A split by the ZMP's
+distance to each sole was tried and was no smoother (a 52 % jump, ankle peaks 13 N m
+higher), so the rule the issue names was kept.
 
 Newton–Euler, from each foot up to the hip. For link i with proximal joint O_i, CoM c_i,
 child joint D_i, the force F_c and the counter-clockwise moment τ_c it exerts on its
@@ -152,6 +167,39 @@ def _check_shapes(
         raise ValueError(f"inputs of mismatched shapes {shapes}") from None
 
 
+def support_weight_terms(
+    left_x: np.ndarray,
+    right_x: np.ndarray,
+    left_support: np.ndarray,
+    right_support: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(a_left, b_left, a_right, b_right): each foot's share a + b p of the ground reaction
+    before clipping, p the ZMP x; affine in p, so usable on a symbolic ZMP (an optimiser's
+    row) with the feet known.
+
+    Single support: the stance foot 1, the other 0. Double support, ankles apart: the
+    left share (x_right − p)/(x_right − x_left), which is the rear foot's
+    (x_front − p)/(x_front − x_rear) whichever foot is in front; ankles side by side (closer
+    than SIDE_BY_SIDE along x): 0.5 each. Raises ValueError on mismatched shapes and when
+    neither foot bears weight (this model has no flight phase)."""
+    arrays = [np.asarray(v) for v in (left_x, right_x, left_support, right_support)]
+    if len({a.shape for a in arrays}) != 1:
+        raise ValueError(f"inputs of mismatched shapes {[a.shape for a in arrays]}")
+    xl, xr = (np.asarray(a, dtype=float) for a in arrays[:2])
+    sl, sr = (np.asarray(a, dtype=bool) for a in arrays[2:])
+    if np.any(~(sl | sr)):
+        k = int(np.flatnonzero(np.atleast_1d(~(sl | sr)))[0])
+        raise ValueError(f"no foot bears weight at sample {k}")
+    ds = sl & sr
+    d = xr - xl
+    apart = ds & (np.abs(d) >= SIDE_BY_SIDE)
+    inv = 1.0 / np.where(apart, d, 1.0)
+    a_left = np.where(apart, xr * inv, np.where(ds, 0.5, sl.astype(float)))
+    b_left = np.where(apart, -inv, 0.0)
+    a_right = np.where(apart, -xl * inv, np.where(ds, 0.5, sr.astype(float)))
+    return a_left, b_left, a_right, -b_left
+
+
 def support_weights(
     zmp_x: np.ndarray,
     left_x: np.ndarray,
@@ -163,23 +211,14 @@ def support_weights(
 
     Single support: (1, 0) or (0, 1). Double support: the rear foot carries
     (x_front − p)/(x_front − x_rear) clipped to [0, 1], the front foot the rest; ankles
-    side by side (closer than SIDE_BY_SIDE along x): 0.5 each. Raises ValueError on
-    mismatched shapes and when neither foot bears weight (this model has no flight)."""
-    arrays = [np.asarray(v) for v in (zmp_x, left_x, right_x, left_support, right_support)]
-    if len({a.shape for a in arrays}) != 1:
-        raise ValueError(f"inputs of mismatched shapes {[a.shape for a in arrays]}")
-    p, xl, xr = (np.asarray(a, dtype=float) for a in arrays[:3])
-    sl, sr = (np.asarray(a, dtype=bool) for a in arrays[3:])
-    if np.any(~(sl | sr)):
-        k = int(np.flatnonzero(np.atleast_1d(~(sl | sr)))[0])
-        raise ValueError(f"no foot bears weight at sample {k}")
-    d = xr - xl
-    apart = np.abs(d) >= SIDE_BY_SIDE
-    # (x_right − p)/(x_right − x_left) is the left foot's share whichever foot is in front
-    w_ds = np.where(apart, (xr - p) / np.where(apart, d, 1.0), 0.5)
-    w_ds = np.clip(w_ds, 0.0, 1.0)
-    w_left = np.where(sl & sr, w_ds, sl.astype(float))
-    return w_left, np.where(sl & sr, 1.0 - w_ds, sr.astype(float))
+    side by side: 0.5 each (:func:`support_weight_terms`, whose errors it raises; the ZMP
+    must have the feet's shape too)."""
+    if np.shape(zmp_x) != np.shape(left_x):
+        raise ValueError(f"inputs of mismatched shapes {np.shape(zmp_x)}, {np.shape(left_x)}")
+    p = np.asarray(zmp_x, dtype=float)
+    a_l, b_l, a_r, b_r = support_weight_terms(left_x, right_x, left_support, right_support)
+    # clipping both keeps the sum 1: in double support the two raw shares add up to 1
+    return np.clip(a_l + b_l * p, 0.0, 1.0), np.clip(a_r + b_r * p, 0.0, 1.0)
 
 
 def link_accelerations(

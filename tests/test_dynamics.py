@@ -35,6 +35,7 @@ from planner.dynamics import (
     joint_torques,
     leg_joint_torques,
     link_accelerations,
+    support_weight_terms,
     support_weights,
 )
 from planner.kinematics import LegAngles, Pose, link_states
@@ -278,8 +279,9 @@ def test_agrees_with_pinocchio_rnea(hrp2: RobotModel, pm: PinModel, shares) -> N
         scale = float(np.abs(ref[3:]).max())
         assert scale > 5.0  # a real load, not a trivial zero
         worst = max(worst, float(np.abs(got - ref[3:]).max()) / scale)
-    assert worst_root < 1e-9
-    assert worst < 1e-6
+    # measured: root 4e-13 (N, N m), joints 5e-10 relative to loads of 50-390 N m
+    assert worst_root < 1e-10
+    assert worst < 1e-8
 
 
 def test_sampled_motion_converges_to_pinocchio(hrp2: RobotModel, pm: PinModel) -> None:
@@ -304,8 +306,9 @@ def test_sampled_motion_converges_to_pinocchio(hrp2: RobotModel, pm: PinModel) -
             got = np.array([tau[j][k] for j in JOINTS])
             err = max(err, float(np.abs(got - ref[3:]).max()))
         errors.append(err)
-    assert errors[1] < 0.5  # N m, at the contract's 5 ms
-    assert 3.0 < errors[0] / errors[1] < 5.0
+    # measured: 0.052 and 0.0128 N m (loads up to 115 N m), ratio 4.04
+    assert errors[1] < 0.02  # N m, at the contract's 5 ms
+    assert 3.5 < errors[0] / errors[1] < 4.5
 
 
 # CasADi -------------------------------------------------------------------------------------
@@ -370,6 +373,22 @@ def test_support_weights() -> None:
     assert list(wl3) == [0.5, 0.5] and list(wr3) == [0.5, 0.5]
     # floats work too
     assert support_weights(0.35, 0.2, 0.5, True, True) == pytest.approx((0.5, 0.5))
+
+
+def test_support_weight_terms_affine_and_symbolic() -> None:
+    # the unclipped shares a + b p: the same as support_weights wherever the ZMP lies
+    # between the ankles, a foot "pulling" (share < 0) beyond them; on a CasADi ZMP symbol
+    lx, rx = np.array([0.2, 0.2, 0.0, 0.4]), np.array([0.5, 0.5, 0.0, 0.1])
+    ls, rs = np.ones(4, bool), np.array([1, 1, 1, 0], bool)
+    a_l, b_l, a_r, b_r = support_weight_terms(lx, rx, ls, rs)
+    p = np.array([0.3, 0.6, 0.1, 0.35])
+    assert a_l + b_l * p == pytest.approx([2 / 3, -1 / 3, 0.5, 1.0])
+    assert a_r + b_r * p == pytest.approx([1 / 3, 4 / 3, 0.5, 0.0])
+    wl, wr = support_weights(p, lx, rx, ls, rs)
+    assert wl == pytest.approx([2 / 3, 0.0, 0.5, 1.0]) and wr == pytest.approx([1 / 3, 1, 0.5, 0])
+    sp = ca.SX.sym("p")
+    f = ca.Function("w", [sp], [a_l[0] + b_l[0] * sp, a_r[0] + b_r[0] * sp])
+    assert [float(v) for v in f(0.45)] == pytest.approx([1 / 6, 5 / 6])
 
 
 def test_bad_input(hrp2: RobotModel) -> None:
@@ -443,17 +462,20 @@ def test_paper_case_torques(paper_plan) -> None:
             f"{peak / lim:.2f} of {lim}"
         )
     print("\n" + "\n".join(lines))
-    # standing still at the start (both feet down, hip at rest): the knees carry the static
-    # load computed by hand from the pose, with the ZMP where the multibody ZMP puts it
-    k = 20
-    assert m.left.support[k] and m.right.support[k]
-    assert abs(m.hip_x[k + 1] - m.hip_x[k - 1]) / (2 * T) < 0.01  # nearly at rest
-    w = support_weights(
-        p.mb_final.zmp[k], m.left.x[k], m.right.x[k], m.left.support[k], m.right.support[k]
-    )
-    for side, wk in zip(("left", "right"), w, strict=True):
-        leg = getattr(p.pose, side)
-        angles = LegAngles(float(leg.thigh[k]), float(leg.shank[k]), float(leg.foot[k]))
-        hip = (float(p.pose.hip_x[k]), float(p.pose.hip_z[k]))
-        ref = hand_static(robot, hip, angles, float(wk), float(p.mb_final.zmp[k]))
-        assert tau[f"{side}_knee"][k] == pytest.approx(ref[1], abs=3.0)
+    # Standing still at both ends (both feet down, the hip creeping at < 1 mm/s): every leg
+    # joint carries the static load computed by hand from the pose, the body weight at the
+    # multibody ZMP split half and half (feet side by side). Measured: within 0.006 N m
+    # (knees about -28.3 N m).
+    for k in (20, len(m.t) - 20):
+        assert m.left.support[k] and m.right.support[k]
+        assert abs(m.hip_x[k + 1] - m.hip_x[k - 1]) / (2 * T) < 1e-3
+        zmp = float(p.mb_final.zmp[k])
+        w = support_weights(zmp, m.left.x[k], m.right.x[k], True, True)
+        assert w == pytest.approx((0.5, 0.5))
+        for side in ("left", "right"):
+            leg = getattr(p.pose, side)
+            angles = LegAngles(float(leg.thigh[k]), float(leg.shank[k]), float(leg.foot[k]))
+            ref = hand_static(robot, (float(p.pose.hip_x[k]), 0.0), angles, 0.5, zmp)
+            got = [tau[f"{side}_{j}"][k] for j in ("hip", "knee", "ankle")]
+            assert got == pytest.approx(ref, abs=0.05)
+            assert -35.0 < got[1] < -20.0  # the knees hold the crouch: a real load
