@@ -100,11 +100,13 @@ def leg_joint_torques(
     ``acc[i]`` = (ẍ_i, z̈_i, φ̈_i) of link i's CoM and angle (m/s², rad/s²);
     ``zmp_x``: the ZMP x (m); ``support_weights``: (w_left, w_right), each foot's share of
     the ground reaction. Floats, numpy arrays (broadcast together) or CasADi symbols.
-    ``robot`` is the model the links came from (its masses are read from the links)."""
-    del robot  # the links carry their inertial data; kept for a uniform signature
+    ``robot``: the model the links came from (ValueError if their inertial data differ)."""
     names = tuple(ls.name for ls in links)
     if names != LINKS or len(acc) != len(LINKS):
         raise ValueError(f"need the 7 links {LINKS} and 7 accelerations, got {names}, {len(acc)}")
+    for ls in links:
+        if ls.link != getattr(robot.links, ls.name.rsplit("_", 1)[-1]):
+            raise ValueError(f"link {ls.name} is not {robot.name}'s")
     if len(support_weights) != 2:
         raise ValueError("support_weights is (w_left, w_right)")
     _check_shapes(links, acc, zmp_x, support_weights)

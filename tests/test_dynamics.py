@@ -24,6 +24,7 @@ planner.dynamics returns.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import casadi as ca
 import numpy as np
@@ -121,9 +122,9 @@ def test_static_one_foot_against_hand_formulas(hrp2: RobotModel) -> None:
     # Signs. The hanging swing leg's CoM is in front of the hip: gravity turns it clockwise
     # (back down), the hip holds it with a counter-clockwise moment on the thigh, which
     # decreases hip = φ_trunk − φ_thigh: a negative hip torque, here
-    # −g (m_t 0.15 sin .5 + m_s (0.3 sin .5 + 0.15 sin .1) + m_f (...)) ≈ −10 N m.
+    # −g (m_t 0.15 sin .5 + m_s (0.3 sin .5 + 0.15 sin .1) + m_f 0.203) = −8.74 N m.
     tau = leg_joint_torques(hrp2, links, zero_acc(), ankle_x, (0.0, 1.0))
-    assert -12.0 < tau["left_hip"] < -8.0
+    assert tau["left_hip"] == pytest.approx(-8.74, abs=0.01)
     # The stance ankle: the whole weight M g at p in front of the ankle presses the toe up
     # (counter-clockwise on the foot); the ankle holds the foot with a clockwise moment,
     # which increases ankle = φ_shank − φ_foot: positive, M g (p − x_a) − m_f g (c_f − x_a),
@@ -407,6 +408,9 @@ def test_bad_input(hrp2: RobotModel) -> None:
         leg_joint_torques(hrp2, links[:6], zero_acc(6), 0.0, (0.0, 1.0))
     with pytest.raises(ValueError, match="7 links"):
         leg_joint_torques(hrp2, links[::-1], zero_acc(), 0.0, (0.0, 1.0))
+    other = replace(hrp2, links=replace(hrp2.links, foot=replace(hrp2.links.foot, mass=3.0)))
+    with pytest.raises(ValueError, match="link left_foot is not hrp2's"):
+        leg_joint_torques(other, links, zero_acc(), 0.0, (0.0, 1.0))
     with pytest.raises(ValueError, match="x_ddot"):
         leg_joint_torques(hrp2, links, [(0.0, 0.0)] * 7, 0.0, (0.0, 1.0))  # type: ignore[list-item]
     with pytest.raises(ValueError, match="mismatched shapes"):
