@@ -53,7 +53,13 @@ def _casadi() -> types.SimpleNamespace:
     import casadi as ca
 
     return types.SimpleNamespace(
-        sin=ca.sin, cos=ca.cos, atan2=ca.atan2, acos=ca.acos, sqrt=ca.sqrt, symbolic=True
+        sin=ca.sin,
+        cos=ca.cos,
+        atan2=ca.atan2,
+        acos=ca.acos,
+        sqrt=ca.sqrt,
+        symbolic=True,
+        unit=lambda c: ca.fmin(ca.fmax(c, -1.0), 1.0),
     )
 
 
@@ -150,8 +156,10 @@ def leg_ik(
 
 
 def _clip(b: types.SimpleNamespace, c: Num) -> Num:
-    # Round-off can push |cos| a hair above 1 on a straight leg; symbols are left alone.
-    return c if b.symbolic else _clamp(c, -1.0, 1.0)
+    # Round-off can push |cos| a hair above 1 on a straight leg. On symbols the clamp keeps
+    # an optimiser's trial point that overstretches a leg finite (NaN would cut its step);
+    # its own reach rows bring it back (same values and derivatives inside the reach).
+    return b.unit(c) if b.symbolic else _clamp(c, -1.0, 1.0)
 
 
 def _clamp(x: Num, lo: float, hi: float) -> Num:
