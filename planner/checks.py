@@ -1,11 +1,13 @@
 """Checks on the final motion: what every returned plan satisfies at every sample.
 
 Every leg outline (thigh, shank, foot; both legs) outside the safety boundary, knees at
-least q_min, the joints within the robot's ranges (knee and ankle always, the hip when
-the request enforces it; every excess is reported in ``diagnostics.joint_limit_excess``),
-no sole under the floor, and the multibody ZMP inside the support region. :func:`verify`
-measures the diagnostics and refuses the plan (an ``obstacle-infeasible`` problem) at the
-first violated property (for the joint ranges: the one left farthest).
+least q_min, no sole under the floor, the multibody ZMP inside the support region, and —
+the robot's limits — every joint within its range, its speed limit and its torque limit
+(joint speeds by central differences of the joint angles, torques by the inverse
+dynamics of :mod:`planner.dynamics`). With ``limits="report"`` only the knee and ankle
+ranges are kept and the rest is measured. :func:`verify` measures the diagnostics and
+refuses the plan (an ``obstacle-infeasible`` problem) at the first violated property,
+naming the joint, the limit, the time and by how much (for a limit: the worst excess).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from planner.collision import leg_segments_xz, min_segments_box_distance, segments_xz_hit_box
+from planner.dynamics import joint_torques
 from planner.errors import infeasible
 from planner.kinematics import LegJoints, Pose, joints_from_angles
 from planner.limits import sole_height
@@ -24,9 +27,9 @@ from planner.multibody import MultibodyMotion
 from planner.problem import Boundary, Problem
 from planner.robot import RobotModel
 
-# Joint ranges every plan must keep; the hip's only when the request asks
-# (Problem.enforce_hip_range): the trailing leg can need more extension than HRP-2's 42 deg.
+# Joint ranges a plan keeps even when the limits are only reported (Problem.limits).
 ENFORCED_JOINTS = ("knee", "ankle")
+JOINTS = ("hip", "knee", "ankle")
 # m, how far a sole may dip under the floor: ten times the plan document's resolution
 # (1 um), as the tests read it. Next to a rest end a swing foot's edge can dip a few um
 # when the foot angle polynomial has begun to turn before the ankle has risen (seen at
@@ -93,13 +96,14 @@ def verify(
             **diag,
         )
     jl = robot.joint_limits
-    enforced = ENFORCED_JOINTS + (("hip",) if problem.enforce_hip_range else ())
+    enforce = problem.limits == "enforce"
+    enforced = JOINTS if enforce else ENFORCED_JOINTS
     over = {"hip": 0.0, "knee": 0.0, "ankle": 0.0}
     diag["joint_limit_excess"] = over  # rad, largest excursion past each joint's range
     worst: tuple[float, str] | None = None  # the enforced range left farthest, and why
     joints = {side: joints_from_angles(m.trunk, getattr(pose, side)) for side in SIDES}
     for side, j in joints.items():
-        for name in ("hip", "knee", "ankle"):
+        for name in JOINTS:
             v = np.asarray(getattr(j, name))
             lim = getattr(jl, name)
             out = (v < lim[0] - 1e-6) | (v > lim[1] + 1e-6)
@@ -110,6 +114,14 @@ def verify(
     if worst is not None:
         raise infeasible(worst[1], **diag)
     diag["max_joint_speed"], diag["max_joint_acceleration"] = _joint_rates(joints, problem)
+    tau = joint_torques(
+        robot, pose, m.left.x, m.right.x, m.left.support, m.right.support, problem.sample_time
+    )
+    peaks, refusal = joint_peaks(robot, joints, tau, m.t, problem.sample_time)
+    diag["max_joint_torque"] = {n: max(peaks[f"{s}_{n}"]["torque"] for s in SIDES) for n in JOINTS}
+    diag["joint_peaks"] = peaks
+    diag["limits"] = limits_summary(robot, problem.limits)
+    diag["swing_sole_apex"] = swing_sole_apex(robot, m, b)
     for side in SIDES:
         f = m.foot(side)  # type: ignore[arg-type]
         low = sole_height(robot, f.x, f.z, f.pitch)
@@ -133,7 +145,84 @@ def verify(
             f"the ZMP would leave the support region by {-margin[k]:.3f} m at t = {m.t[k]:.3f} s",
             **diag,
         )
+    if refusal is not None and enforce:
+        raise infeasible(refusal, **diag)
     return diag
+
+
+def joint_peaks(
+    robot: RobotModel,
+    joints: dict[str, LegJoints],
+    tau: dict[str, np.ndarray],
+    t: np.ndarray,
+    T: float,
+) -> tuple[dict[str, dict[str, Any]], str | None]:
+    """Per joint: peak speed (rad/s) and torque (N m), when, the limits and the ratios;
+    and the refusal for the limit exceeded most (relative to the limit), if any."""
+    peaks: dict[str, dict[str, Any]] = {}
+    worst: tuple[float, str] | None = None
+    for side, j in joints.items():
+        for name in JOINTS:
+            key = f"{side}_{name}"
+            speed = np.abs(np.gradient(np.asarray(getattr(j, name), dtype=float), T))
+            torque = np.abs(np.asarray(tau[key], dtype=float))
+            entry: dict[str, Any] = {}
+            for what, v, caps, unit in (
+                ("speed", speed, robot.speed_limits, "rad/s"),
+                ("torque", torque, robot.torque_limits, "N m"),
+            ):
+                k = int(np.argmax(v))
+                limit = None if caps is None else float(getattr(caps, name))
+                ratio = None if limit is None else float(v[k]) / limit
+                entry[what] = round(float(v[k]), 4)
+                entry[f"{what}_at"] = round(float(t[k]), 4)
+                entry[f"{what}_limit"] = limit
+                entry[f"{what}_ratio"] = None if ratio is None else round(ratio, 4)
+                if ratio is not None and ratio > 1.0 + 1e-9 and (worst is None or ratio > worst[0]):
+                    out = np.flatnonzero(v > limit)  # type: ignore[operator]
+                    worst = (
+                        ratio,
+                        f"the {side} {name} would exceed its {what} limit of {limit:g} {unit} "
+                        f"from t = {t[out[0]]:.3f} s, reaching {v[k]:.2f} {unit} "
+                        f"({ratio:.2f}x the limit) at t = {t[k]:.3f} s",
+                    )
+            peaks[key] = entry
+    return peaks, None if worst is None else worst[1]
+
+
+def limits_summary(robot: RobotModel, mode: str) -> dict[str, Any]:
+    """Which of the robot's limits the plan keeps (``enforced``) and which it could not
+    check because the robot model gives none."""
+    given = ["range"]
+    missing: list[str] = []
+    for what, caps in (("speed", robot.speed_limits), ("torque", robot.torque_limits)):
+        (given if caps is not None else missing).append(what)
+    out: dict[str, Any] = {
+        "mode": mode,
+        "enforced": given if mode == "enforce" else ["range (knee and ankle)"],
+        "not_given": missing,
+    }
+    if missing:
+        out["note"] = (
+            f"the robot model gives no joint {' or '.join(missing)} limits: they are "
+            "reported, not checked"
+        )
+    return out
+
+
+def swing_sole_apex(robot: RobotModel, m: Motion, b: Boundary) -> dict[str, float]:
+    """Per leg, the highest point its sole reaches above the safety boundary's top (m)
+    while it swings over the obstacle (a good motion lifts the feet no higher than it
+    needs)."""
+    out = {}
+    for side in SIDES:
+        f = m.foot(side)  # type: ignore[arg-type]
+        over = (~f.support) & (f.x + robot.foot.toe > b.x0) & (f.x - robot.foot.heel < b.x1)
+        if not over.any():
+            continue
+        low = sole_height(robot, f.x[over], f.z[over], f.pitch[over])
+        out[side] = round(float(low.max()) - b.top, 6)
+    return out
 
 
 def _range_reason(
@@ -154,11 +243,9 @@ def _range_reason(
     )
     if name == "hip":
         need = "flexion" if v[k] < lim[0] else "extension"
-        reason += (
-            f" (the leg needs more hip {need} than the robot has; without "
-            "enforce_hip_range a plan may come back, with the excess reported in "
-            "diagnostics.joint_limit_excess)"
-        )
+        reason += f" (the leg needs more hip {need} than the robot has)"
+    excess = float(max(lim[0] - v[k], v[k] - lim[1]))
+    reason += f": {math.degrees(excess):.1f} deg past the limit"
     return reason
 
 
@@ -166,8 +253,7 @@ def _joint_rates(
     joints: dict[str, LegJoints], problem: Problem
 ) -> tuple[dict[str, float], dict[str, float]]:
     """Largest joint speed (rad/s, central differences) and acceleration (rad/s², second
-    differences) per joint, over both legs: the plan does not limit them (the robot model
-    has no speed or torque limits), an integrator compares them with the robot's."""
+    differences) per joint kind, over both legs."""
     T = problem.sample_time
     speed = {"hip": 0.0, "knee": 0.0, "ankle": 0.0}
     acc = dict(speed)

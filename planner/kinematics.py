@@ -52,14 +52,15 @@ _NUMPY = types.SimpleNamespace(
 def _casadi() -> types.SimpleNamespace:
     import casadi as ca
 
+    def acos(c: Any) -> Any:
+        # acos(c) for |c| <= 1 (to 1e-6 rad where the leg is within 1e-12 of straight),
+        # and finite with finite derivatives beyond: an optimiser's trial point that
+        # overstretches a leg would otherwise give NaN (values and derivatives), which
+        # cuts its steps; its own reach rows bring it back.
+        return ca.atan2(ca.sqrt(ca.fmax(1.0 - c * c, 1e-12)), c)
+
     return types.SimpleNamespace(
-        sin=ca.sin,
-        cos=ca.cos,
-        atan2=ca.atan2,
-        acos=ca.acos,
-        sqrt=ca.sqrt,
-        symbolic=True,
-        unit=lambda c: ca.fmin(ca.fmax(c, -1.0), 1.0),
+        sin=ca.sin, cos=ca.cos, atan2=ca.atan2, acos=acos, sqrt=ca.sqrt, symbolic=True
     )
 
 
@@ -156,10 +157,9 @@ def leg_ik(
 
 
 def _clip(b: types.SimpleNamespace, c: Num) -> Num:
-    # Round-off can push |cos| a hair above 1 on a straight leg. On symbols the clamp keeps
-    # an optimiser's trial point that overstretches a leg finite (NaN would cut its step);
-    # its own reach rows bring it back (same values and derivatives inside the reach).
-    return b.unit(c) if b.symbolic else _clamp(c, -1.0, 1.0)
+    # Round-off can push |cos| a hair above 1 on a straight leg; the symbolic acos of
+    # the CasADi namespace is defined beyond (see _casadi).
+    return c if b.symbolic else _clamp(c, -1.0, 1.0)
 
 
 def _clamp(x: Num, lo: float, hi: float) -> Num:
@@ -202,7 +202,7 @@ class LinkState:
     def com(self) -> tuple[Num, Num]:
         return frame_point(self.origin_x, self.origin_z, self.phi, *self.link.com)
 
-    def point(self, px: float, pz: float) -> tuple[Num, Num]:
+    def point(self, px: Num, pz: Num) -> tuple[Num, Num]:
         return frame_point(self.origin_x, self.origin_z, self.phi, px, pz)
 
 

@@ -114,6 +114,7 @@ class Plan:
     mb_final: MultibodyMotion
     diagnostics: dict[str, Any]
     refinement: dict[str, Any] = field(default_factory=lambda: {"status": "not_requested"})
+    second: dict[str, Any] = field(default_factory=lambda: {"status": "not_needed"})
 
     def document(self) -> dict[str, Any]:
         return plan_document(self)
@@ -242,7 +243,15 @@ def _run_once(problem: Problem, request: PlanRequest) -> Plan:
             best = (err, last, pose_last, mb_last, i + 1)
     _, r2, pose, mb2, extra = best
     lap("extra_loops")
-    diag = verify(problem, r2.motion, pose, mb1, mb2, zref)
+    final = r2.motion
+    try:
+        diag = verify(problem, final, pose, mb1, mb2, zref)
+        second: dict[str, Any] = {"status": "not_needed"}
+    except ProblemError as exc:
+        if problem.limits != "enforce" or exc.slug != "obstacle-infeasible":
+            raise
+        final, pose, mb2, diag, second = second_stage(problem, gait, final, mb1, zref, exc)
+        lap("second_stage")
     diag["adapter_corrections"] = r1.corrections + r2.corrections
     diag["adapter_corrections_second_run"] = r2.corrections
     diag["extra_second_loops"] = extra
@@ -251,7 +260,54 @@ def _run_once(problem: Problem, request: PlanRequest) -> Plan:
     lap("checks")
     timings["total"] = round((time.perf_counter() - t_start) * 1000, 3)
     diag["timings_ms"] = timings
-    return Plan(problem, request, f, gait, t, zref, r1.motion, r2.motion, pose, mb1, mb2, diag)
+    diag["stage"] = "analytic" if second["status"] == "not_needed" else "optimised"
+    return Plan(
+        problem, request, f, gait, t, zref, r1.motion, final, pose, mb1, mb2, diag, second=second
+    )
+
+
+def second_stage(
+    problem: Problem,
+    gait: Gait,
+    motion: Motion,
+    mb1: MultibodyMotion,
+    zref: np.ndarray,
+    chain_refusal: ProblemError,
+) -> tuple[Motion, Pose, MultibodyMotion, dict[str, Any], dict[str, Any]]:
+    """The chain's plan broke a check (a limit, most often): the optimisation of
+    :mod:`planner.executable` reshapes it; its result passes the same checks or the plan
+    is refused with what stopped it."""
+    from planner.executable import make_executable  # CasADi is loaded only when needed
+
+    out = make_executable(problem, gait, motion)
+    info: dict[str, Any] = {
+        "status": out.status,
+        "iterations": out.iterations,
+        "solve_time": out.solve_time,
+        "build_time": out.build_time,
+        "rounds": out.rounds,
+        "chain_refusal": chain_refusal.detail,
+    }
+    why = chain_refusal.detail
+    if out.motion is not None:
+        try:
+            pose = legs(problem.robot, out.motion)
+            mb = multibody(problem.robot, pose, problem.sample_time)
+            diag = verify(problem, out.motion, pose, mb1, mb, zref)
+            return out.motion, pose, mb, diag, info
+        except KinematicsError as exc:
+            why = f"a leg cannot follow the optimised motion: {exc}"
+        except ProblemError as exc:
+            if exc.slug != "obstacle-infeasible":
+                raise
+            why = exc.detail
+    raise infeasible(
+        f"{why} (the paper's chain gave a plan that breaks a check — {chain_refusal.detail} — "
+        f"and the executable-motion optimisation ended {out.status} after "
+        f"{out.iterations} iterations without a motion that keeps every limit)",
+        **{k: v for k, v in chain_refusal.extra.items() if k != "reason"},
+        second_stage=info,
+    )
 
 
 def _r(a: np.ndarray, nd: int = 6) -> np.ndarray:
@@ -304,6 +360,7 @@ def plan_document(p: Plan) -> dict[str, Any]:
         "footholds": [_foothold(s) for s in p.gait.steps],
         "trajectory": traj,
         "diagnostics": p.diagnostics,
+        "second_stage": p.second,
         "refinement": p.refinement,
     }
 

@@ -86,9 +86,13 @@ class Problem:
     gait: GaitOptions = field(default_factory=GaitOptions)
     preview: PreviewOptions = field(default_factory=PreviewOptions)
     refine: RefineOptions = field(default_factory=RefineOptions)
-    # Refuse a plan whose hip pitch leaves the robot's range (knee and ankle ranges are
-    # always enforced). Off by default: the trailing leg of the paper's case needs 15 deg
-    # more extension than HRP-2's 42; the excess is then reported, not hidden.
+    # "enforce": every returned plan keeps every joint range, speed and torque limit the
+    # robot gives (a chain plan that does not is made executable by the second stage,
+    # planner.executable); "report": only the knee and ankle ranges are kept, the rest is
+    # measured and reported (research use: the paper's chain alone).
+    limits: str = "enforce"
+    # The first stage (the chain) holds the hip to its range while it plans (P1/P2 and
+    # the adapter's hip events): the request's legacy enforce_hip_range.
     enforce_hip_range: bool = False
 
     @property

@@ -173,10 +173,19 @@ class PlanRequest(BaseModel):
     sample_time: float = _m("output sample time, s", default=0.005, ge=0.002, le=0.02)
     gait: GaitIn = Field(default_factory=GaitIn)
     refine: RefineIn = Field(default_factory=RefineIn)
+    limits: Literal["enforce", "report"] = _m(
+        "enforce (default): every returned plan keeps every joint range (the hip's "
+        "included), speed limit and torque limit the robot model gives, at every sample; "
+        "where the paper's chain does not, the second stage (an optimisation) makes the "
+        "motion executable, or the plan is refused naming the limit. report: the chain's "
+        "plan as it is, only the knee and ankle ranges kept, the rest measured "
+        "(diagnostics.joint_peaks, joint_limit_excess); for research",
+        default="enforce",
+    )
     enforce_hip_range: bool = _m(
-        "refuse a plan whose hip pitch leaves the robot model's range (knee and ankle ranges "
-        "are always enforced); off: the excess is reported in diagnostics.joint_limit_excess "
-        "(the trailing leg over a large obstacle can need more extension than HRP-2 has)",
+        "deprecated, kept for compatibility: the hip range is always enforced now "
+        "(limits=enforce, the default). true also makes the first stage (the paper's chain) "
+        "hold the hip to its range while it plans, as before",
         default=False,
     )
 
@@ -212,6 +221,7 @@ def to_problem(req: PlanRequest) -> Problem:
             times=StepTimes(**st.model_dump()),
         ),
         refine=RefineOptions(req.refine.enabled, req.refine.max_wall_time),
+        limits=req.limits,
         enforce_hip_range=req.enforce_hip_range,
     )
 

@@ -1,0 +1,140 @@
+"""The executable-motion problem's rows at one node, as small CasADi SX functions.
+
+Each row is posed at a 5 ms sample k of the window from the nine coordinates
+y = (hip x, hip z, trunk pitch, ankle x, ankle z, foot angle of the first leg, the same
+of the second) at the samples it needs, with the planner's own kinematics (written once,
+evaluated here on symbols) and the checks' own finite differences, so that a row at a
+node *is* the check at that sample:
+
+- limit rows (:func:`limit_block`, from y[k-1], y[k], y[k+1]): the multibody ZMP of
+  §III (numerator − bound · denominator, over m g: rows in metres), the six joint angles,
+  their speeds by central differences and their torques by the inverse dynamics of
+  :mod:`planner.dynamics` (as shares of the limits), and each leg's hip-ankle distance²
+  (reach); its cost: the joint accelerations² and speeds²;
+- clearance rows (:func:`clearance_block`, from y[k]): n · p − b per chosen outline
+  point p and separating line (n, b) of the safety boundary (parameters);
+- floor rows (:func:`floor_block`, from y[k]): the heel and toe heights of both soles.
+
+A block is (z, p) -> (rows, cost): z the coordinates it reads, p its per-node
+parameters; :mod:`planner.executable.nlp` maps it over its nodes and takes its
+derivatives once, per node.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+
+from planner.dynamics import leg_joint_torques
+from planner.kinematics import Pose, joints_from_angles, leg_ik, link_states
+from planner.multibody import zmp_terms
+from planner.robot import G, RobotModel
+
+JOINTS = ("hip", "knee", "ankle")
+# Leg outline parts, and how many of each part's points a clearance row holds per node
+# (those nearest the separating line in the current motion: parameters).
+PARTS = ("thigh", "shank", "foot")
+POINTS_PER_PART = (1, 2, 2)
+N_POINTS = 2 * sum(POINTS_PER_PART)  # per clearance node, both legs
+
+
+def pose_of(robot: RobotModel, y: Any) -> Pose:
+    """The 7-link pose of the coordinates y (legs: first as ``left``, second as ``right``)."""
+    legs = [leg_ik(robot, y[0], y[1], y[3 + 3 * i], y[4 + 3 * i], y[5 + 3 * i]) for i in (0, 1)]
+    return Pose(y[0], y[1], y[2], legs[0], legs[1])
+
+
+def _joints(pose: Pose) -> list[Any]:
+    """The six joint angles (the first leg's hip, knee, ankle, then the second's)."""
+    out = []
+    for leg in (pose.left, pose.right):
+        j = joints_from_angles(pose.trunk, leg)
+        out += [j.hip, j.knee, j.ankle]
+    return out
+
+
+def limit_block(
+    robot: RobotModel, T: float, w_speed: float, w_lift: float, dt: float
+) -> tuple[ca.Function, list[str]]:
+    """(z = y[k-1], y[k], y[k+1]; p = shares a1, b1, a2, b2, support lo, hi) -> rows, cost.
+
+    Each leg's share of the ground reaction is a + b · ZMP (1 on a lone stance foot, the
+    ZMP's position between the ankles in double support). Rows: ZMP − lo and hi − ZMP
+    (times the vertical force over m g), joints (rad), speeds over their limits,
+    torques over their limits (those two only where the robot gives limits), reach (m²).
+    Cost: (w_speed q̇² + w_lift (ankle heights above rest)²) · dt, dt the time the node
+    stands for: smooth joints, and swing feet no higher than the rows need (a stance
+    ankle's term is a constant)."""
+    z = ca.SX.sym("z", 27)
+    p = ca.SX.sym("p", 6)
+    ys = [z[9 * d : 9 * d + 9] for d in range(3)]
+    poses = [pose_of(robot, y) for y in ys]
+    links = [link_states(robot, ps) for ps in poses]
+    acc = []
+    for i in range(7):
+        c = [links[d][i].com() for d in range(3)]
+        phi = [links[d][i].phi for d in range(3)]
+        acc.append(
+            tuple(
+                (v[2] - 2 * v[1] + v[0]) / (T * T)
+                for v in ([c[d][0] for d in range(3)], [c[d][1] for d in range(3)], phi)
+            )
+        )
+    num, den = zmp_terms(links[1], acc)
+    mg = robot.total_mass * G
+    zmp = num / den
+    q = [_joints(ps) for ps in poses]
+    speed = [(q[2][j] - q[0][j]) / (2 * T) for j in range(6)]
+    rows = [(num - p[4] * den) / mg, (p[5] * den - num) / mg, *q[1]]
+    labels = ["zmp", "zmp"] + ["joint range"] * 6
+    if robot.speed_limits is not None:
+        rows += [speed[j] / getattr(robot.speed_limits, JOINTS[j % 3]) for j in range(6)]
+        labels += ["joint speed"] * 6
+    if robot.torque_limits is not None:
+        tau = leg_joint_torques(robot, links[1], acc, zmp, (p[0] + p[1] * zmp, p[2] + p[3] * zmp))
+        rows += [
+            tau[f"{side}_{j}"] / getattr(robot.torque_limits, j)
+            for side in ("left", "right")
+            for j in JOINTS
+        ]
+        labels += ["joint torque"] * 6
+    y = ys[1]
+    rows += [(y[3 + 3 * i] - y[0]) ** 2 + (y[4 + 3 * i] - y[1]) ** 2 for i in (0, 1)]
+    labels += ["reach"] * 2
+    lift = ca.vertcat(y[4], y[7]) - robot.ankle_height
+    cost = dt * (w_speed * ca.sumsqr(ca.vertcat(*speed)) + w_lift * ca.sumsqr(lift))
+    return ca.Function("limit_rows", [z, p], [ca.vertcat(*rows), cost]), labels
+
+
+def clearance_block(robot: RobotModel) -> tuple[ca.Function, list[str]]:
+    """(z = y[k]; p = per point: line n_x, n_z, b, then local x, z) -> n · p − b per
+    chosen outline point (POINTS_PER_PART of each leg part, both legs), cost 0."""
+    y = ca.SX.sym("z", 9)
+    p = ca.SX.sym("p", 5 * N_POINTS)
+    ls = link_states(robot, pose_of(robot, y))
+    rows = []
+    col = 0
+    for leg in (0, 1):
+        for part, m in zip(PARTS, POINTS_PER_PART, strict=True):
+            link = ls[1 + 3 * leg + PARTS.index(part)]
+            for _ in range(m):
+                nx, nz, b, lx, lz = (p[5 * col + i] for i in range(5))
+                px, pz = link.point(lx, lz)
+                rows.append(nx * px + nz * pz - b)
+                col += 1
+    return ca.Function("clearance_rows", [y, p], [ca.vertcat(*rows), 0]), ["clearance"] * N_POINTS
+
+
+def floor_block(robot: RobotModel) -> tuple[ca.Function, list[str]]:
+    """(z = y[k]; no p) -> heel and toe heights of the first leg's sole, then the
+    second's (m), cost 0."""
+    y = ca.SX.sym("z", 9)
+    p = ca.SX.sym("p", 0)
+    ls = link_states(robot, pose_of(robot, y))
+    rows = [
+        ls[3 + 3 * leg].point(px, -robot.ankle_height)[1]
+        for leg in (0, 1)
+        for px in (-robot.foot.heel, robot.foot.toe)
+    ]
+    return ca.Function("floor_rows", [y, p], [ca.vertcat(*rows), 0]), ["floor"] * 4
