@@ -137,7 +137,7 @@ def support_region(doc):
 
 
 # checks shared with test_properties.py ------------------------------------------------
-def check_contract_fields(doc, request):
+def check_contract_fields(doc, request, refined: bool = False):
     for k in ("feasible", "robot", "request", "step_over", "footholds", "trajectory"):
         assert k in doc, k
     assert {"diagnostics", "refinement"} <= doc.keys()
@@ -205,7 +205,8 @@ def check_contract_fields(doc, request):
     assert isinstance(d["adapter_corrections"], int)
     assert set(d["timings_ms"]) >= {"feasibility", "preview", "total"}
     assert all(v >= 0 for v in d["timings_ms"].values())
-    assert doc["refinement"]["status"] == "not_requested"
+    if not refined:
+        assert doc["refinement"]["status"] == "not_requested"
     # the document is JSON (numpy arrays encoded), without NaN or infinity
     back = json.loads(planner.dumps(doc))
     assert back["trajectory"]["t"][:3] == pytest.approx(list(tr["t"][:3]))

@@ -267,3 +267,96 @@ def test_the_grid_is_planned_with_every_property_or_refused(case) -> None:
         if name != "joint_limits":
             check(doc, req)
     check_knee_and_ankle_ranges(doc)
+
+
+# random gaits and step times, refinement on (issue 11) ----------------------------------
+REFINE_OUTCOMES = {"solved", "max_time", "infeasible", "failed", "not_started"}
+
+
+def _finite(node) -> bool:
+    if isinstance(node, dict):
+        return all(_finite(v) for v in node.values())
+    if isinstance(node, list | tuple):
+        return all(_finite(v) for v in node)
+    if isinstance(node, np.ndarray):
+        return node.dtype.kind not in "fc" or bool(np.all(np.isfinite(node)))
+    if isinstance(node, float):
+        return math.isfinite(node)
+    return True
+
+
+def check_answered(req) -> None:
+    """A plan with its contract fields and a refinement record, or a 422 refusal: never any
+    other exception (the HTTP layer turns those into 500s). The feasibility answer agrees."""
+    try:
+        doc = planner.plan(req).document()
+    except Problem as exc:
+        assert exc.status == 422, (exc.status, exc.detail)
+        kind = "refused"
+    else:
+        kind = "plan"
+        check_contract_fields(doc, req, refined=True)
+        assert doc["refinement"]["status"] in REFINE_OUTCOMES, doc["refinement"]
+        assert _finite(doc), "a non-finite number in the document"
+    rep = planner.check_feasibility(req).document()
+    assert rep["feasible"] is (kind == "plan"), rep
+    print(f"{req}: {kind}" + (f" ({doc['refinement']['status']})" if kind == "plan" else ""))
+
+
+def test_issue_11_over_single_1_5_with_refinement_is_answered() -> None:
+    # was HTTP 500: IndexError in planner/refine/grid.py grid_for (an empty clearance span)
+    req = {
+        **request(0.20, 0.02, 1.0, 0.02, "right"),
+        "refine": {"enabled": True},
+        "gait": {"step_times": {"over_single": 1.5}},
+    }
+    check_answered(req)
+
+
+_st = st.floats  # the request's bounds (planner.schemas)
+
+
+@settings(
+    max_examples=6,
+    deadline=None,
+    derandomize=True,
+    phases=[Phase.explicit, Phase.generate],  # no shrinking: each example is a full plan
+    suppress_health_check=[HealthCheck.too_slow],
+)
+@given(
+    h=_st(0.02, 0.25),
+    w=_st(0.02, 0.2),
+    leg=st.sampled_from(["left", "right"]),
+    sample_time=st.sampled_from([0.002, 0.005, 0.01, 0.02]) | _st(0.002, 0.02),
+    gait=st.fixed_dictionaries(
+        {},
+        optional={
+            "nominal_step": _st(0.05, 0.4),
+            "swing_height": _st(0.01, 0.2),
+            "apex_clearance": _st(0.0, 0.2),
+            "hip_tolerance": _st(0.0, 0.1),
+        },
+    ),
+    times=st.fixed_dictionaries(
+        {"over_single": _st(0.5, 5.0)},
+        optional={
+            "normal_single": _st(0.3, 5.0),
+            "normal_double": _st(0.005, 2.0),
+            "over_double": _st(0.005, 2.0),
+            "start": _st(0.2, 10.0),
+            "end": _st(0.5, 10.0),
+        },
+    ),
+    wall=_st(0.2, 2.0),
+)
+def test_random_gaits_with_refinement_are_answered(
+    h, w, leg, sample_time, gait, times, wall
+) -> None:
+    req = {
+        **request(round(h, 3), round(w, 3), 1.0, 0.02, leg),
+        "sample_time": sample_time,
+        "gait": {**gait, "step_times": times},
+        "refine": {"enabled": True, "max_wall_time": wall},
+    }
+    note(f"request: {req}")
+    check_answered(req)

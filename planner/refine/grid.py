@@ -53,6 +53,9 @@ SWING_LEG = {"before": 1, "first_over": 0, "second_over": 1, "after": 0}
 # (widened by 0.1 s); elsewhere every piece is farther, and thighs always are (12 cm or
 # more). A stance foot cannot move (its correction is 0), so it has no rows. Phases:
 # 0 before, 1 ds, 2 first_over, 3 ds, 4 second_over, 5 ds, 6 after.
+# The single-support spans were measured on SPAN_SINGLE-long single supports; the swing
+# polynomials are timed in fractions of the swing (planner.swing.TIMINGS), so on another
+# duration they are scaled with it. Double-support spans are clipped to the phase.
 CLEARANCE_SPANS: tuple[tuple[int, int, int, float, float], ...] = (
     (0, 1, 0, 1.3, 2.0),  # first leg's shank, standing in front of the obstacle
     (0, 1, 1, 0.0, 0.04),
@@ -71,6 +74,7 @@ CLEARANCE_SPANS: tuple[tuple[int, int, int, float, float], ...] = (
     (1, 2, 0, 1.6, 2.0),  # second leg's foot landing behind the obstacle
     (1, 2, 4, 0.0, 2.0),  # ... over the obstacle
 )
+SPAN_SINGLE = 2.0  # s, the single-support duration CLEARANCE_SPANS were measured on
 
 
 @dataclass(frozen=True)
@@ -217,6 +221,8 @@ def grid_for(window: Window, sample_time: float, opts: GridOptions) -> Grid:
     for span in clearance_spans(window):
         _, _, a, b = span
         k = np.arange(int(np.ceil(a / T - 1e-9)), int(np.floor(b / T + 1e-9)) + 1)
+        if k.size == 0:  # a span shorter than a sample, between two samples: no row
+            continue
         clear[k[(k % cstep == 0) | (k == k[0]) | (k == k[-1])]] = True
     nodes = np.flatnonzero(zmp | clear)
     zk = np.flatnonzero(zmp)
@@ -239,12 +245,16 @@ def grid_for(window: Window, sample_time: float, opts: GridOptions) -> Grid:
 
 
 def clearance_spans(window: Window) -> list[tuple[int, int, float, float]]:
-    """(leg, piece, start, end) in local time: CLEARANCE_SPANS on this window's phases."""
+    """(leg, piece, start, end) in local time: CLEARANCE_SPANS on this window's phases
+    (single-support spans scaled to the phase's duration; start <= end always)."""
     out = []
     for leg, piece, ph, a, b in CLEARANCE_SPANS:
         p = window.phases[ph]
         d = p.end - p.start
+        if p.swing is not None:
+            a, b = a * d / SPAN_SINGLE, b * d / SPAN_SINGLE
         start = p.start + (a if a >= 0 else d + a)
         end = p.start + (b if b >= 0 else d + b)
-        out.append((leg, piece, max(start, p.start), min(end, p.end)))
+        start, end = max(start, p.start), min(end, p.end)
+        out.append((leg, piece, start, max(start, end)))
     return out
