@@ -6,10 +6,10 @@ a fixed seed and a bounded number of examples per operation. Two adjustments:
 - positive_data_acceptance also accepts 422: a schema-valid request can still describe an
   obstacle that cannot be stepped over, or a robot model that is not a valid mechanism
   (the contract makes both 422s);
-- to keep the run time bounded, valid requests run without the Ipopt refinement (its
-  solver takes about a minute to build per worker, and seconds per solve), valid batches are
-  cut to 3 items, and the coverage phase (which max-examples does not bound) generates
-  invalid data only. The refinement's outcome is an ordinary field of the plan document.
+- to keep the run time bounded, valid requests keep the Ipopt refinement as generated
+  (enabled or not, any step times: issue 11 found a 500 only with it on) but with its wall
+  time cut to MAX_REFINE_S, valid batches are cut to 3 items, and the coverage phase (which
+  max-examples does not bound) generates invalid data only.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from app.settings import defaults
 SEED = 20240613
 MAX_EXAMPLES = 30
 MAX_BATCH = 3
+MAX_REFINE_S = 1.0  # s, the refinement wall time of valid requests (the schema allows 60)
 
 CONFIG = {
     "seed": SEED,
@@ -59,13 +60,14 @@ def live() -> Iterator[LocalServer]:
 
 
 def _bounded(body: Any) -> Any:
-    """A schema-valid body made cheaper: no refinement, batches cut to MAX_BATCH items."""
+    """A schema-valid body made cheaper: refinement wall time at most MAX_REFINE_S, batches
+    cut to MAX_BATCH items."""
     if isinstance(body, list):
         body = body[:MAX_BATCH]
     for item in body if isinstance(body, list) else [body]:
         refine = item.get("refine") if isinstance(item, dict) else None
         if isinstance(refine, dict):
-            refine["enabled"] = False
+            refine["max_wall_time"] = min(refine.get("max_wall_time", 5.0), MAX_REFINE_S)
     return body
 
 
