@@ -64,6 +64,11 @@ class Metrics:
             "Planner workers that finished warming up",
             registry=self.registry,
         )
+        self.lost_tasks = Gauge(
+            "stepover_pool_lost_tasks",
+            "Task attempts lost with their worker (died) since start; each retried once",
+            registry=self.registry,
+        )
 
     def render(self) -> bytes:
         return generate_latest(self.registry)

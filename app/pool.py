@@ -10,6 +10,15 @@ got its answer: a task past its time budget (504) still occupies its worker, and
 keeps the bound honest. Tasks still waiting in the queue when their deadline passes are
 cancelled, or skipped by the worker when they come up.
 
+A worker that dies (killed, out of memory, a crash in native code) costs nobody a 500:
+planning is a pure function of the request, so the task it was running is submitted once
+more, within the request's time budget, and if that attempt is lost too the client gets 503
+``worker-lost`` with Retry-After. The production executor is pebble's ProcessPool, which
+replaces a dead worker alone: the other workers keep serving while the new one warms up
+(ProcessPoolExecutor breaks as a whole and fails every task in it). If the executor breaks
+anyway (BrokenProcessPool, e.g. pebble's when a worker dies with no task running), it is
+restarted whole and the in-flight tasks take their second attempt on the new one.
+
 All counters are touched on the event loop thread only; executor callbacks hop back onto it
 with ``call_soon_threadsafe``.
 """
@@ -22,11 +31,13 @@ import multiprocessing
 import os
 import time
 from collections.abc import Callable
-from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures import Executor, Future
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from app.problems import internal_error, time_budget_exceeded
+from pebble import ProcessExpired, ProcessPool
+
+from app.problems import time_budget_exceeded, worker_lost
 from app.worker import BLAS_THREAD_VARS, Kind, Options, Outcome, compute, init_worker, ping
 
 log = logging.getLogger("stepover.pool")
@@ -38,16 +49,51 @@ ExecutorFactory = Callable[[int, Callable[..., None], tuple[Any, ...]], Executor
 _CTX = multiprocessing.get_context("spawn")
 
 
+# What a lost task raises: its worker died (pebble), or the whole executor broke.
+LOST = (ProcessExpired, BrokenProcessPool)
+
+
+class ReplacingProcessPool(Executor):
+    """pebble's ProcessPool behind the ``concurrent.futures.Executor`` interface.
+
+    A worker that dies is replaced alone (running the initializer, i.e. the warm-up, again);
+    only the task it was running fails, with ``ProcessExpired``. Its futures are
+    ``concurrent.futures.Future``s; cancelling a *running* one terminates its worker, so
+    :meth:`PlannerPool.run` only cancels tasks still queued."""
+
+    def __init__(
+        self, workers: int, initializer: Callable[..., None], initargs: tuple[Any, ...]
+    ) -> None:
+        self._pool = ProcessPool(
+            max_workers=workers, initializer=initializer, initargs=initargs, context=_CTX
+        )
+
+    def start(self) -> None:
+        """Start every worker now (pebble starts them all with its first task)."""
+        self._pool.schedule(os.getpid)
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
+        return self._pool.schedule(fn, args=args, kwargs=kwargs)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        # stop() ends the workers at once, running tasks included: their clients have had
+        # their 504 already (see PlannerPool.shutdown).
+        self._pool.stop()
+        if wait:
+            self._pool.join()
+
+
 def process_executor(
     workers: int, initializer: Callable[..., None], initargs: tuple[Any, ...]
 ) -> Executor:
-    """The production executor: ``workers`` spawned processes with BLAS pinned to 1 thread."""
-    # Spawned children inherit os.environ at spawn time, and the pool spawns lazily, so the
-    # variables must stay set. The server process itself has loaded numpy already, so this
-    # does not change its own BLAS.
+    """The production executor: ``workers`` spawned processes with BLAS pinned to 1 thread,
+    each replaced alone when it dies."""
+    # Spawned children inherit os.environ at spawn time, and replacements are spawned later,
+    # so the variables must stay set. The server process itself has loaded numpy already,
+    # so this does not change its own BLAS.
     for var in BLAS_THREAD_VARS:
         os.environ[var] = "1"
-    return ProcessPoolExecutor(workers, mp_context=_CTX, initializer=initializer, initargs=initargs)
+    return ReplacingProcessPool(workers, initializer, initargs)
 
 
 class Reservation:
@@ -100,8 +146,10 @@ class PlannerPool:
         capacity: int,
         factory: ExecutorFactory = process_executor,
         warm_refine: bool = False,
+        retry_after_s: int = 1,
     ) -> None:
         self.workers = workers
+        self.retry_after_s = retry_after_s
         self.capacity = capacity
         self.warm_refine = warm_refine
         self._factory = factory
@@ -109,7 +157,9 @@ class PlannerPool:
         self._ready: Any = None
         self._in_flight = 0
         self._loop: asyncio.AbstractEventLoop | None = None
-        self.restarts = 0
+        self.restarts = 0  # whole-executor restarts
+        self.lost_tasks = 0  # task attempts whose worker died (or whose executor broke)
+        self.retried = 0  # of those, resubmitted
 
     # Life cycle --------------------------------------------------------------------------
     def start(self) -> None:
@@ -119,8 +169,12 @@ class PlannerPool:
         self._loop = asyncio.get_running_loop()
         self._ready = _CTX.Value("i", 0)
         self._executor = self._factory(self.workers, init_worker, (self._ready, self.warm_refine))
-        # The executor spawns processes on demand; one start-up task per worker starts all
-        # of them now, so warm-up happens before traffic instead of on the first requests.
+        # Executors spawn processes on demand: start all of them now, so warm-up happens
+        # before traffic instead of on the first requests. Elsewhere (tests' executors) one
+        # start-up task per worker does it; pebble cannot pass the shared counter to a task.
+        if isinstance(self._executor, ReplacingProcessPool):
+            self._executor.start()
+            return
         for _ in range(self.workers):
             self._executor.submit(ping, self._ready, self.workers)
 
@@ -128,11 +182,9 @@ class PlannerPool:
         executor, self._executor = self._executor, None
         if executor is None:
             return
-        executor.shutdown(wait=False, cancel_futures=True)
         # Tasks left running are ones whose clients already had a 504; do not let them hold
-        # up the exit. (_processes is private, hence the guarded lookup.)
-        for proc in list((getattr(executor, "_processes", None) or {}).values()):
-            proc.terminate()
+        # up the exit (the production executor's shutdown ends its workers).
+        executor.shutdown(wait=False, cancel_futures=True)
 
     def _restart(self, broken: Executor) -> None:
         if self._executor is not broken:
@@ -154,7 +206,25 @@ class PlannerPool:
 
     @property
     def ready_workers(self) -> int:
-        return 0 if self._ready is None else int(self._ready.value)
+        # A replacement worker counts itself when warm; the dead one was taken off when its
+        # task was lost (a worker that dies idle is not seen: hence the cap).
+        return 0 if self._ready is None else min(int(self._ready.value), self.workers)
+
+    @property
+    def serving(self) -> bool:
+        """True while at least one worker is warm: requests are admitted (the others may be
+        warming up, e.g. a replacement for a worker that died)."""
+        return self._executor is not None and self.ready_workers > 0
+
+    def _worker_lost(self, executor: Executor, exc: BaseException) -> None:
+        self.lost_tasks += 1
+        if isinstance(exc, BrokenProcessPool):
+            self._restart(executor)
+            return
+        log.error("a planner worker died (%s); pebble replaces it", exc)
+        if self._ready is not None and executor is self._executor:
+            with self._ready.get_lock():
+                self._ready.value = max(int(self._ready.value) - 1, 0)
 
     @property
     def in_flight(self) -> int:
@@ -188,30 +258,44 @@ class PlannerPool:
 
     # Running -----------------------------------------------------------------------------
     async def run(self, res: Reservation, kind: Kind, request: Any, opts: Options) -> Outcome:
-        """Run one task under a reservation, within ``opts.deadline``; never raises."""
+        """Run one task under a reservation, within ``opts.deadline``; never raises.
+
+        A task whose worker dies is submitted once more (the planner is a pure function of
+        the request); a second loss, or no time left for it, is a 503 ``worker-lost``."""
         timeout = time_budget_exceeded(opts.budget_s)
-        if not await res.acquire(opts.deadline - time.monotonic()):
-            return Outcome.of_problem(timeout)
-        if self._executor is None:
-            self.start()
-        executor = self._executor
-        assert executor is not None
-        try:
-            fut = executor.submit(compute, kind, request, opts)
-        except (BrokenProcessPool, RuntimeError):
-            res.unused()
-            self._restart(executor)
-            return Outcome.of_problem(internal_error())
-        res.submitted()
-        fut.add_done_callback(self._on_loop(res.task_done))
-        try:
-            return await asyncio.wait_for(
-                asyncio.wrap_future(fut), max(opts.deadline - time.monotonic(), 0.0)
-            )
-        except TimeoutError:
-            # wait_for has cancelled the future: that removes it if it was still queued; a
-            # running task cannot be stopped, and its slot comes back when it finishes.
-            return Outcome.of_problem(timeout)
-        except BrokenProcessPool:
-            self._restart(executor)
-            return Outcome.of_problem(internal_error())
+        for attempt in range(2):
+            if not await res.acquire(opts.deadline - time.monotonic()):
+                return Outcome.of_problem(timeout)
+            if self._executor is None:
+                self.start()
+            executor = self._executor
+            assert executor is not None
+            try:
+                fut = executor.submit(compute, kind, request, opts)
+            except (BrokenProcessPool, RuntimeError) as exc:
+                res.unused()
+                self._restart(executor)
+                if attempt == 0:
+                    log.warning("submission failed (%s); retrying on the restarted pool", exc)
+                    self.retried += 1
+                    continue
+                break
+            res.submitted()
+            fut.add_done_callback(self._on_loop(res.task_done))
+            wrapped = asyncio.wrap_future(fut)
+            try:
+                # shield: a timeout must not cancel a running task (pebble would kill its
+                # worker); it keeps its slot until it finishes, see the module docstring.
+                return await asyncio.wait_for(
+                    asyncio.shield(wrapped), max(opts.deadline - time.monotonic(), 0.0)
+                )
+            except TimeoutError:
+                if not fut.running():
+                    fut.cancel()  # still queued: removed, its slot comes back now
+                return Outcome.of_problem(timeout)
+            except LOST as exc:
+                self._worker_lost(executor, exc)
+                if attempt == 0:
+                    self.retried += 1
+                    log.warning("%s task lost with its worker; retrying once", kind)
+        return Outcome.of_problem(worker_lost(self.retry_after_s), self.retry_after_s)

@@ -64,6 +64,16 @@ def overloaded(retry_after_s: int) -> Problem:
     )
 
 
+def worker_lost(retry_after_s: int) -> Problem:
+    return Problem(
+        "worker-lost",
+        "Planner worker lost",
+        503,
+        "the planner worker running this request stopped (twice, or with no time left to "
+        f"retry); nothing was wrong with the request: retry in {retry_after_s} s",
+    )
+
+
 def not_ready() -> Problem:
     return Problem("not-ready", "Service warming up", 503, "the planner workers are not warm yet")
 

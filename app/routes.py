@@ -53,6 +53,8 @@ _TOKEN = re.compile(r"[^A-Za-z0-9_-]")
 
 def outcome_response(out: Outcome) -> Response:
     headers = {}
+    if out.retry_after_s is not None:
+        headers["Retry-After"] = str(out.retry_after_s)
     if out.timings_ms:
         # Server-Timing (shown by browser dev tools) carries the timings even when the body
         # leaves them out (?timings=false).
@@ -226,4 +228,5 @@ async def metrics(request: Request) -> Response:
     svc = service_of(request)
     svc.metrics.in_flight.set(svc.pool.in_flight)
     svc.metrics.ready_workers.set(svc.pool.ready_workers)
+    svc.metrics.lost_tasks.set(svc.pool.lost_tasks)
     return Response(svc.metrics.render(), media_type=METRICS_CONTENT_TYPE)

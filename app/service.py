@@ -31,6 +31,7 @@ class Service:
             settings.capacity,
             executor_factory or process_executor,
             warm_refine=settings.warm_refine,
+            retry_after_s=settings.retry_after_s,
         )
 
     def options(self, fmt: Format = "json", timings: bool = True) -> Options:
@@ -52,9 +53,11 @@ class Service:
         """Slots for a request, or a 503 at once: while warming up, or when saturated."""
         if not self.pool.started:
             self.pool.start()  # apps run without a lifespan (plain ASGI) start on first use
-        if not self.pool.ready:
+        if not self.pool.serving:
             # Queueing behind a warm-up (~3 s more with the refinement solver) would mostly
-            # end in 504s; a 503 with Retry-After sends the client elsewhere now.
+            # end in 504s; a 503 with Retry-After sends the client elsewhere now. Once one
+            # worker is warm requests are admitted: a replacement for a dead worker warms up
+            # while the others serve.
             s = self.settings
             raise HTTPProblem(not_ready(), {"Retry-After": str(s.retry_after_s)})
         res = self.pool.reserve(wanted)
@@ -106,4 +109,7 @@ class Service:
             "ready_workers": self.pool.ready_workers,
             "in_flight": self.pool.in_flight,
             "capacity": self.pool.capacity,
+            "lost_tasks": self.pool.lost_tasks,
+            "retried": self.pool.retried,
+            "restarts": self.pool.restarts,
         }

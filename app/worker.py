@@ -56,10 +56,12 @@ class Outcome:
     problem_slug: str | None = None
     refinement: str | None = None
     timings_ms: dict[str, float] = field(default_factory=dict)
+    retry_after_s: int | None = None  # sent as Retry-After (503s)
 
     @staticmethod
-    def of_problem(p: Problem) -> Outcome:
-        return Outcome(p.status, render.to_json(problem_document(p)), PROBLEM_MEDIA_TYPE, p.slug)
+    def of_problem(p: Problem, retry_after_s: int | None = None) -> Outcome:
+        body = render.to_json(problem_document(p))
+        return Outcome(p.status, body, PROBLEM_MEDIA_TYPE, p.slug, retry_after_s=retry_after_s)
 
 
 def pin_blas_threads() -> None:

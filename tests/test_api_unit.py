@@ -533,3 +533,70 @@ def test_error_texts_are_capped(client: TestClient) -> None:
     doc = assert_problem(r, 422, "validation-error")
     assert len(r.content) < 2_000
     assert doc["errors"][0]["msg"].endswith("…")
+
+
+# A worker that dies (issue 11) ---------------------------------------------------------------
+class _Dying(ThreadPoolExecutor):
+    """Threads whose first ``deaths`` planning tasks are lost as with a killed worker (which
+    pebble replaces, running the initializer again)."""
+
+    def __init__(self, deaths: int, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.init = (kwargs["initializer"], kwargs["initargs"])
+        self.deaths = deaths
+        self.tasks = 0
+
+    def submit(self, fn: Any, /, *args: Any, **kwargs: Any) -> Any:
+        from pebble import ProcessExpired
+
+        if fn.__name__ != "compute":
+            return super().submit(fn, *args, **kwargs)
+        self.tasks += 1
+        if self.tasks > self.deaths:
+            return super().submit(fn, *args, **kwargs)
+
+        def died() -> None:
+            time.sleep(0.05)
+            self.init[0](*self.init[1])  # the replacement warms up
+            raise ProcessExpired("Abnormal termination", code=-9, pid=12345)
+
+        return super().submit(died)
+
+
+def dying_app(deaths: int) -> tuple[Any, list[_Dying]]:
+    made: list[_Dying] = []
+
+    def factory(workers: int, initializer: Any, initargs: tuple[Any, ...]) -> Executor:
+        made.append(_Dying(deaths, workers, initializer=initializer, initargs=initargs))
+        return made[-1]
+
+    return create_app(defaults(workers=2), executor_factory=factory), made
+
+
+def test_a_task_lost_with_its_worker_is_retried_once() -> None:
+    app, made = dying_app(deaths=1)
+    with running(app) as c:
+        r = c.post("/v1/plan", json=PAPER)
+        assert r.status_code == 200, r.text
+        assert r.json()["step_over"]["step_length"] == 0.5
+        state = c.get("/readyz").json()
+        assert state["lost_tasks"] == 1 and state["retried"] == 1 and state["restarts"] == 0
+        assert made[0].tasks == 2  # the same executor: nothing restarted
+        assert "stepover_pool_lost_tasks 1.0" in c.get("/metrics").text
+
+
+def test_a_task_lost_twice_is_a_503_with_retry_after_never_500() -> None:
+    app, _ = dying_app(deaths=2)
+    with running(app) as c:
+        r = c.post("/v1/feasibility", json=PAPER)
+        assert_problem(r, 503, "worker-lost")
+        assert r.headers["retry-after"] == "1"
+        assert c.post("/v1/feasibility", json=PAPER).status_code == 200  # the next is served
+
+
+def test_batch_items_lost_with_a_worker_are_retried() -> None:
+    app, _ = dying_app(deaths=2)
+    with running(app) as c:
+        r = c.post("/v1/plans", json=[PAPER, PAPER, PAPER])
+        assert r.status_code == 200
+        assert ["feasible" in x for x in r.json()] == [True, True, True]
