@@ -14,10 +14,12 @@ from typing import Any
 
 from fastapi import FastAPI
 from fastapi.middleware.cors import CORSMiddleware
+from fastapi.middleware.gzip import GZipMiddleware
+from fastapi_offline import FastAPIOffline
 
 from app import errors
 from app.metrics import MetricsMiddleware
-from app.middleware import BodyLimitMiddleware
+from app.middleware import BodyLimitMiddleware, DocsPolicyMiddleware
 from app.openapi import DESCRIPTION, build_openapi
 from app.pool import ExecutorFactory
 from app.routes import ops, v1
@@ -29,15 +31,9 @@ log = logging.getLogger("stepover.app")
 VERSION = "1.0.0"
 
 
-class StepoverAPI(FastAPI):
-    """FastAPI with the OpenAPI document built by :func:`app.openapi.build_openapi`."""
-
-    settings: Settings
-
-    def openapi(self) -> dict[str, Any]:
-        if not self.openapi_schema:
-            self.openapi_schema = build_openapi(self, self.settings)
-        return self.openapi_schema
+# /docs and /redoc load Swagger UI's and ReDoc's scripts, styles and icon from the service
+# itself (fastapi-offline ships them), never from a CDN: labs run this without internet.
+DOCS_STATIC_URL = "/static-offline-docs"
 
 
 def create_app(
@@ -60,7 +56,10 @@ def create_app(
         finally:
             service.pool.shutdown()
 
-    app = StepoverAPI(
+    app = FastAPIOffline(
+        static_url=DOCS_STATIC_URL,
+        # A plan is ~1.5 MB of JSON: highlighting it froze "Try it out" for minutes.
+        swagger_ui_parameters={"syntaxHighlight": False},
         title="stepover",
         version=VERSION,
         description=DESCRIPTION,
@@ -70,7 +69,13 @@ def create_app(
             {"name": "operations", "description": "health, readiness, metrics"},
         ],
     )
-    app.settings = settings
+
+    def openapi() -> dict[str, Any]:
+        if not app.openapi_schema:
+            app.openapi_schema = build_openapi(app, settings)
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]  # FastAPI's documented way
     app.state.service = service
     errors.install(app)
     app.include_router(v1)
@@ -86,6 +91,11 @@ def create_app(
             expose_headers=["Retry-After", "Server-Timing"],
         )
     app.add_middleware(BodyLimitMiddleware, limit=settings.max_body_bytes)
+    app.add_middleware(DocsPolicyMiddleware, paths=("/docs", "/redoc"))
+    # gzip when the client accepts it: a plan document is ~1.5 MB of JSON, ~4x less gzipped.
+    # Inside the metrics (they time the compression too); level 6, zlib's default, is ~3x
+    # faster than 9 for a few per cent more bytes.
+    app.add_middleware(GZipMiddleware, minimum_size=1024, compresslevel=6)
     app.add_middleware(MetricsMiddleware, metrics=service.metrics)
     return app
 

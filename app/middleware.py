@@ -73,3 +73,38 @@ def _content_length(scope: Scope) -> int | None:
             except ValueError:
                 return None
     return None
+
+
+# The docs pages may load nothing from another host (labs run without internet, and a page
+# that waits for a CDN stays blank). fastapi-offline serves Swagger UI's and ReDoc's assets;
+# this policy makes the browser refuse anything else, e.g. the Redocly logo that ReDoc's
+# bundle links from its CDN. Inline scripts and styles: the pages' own start-up code.
+DOCS_CSP = (
+    "default-src 'self'; script-src 'self' 'unsafe-inline'; style-src 'self' 'unsafe-inline'; "
+    "img-src 'self' data:; font-src 'self' data:; worker-src 'self' blob:; "
+    "connect-src 'self'; frame-ancestors 'self'"
+)
+
+
+class DocsPolicyMiddleware:
+    """Adds DOCS_CSP to the responses of the given paths (the docs pages)."""
+
+    def __init__(self, app: ASGIApp, paths: tuple[str, ...]) -> None:
+        self.app = app
+        self.paths = paths
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http" or scope["path"] not in self.paths:
+            await self.app(scope, receive, send)
+            return
+
+        async def send_with_policy(message: Message) -> None:
+            if message["type"] == "http.response.start":
+                headers = [
+                    *message.get("headers", []),
+                    (b"content-security-policy", DOCS_CSP.encode()),
+                ]
+                message = {**message, "headers": headers}
+            await send(message)
+
+        await self.app(scope, receive, send_with_policy)

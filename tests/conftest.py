@@ -1,5 +1,8 @@
 """Shared fixtures.
 
+``browser``: a headless Chromium WebDriver (Selenium; see tests/browser.py), one per test
+module.
+
 ``paper_plan``: the plan of the paper's case (Verrelst et al. §III/Fig. 3: a 0.20 m high,
 0.05 m wide obstacle; 3 cm safety margins as in the 2006 planner; obstacle 1.0 m ahead),
 computed once per test session because a full plan takes seconds.
@@ -40,3 +43,11 @@ def paper_crossing(paper_plan):
     base_z = hip_height_profile(p.problem.robot, p.gait, p.t, p.feasibility.hip_height)
     m = replace(p.final, hip_z=base_z)
     return p, base_z, plan_crossings(p.problem, p.gait, m, base_z, None)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    from browser import chrome
+
+    with chrome() as driver:
+        yield driver

@@ -518,9 +518,19 @@ def test_openapi_examples_are_valid_requests(client: TestClient) -> None:
 
 
 def test_docs_pages_are_served(client: TestClient) -> None:
+    import re
+
     for path in ("/docs", "/redoc"):
         r = client.get(path)
         assert r.status_code == 200 and "text/html" in r.headers["content-type"]
+        assert "default-src 'self'" in r.headers["content-security-policy"]
+        # Every script, style and icon from the service itself (tests/test_docs_browser.py
+        # checks what a real browser loads).
+        refs = re.findall(r"""(?:src|href)=["']([^"']+)["']""", r.text)
+        refs += re.findall(r"""url: ?["']([^"']+)["']""", r.text)
+        assert refs and all(u.startswith("/") for u in refs), refs
+        for u in refs:
+            assert client.get(u).status_code == 200, u
     spec = client.get("/openapi.json").json()
     body = spec["paths"]["/v1/plan"]["post"]["requestBody"]["content"]["application/json"]
     assert body["examples"]["paper"]["value"] == PAPER
