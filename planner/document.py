@@ -58,8 +58,37 @@ class Joints(BaseModel):
     right_ankle: Series = _f("right ankle pitch = φ_shank − φ_foot per sample, rad")
 
 
+class JointVelocities(BaseModel):
+    """d/dt of ``joints`` by central differences (one-sided at the first and last sample)."""
+
+    model_config = _OPEN
+    left_hip: Series = _f("left hip pitch speed per sample, rad/s")
+    left_knee: Series = _f("left knee speed per sample, rad/s")
+    left_ankle: Series = _f("left ankle pitch speed per sample, rad/s")
+    right_hip: Series = _f("right hip pitch speed per sample, rad/s")
+    right_knee: Series = _f("right knee speed per sample, rad/s")
+    right_ankle: Series = _f("right ankle pitch speed per sample, rad/s")
+
+
+class JointAccelerations(BaseModel):
+    """d²/dt² of ``joints`` by second differences (q[k+1] − 2 q[k] + q[k−1]) / T², the ones
+    the multibody ZMP is computed with (second-order one-sided at the ends)."""
+
+    model_config = _OPEN
+    left_hip: Series = _f("left hip pitch acceleration per sample, rad/s²")
+    left_knee: Series = _f("left knee acceleration per sample, rad/s²")
+    left_ankle: Series = _f("left ankle pitch acceleration per sample, rad/s²")
+    right_hip: Series = _f("right hip pitch acceleration per sample, rad/s²")
+    right_knee: Series = _f("right knee acceleration per sample, rad/s²")
+    right_ankle: Series = _f("right ankle pitch acceleration per sample, rad/s²")
+
+
 class Trajectory(BaseModel):
-    """The whole motion sampled uniformly at ``sample_time``; every array has len(t) values."""
+    """The whole motion sampled uniformly at ``sample_time``; every array has len(t) values.
+
+    Positions and angles (hip, trunk, knees, ankles, feet, joints) carry 9 decimals (nm,
+    nrad): the multibody ZMP recomputed from them by second differences reproduces ``zmp``
+    to a few µm. Other values carry 6."""
 
     model_config = _OPEN
     t: Series = _f("sample times from the start of the motion, s")
@@ -72,6 +101,8 @@ class Trajectory(BaseModel):
     left: LegTrajectory = _f("left leg")
     right: LegTrajectory = _f("right leg")
     joints: Joints = _f("joint angles, rad")
+    joint_velocities: JointVelocities = _f("joint speeds, same keys as joints, rad/s")
+    joint_accelerations: JointAccelerations = _f("joint accelerations, same keys as joints, rad/s²")
 
 
 class StepOver(BaseModel):
@@ -217,6 +248,8 @@ __all__ = [
     "ErrorItem",
     "FeasibilityDocument",
     "Foothold",
+    "JointAccelerations",
+    "JointVelocities",
     "Joints",
     "LegTrajectory",
     "PlanDocument",

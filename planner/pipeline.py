@@ -30,7 +30,7 @@ from planner.feasibility import Feasibility, solve
 from planner.footholds import Gait, Kind, Side, Step, build_gait, other, sample_times, zmp_reference
 from planner.kinematics import KinematicsError, LegAngles, Pose, joints_from_angles, leg_fk
 from planner.motion import FootTrack, Motion, legs, normal_swing_tracks, standing_cog_offset
-from planner.multibody import MultibodyMotion, multibody, second_loop
+from planner.multibody import MultibodyMotion, multibody, second_derivative, second_loop
 from planner.polynomials import boundary, fit
 from planner.preview import PreviewGains, preview, preview_gains
 from planner.problem import Problem
@@ -254,8 +254,26 @@ def _run_once(problem: Problem, request: PlanRequest) -> Plan:
     return Plan(problem, request, f, gait, t, zref, r1.motion, r2.motion, pose, mb1, mb2, diag)
 
 
-def _r(a: np.ndarray, nd: int = 6) -> np.ndarray:
+# Digits of the published samples. Positions and angles to 1e-9 (m, rad): a consumer that
+# recomputes the ZMP from them by second differences over T = 5 ms amplifies rounding by
+# 4/T² (1e-6 gave up to ±3 mm of ZMP noise; 1e-9 gives a few µm). Everything else to 1e-6.
+POSITION_DECIMALS = 9
+DECIMALS = 6
+
+
+def _r(a: np.ndarray, nd: int = DECIMALS) -> np.ndarray:
     return np.round(np.asarray(a, dtype=float), nd)
+
+
+def _p(a: np.ndarray) -> np.ndarray:
+    return _r(a, POSITION_DECIMALS)
+
+
+def joint_rates(q: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity (central differences, one-sided at the ends, as diagnostics.max_joint_speed)
+    and acceleration (the second differences the multibody ZMP is computed with) of a
+    sampled joint angle."""
+    return np.gradient(q, T), second_derivative(q, T)
 
 
 def plan_document(p: Plan) -> dict[str, Any]:
@@ -268,24 +286,29 @@ def plan_document(p: Plan) -> dict[str, Any]:
         "zmp_first_loop": _r(p.mb_first.zmp),
         "zmp": _r(p.mb_final.zmp),
         "cog": {"x": _r(p.mb_final.cog_x), "z": _r(p.mb_final.cog_z)},
-        "hip": {"x": _r(m.hip_x), "z": _r(m.hip_z)},
-        "trunk_pitch": _r(m.trunk),
+        "hip": {"x": _p(m.hip_x), "z": _p(m.hip_z)},
+        "trunk_pitch": _p(m.trunk),
         "joints": {},
+        "joint_velocities": {},
+        "joint_accelerations": {},
     }
     for side in ("left", "right"):
         leg: LegAngles = getattr(pose, side)
         f: FootTrack = m.foot(side)  # type: ignore[arg-type]
         knee, ankle = leg_fk(robot, m.hip_x, m.hip_z, leg)
         traj[side] = {
-            "knee": {"x": _r(knee[0]), "z": _r(knee[1])},
-            "ankle": {"x": _r(ankle[0]), "z": _r(ankle[1])},
-            "foot_pitch": _r(f.pitch),
+            "knee": {"x": _p(knee[0]), "z": _p(knee[1])},
+            "ankle": {"x": _p(ankle[0]), "z": _p(ankle[1])},
+            "foot_pitch": _p(f.pitch),
             "support": f.support.copy(),
         }
         j = joints_from_angles(m.trunk, leg)
-        traj["joints"][f"{side}_hip"] = _r(j.hip)
-        traj["joints"][f"{side}_knee"] = _r(j.knee)
-        traj["joints"][f"{side}_ankle"] = _r(j.ankle)
+        for name in ("hip", "knee", "ankle"):
+            q = np.asarray(getattr(j, name), dtype=float)
+            vel, acc = joint_rates(q, p.problem.sample_time)
+            traj["joints"][f"{side}_{name}"] = _p(q)
+            traj["joint_velocities"][f"{side}_{name}"] = _r(vel)
+            traj["joint_accelerations"][f"{side}_{name}"] = _r(acc)
     fz = p.feasibility
     return {
         "feasible": True,

@@ -134,6 +134,23 @@ def test_paper_case_plan_follows_the_contract(paper_http: httpx.Response) -> Non
     assert b"null" not in r.content.split(b'"trajectory"')[1]  # no numpy NaN written as null
 
 
+def test_plan_is_gzipped_when_accepted(http: httpx.Client, paper_http: httpx.Response) -> None:
+    # httpx asks for gzip and decodes it; the wire size is what was downloaded
+    assert paper_http.headers["content-encoding"] == "gzip"
+    assert "accept-encoding" in paper_http.headers["vary"].lower()
+    wire, size = paper_http.num_bytes_downloaded, len(paper_http.content)
+    # a third of the JSON; measured 364 kB for 1.10 MB, where the plan without velocities,
+    # accelerations and 9-decimal positions was 636 kB uncompressed before gzip was offered
+    assert wire < 0.4 * size and wire < 500_000, (wire, size)
+    plain = http.post("/v1/plan", json=PAPER, headers={"Accept-Encoding": "identity"})
+    assert "content-encoding" not in plain.headers
+    assert plain.num_bytes_downloaded == len(plain.content)
+    assert abs(len(plain.content) - size) < 100  # the timings differ
+    a, b = orjson.loads(plain.content), paper_http.json()
+    a["diagnostics"].pop("timings_ms"), b["diagnostics"].pop("timings_ms")
+    assert a == b
+
+
 def test_plan_as_csv(http: httpx.Client, paper_http: httpx.Response) -> None:
     r = http.post("/v1/plan", params={"format": "csv", "timings": "false"}, json=PAPER)
     assert r.status_code == 200
