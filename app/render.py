@@ -40,7 +40,12 @@ CSV_COLUMNS: list[tuple[str, tuple[str, ...]]] = [
         for name, path in _SIDE_COLUMNS
     ],
     *[
-        (f"joints_{side}_{joint}_rad", ("joints", f"{side}_{joint}"))
+        (f"{key}_{side}_{joint}_{unit}", (key, f"{side}_{joint}"))
+        for key, unit in (
+            ("joints", "rad"),
+            ("joint_velocities", "rad_s"),
+            ("joint_accelerations", "rad_s2"),
+        )
         for side in ("left", "right")
         for joint in ("hip", "knee", "ankle")
     ],

@@ -158,7 +158,8 @@ def test_plan_as_csv(http: httpx.Client, paper_http: httpx.Response) -> None:
     lines = r.text.splitlines()
     assert lines[0] == ",".join(name for name, _ in CSV_COLUMNS)
     assert lines[0].startswith("t_s,zmp_ref_m,")
-    assert "left_knee_x_m" in lines[0] and lines[0].endswith("joints_right_ankle_rad")
+    assert "left_knee_x_m" in lines[0] and "joints_right_ankle_rad" in lines[0]
+    assert lines[0].endswith("joint_accelerations_right_ankle_rad_s2")
     doc = paper_http.json()
     assert len(lines) - 1 == len(doc["trajectory"]["t"])
     first = [float(v) for v in lines[1].split(",")]

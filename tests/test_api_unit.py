@@ -67,6 +67,7 @@ def fake_document(req: PlanRequest, n: int = 7) -> dict[str, Any]:
     joints = {
         f"{s}_{j}": np.full(n, 0.5) for s in ("left", "right") for j in ("hip", "knee", "ankle")
     }
+    rates = {f"{s}_{j}": np.zeros(n) for s in ("left", "right") for j in ("hip", "knee", "ankle")}
     h = req.obstacle.height
     if math.isclose(h, 0.123):  # the fake's way to produce a broken (non-finite) result
         joints["left_knee"][3] = np.nan
@@ -95,6 +96,8 @@ def fake_document(req: PlanRequest, n: int = 7) -> dict[str, Any]:
             "left": leg,
             "right": leg,
             "joints": joints,
+            "joint_velocities": rates,
+            "joint_accelerations": rates,
         },
         "diagnostics": {
             "min_clearance": 0.03,
