@@ -44,12 +44,12 @@ def test_hip_range_is_reported_by_default(paper_document) -> None:
     hip = np.asarray(paper_document["trajectory"]["joints"]["left_hip"])
     excess = paper_document["diagnostics"]["joint_limit_excess"]["hip"]
     assert excess == pytest.approx(hip.max() - HIP_RANGE[1], abs=2e-6)
-    assert math.degrees(excess) > 10.0  # the trailing leg's extension (README)
+    assert math.degrees(excess) > 10.0  # the trailing leg's extension (docs/method.md)
 
 
 def test_enforced_hip_range_refuses_the_paper_case() -> None:
     # Within HRP-2's hip range the trailing leg has no P1/P2 late enough for its foot to
-    # reach the landing (README): refused, with the reason, as any other refusal.
+    # reach the landing (docs/decisions.md): refused, with the reason, as any other refusal.
     with pytest.raises(Problem) as exc:
         planner.plan({**PAPER_REQUEST, "enforce_hip_range": True})
     p = exc.value

@@ -120,7 +120,7 @@ def test_build_gait_timing_by_hand() -> None:
 
 def test_build_gait_slow_steps() -> None:
     # the step-over steps: the original's 0.04 s double support, and 2.0 s single support
-    # (the original had 1.5 s; the README says why the trailing leg needs more)
+    # (the original had 1.5 s; docs/decisions.md says why the trailing leg needs more)
     times = StepTimes()
     g = build_gait([("right", 0.2, "approach"), ("left", 0.6, "first_over")], times, OFF)
     s = g.steps[1]

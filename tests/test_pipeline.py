@@ -595,7 +595,7 @@ def test_a_coarser_sample_time_leaves_no_foot_under_the_floor() -> None:
 
 
 def test_an_unreachable_ankle_is_refused_with_its_side_and_time() -> None:
-    # 0.02 x 0.30 m: the leading (right) foot's landing leaves the leg's reach (README)
+    # 0.02 x 0.30 m: the leading (right) foot's landing leaves the leg's reach (docs/decisions.md)
     with pytest.raises(Problem) as exc:
         planner.plan({"obstacle": {"height": 0.02, "width": 0.30, "distance": 1.0}})
     p = exc.value

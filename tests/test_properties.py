@@ -224,7 +224,7 @@ def _grid_cases() -> dict[str, dict]:
 
 
 GRID = _grid_cases()
-# Planned today (README, "Known limits"): a regression guard, not a ceiling. The other 19
+# Planned today (docs/decisions.md, "Known limits"): a regression guard, not a ceiling. The other 19
 # are refused with a reason, 9 by the straddle (too wide and high) and 10 by the chain.
 GRID_PLANNED = {
     *(f"h0.02-w{w:.2f}" for w in (0.02, 0.05, 0.10, 0.20)),

@@ -92,7 +92,7 @@ def check_properties(plan, refined) -> None:
         j0 = joints_from_angles(plan.pose.trunk, getattr(plan.pose, side))
         for name in ("hip", "knee", "ankle"):
             # Within the robot's range, or no farther out than the analytic plan goes (its
-            # hip exceeds HRP-2's extension: reported, not enforced, see the README).
+            # hip exceeds HRP-2's extension: reported, not enforced, see docs/method.md).
             v, v0 = np.asarray(getattr(j, name)), np.asarray(getattr(j0, name))
             lo, hi = min(getattr(jl, name)[0], v0.min()), max(getattr(jl, name)[1], v0.max())
             assert v.min() >= lo - 1e-6 and v.max() <= hi + 1e-6, (side, name)
