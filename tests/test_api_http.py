@@ -191,6 +191,24 @@ def test_feasibility(http: httpx.Client) -> None:
     assert doc["feasible"] is False and len(doc["reason"]) > 20
 
 
+def test_refined_request_with_shorter_single_supports_is_answered(http: httpx.Client) -> None:
+    # issue 11: HTTP 500 (IndexError in planner/refine/grid.py, an empty clearance span)
+    req = {
+        "obstacle": {"height": 0.20, "width": 0.02, "distance": 1.0},
+        "safety_margin": {"horizontal": 0.02, "vertical": 0.02},
+        "refine": {"enabled": True},
+        "gait": {"step_times": {"over_single": 1.5}},
+    }
+    r = http.post("/v1/feasibility", json=req)
+    assert r.status_code == 200, r.text[:300]
+    assert r.json()["feasible"] is True
+    r = http.post("/v1/plan", json=req)
+    assert r.status_code == 200, r.text[:300]
+    doc = r.json()
+    assert doc["request"]["gait"]["step_times"]["over_single"] == 1.5
+    assert doc["refinement"]["status"] in {"solved", "max_time", "infeasible", "failed"}
+
+
 def test_infeasible_plan_is_422_with_reason(http: httpx.Client) -> None:
     doc = assert_problem(http.post("/v1/plan", json=TALL), 422, "obstacle-infeasible")
     assert doc["reason"]
