@@ -168,13 +168,16 @@ def test_first_leg_left_mirrors_the_paper_case(paper_document) -> None:
 
 
 # random obstacles ------------------------------------------------------------------------
-@settings(
+FULL_PLANS = settings(
     max_examples=6,
     deadline=None,
     derandomize=True,
     phases=[Phase.explicit, Phase.generate],  # no shrinking: each example is a full plan
     suppress_health_check=[HealthCheck.too_slow],
 )
+
+
+@FULL_PLANS
 @given(
     h=st.floats(0.02, 0.30),
     w=st.floats(0.02, 0.30),
@@ -316,13 +319,7 @@ def test_issue_11_over_single_1_5_with_refinement_is_answered() -> None:
 _st = st.floats  # the request's bounds (planner.schemas)
 
 
-@settings(
-    max_examples=6,
-    deadline=None,
-    derandomize=True,
-    phases=[Phase.explicit, Phase.generate],  # no shrinking: each example is a full plan
-    suppress_health_check=[HealthCheck.too_slow],
-)
+@FULL_PLANS
 @given(
     h=_st(0.02, 0.25),
     w=_st(0.02, 0.2),
