@@ -58,3 +58,19 @@ def test_spans_scale_with_the_single_support() -> None:
 def test_every_valid_step_time_has_a_grid(over_single, over_double, sample_time) -> None:
     # the request's bounds (planner.schemas.StepTimesIn, PlanRequest.sample_time)
     check_grid(StepTimes(over_single=over_single, over_double=over_double), sample_time)
+
+
+def test_the_formulation_cache_is_bounded(monkeypatch) -> None:
+    # each formulation costs 50-500 MB and the step times are the client's: a bounded cache
+    from planner.refine import formulation
+
+    built = []
+    monkeypatch.setattr(formulation, "_CACHE", type(formulation._CACHE)())
+    monkeypatch.setattr(formulation, "build", lambda *a: built.append(a) or object())
+    robot = object()
+    windows = [window_from_times(StepTimes(over_single=s)) for s in (1.0, 1.5, 2.0)]
+    for w in [*windows, windows[2], windows[0]]:
+        formulation.formulation_for(robot, w, GRID, 0.005)  # type: ignore[arg-type]
+    assert len(formulation._CACHE) == formulation._CACHE_SIZE == 2
+    # 1.0, 1.5, 2.0 built; 2.0 cached; 1.0 evicted (least recently used) and built again
+    assert len(built) == 4

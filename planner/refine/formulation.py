@@ -40,6 +40,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -435,7 +436,12 @@ def _sparse(a: np.ndarray) -> csc_matrix:
     return csc_matrix(np.where(np.abs(a) < 1e-14, 0.0, a))
 
 
-_CACHE: dict[Any, Formulation] = {}
+# Formulations by structure, least recently used first. Bounded: each costs 50-500 MB (the
+# longest valid window at 2 ms samples: 0.34 GB and a 16 s build), and step times and
+# sample times are the client's to choose, so an unbounded cache let requests grow a
+# worker without limit.
+_CACHE: OrderedDict[Any, Formulation] = OrderedDict()
+_CACHE_SIZE = 2
 _CACHE_LOCK = threading.Lock()
 
 
@@ -447,7 +453,10 @@ def formulation_for(
     with _CACHE_LOCK:
         f = _CACHE.get(key)
         if f is not None:
+            _CACHE.move_to_end(key)
             return f, False
         f = build(robot, window, opts, sample_time)
         _CACHE[key] = f
+        while len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
         return f, True
