@@ -134,6 +134,23 @@ def test_paper_case_plan_follows_the_contract(paper_http: httpx.Response) -> Non
     assert b"null" not in r.content.split(b'"trajectory"')[1]  # no numpy NaN written as null
 
 
+def test_plan_is_gzipped_when_accepted(http: httpx.Client, paper_http: httpx.Response) -> None:
+    # httpx asks for gzip and decodes it; the wire size is what was downloaded
+    assert paper_http.headers["content-encoding"] == "gzip"
+    assert "accept-encoding" in paper_http.headers["vary"].lower()
+    wire, size = paper_http.num_bytes_downloaded, len(paper_http.content)
+    # a third of the JSON; measured 364 kB for 1.10 MB, where the plan without velocities,
+    # accelerations and 9-decimal positions was 636 kB uncompressed before gzip was offered
+    assert wire < 0.4 * size and wire < 500_000, (wire, size)
+    plain = http.post("/v1/plan", json=PAPER, headers={"Accept-Encoding": "identity"})
+    assert "content-encoding" not in plain.headers
+    assert plain.num_bytes_downloaded == len(plain.content)
+    assert abs(len(plain.content) - size) < 100  # the timings differ
+    a, b = orjson.loads(plain.content), paper_http.json()
+    a["diagnostics"].pop("timings_ms"), b["diagnostics"].pop("timings_ms")
+    assert a == b
+
+
 def test_plan_as_csv(http: httpx.Client, paper_http: httpx.Response) -> None:
     r = http.post("/v1/plan", params={"format": "csv", "timings": "false"}, json=PAPER)
     assert r.status_code == 200
@@ -141,7 +158,8 @@ def test_plan_as_csv(http: httpx.Client, paper_http: httpx.Response) -> None:
     lines = r.text.splitlines()
     assert lines[0] == ",".join(name for name, _ in CSV_COLUMNS)
     assert lines[0].startswith("t_s,zmp_ref_m,")
-    assert "left_knee_x_m" in lines[0] and lines[0].endswith("joints_right_ankle_rad")
+    assert "left_knee_x_m" in lines[0] and "joints_right_ankle_rad" in lines[0]
+    assert lines[0].endswith("joint_accelerations_right_ankle_rad_s2")
     doc = paper_http.json()
     assert len(lines) - 1 == len(doc["trajectory"]["t"])
     first = [float(v) for v in lines[1].split(",")]
@@ -171,6 +189,24 @@ def test_feasibility(http: httpx.Client) -> None:
     assert r.status_code == 200
     doc = r.json()
     assert doc["feasible"] is False and len(doc["reason"]) > 20
+
+
+def test_refined_request_with_shorter_single_supports_is_answered(http: httpx.Client) -> None:
+    # issue 11: HTTP 500 (IndexError in planner/refine/grid.py, an empty clearance span)
+    req = {
+        "obstacle": {"height": 0.20, "width": 0.02, "distance": 1.0},
+        "safety_margin": {"horizontal": 0.02, "vertical": 0.02},
+        "refine": {"enabled": True},
+        "gait": {"step_times": {"over_single": 1.5}},
+    }
+    r = http.post("/v1/feasibility", json=req)
+    assert r.status_code == 200, r.text[:300]
+    assert r.json()["feasible"] is True
+    r = http.post("/v1/plan", json=req)
+    assert r.status_code == 200, r.text[:300]
+    doc = r.json()
+    assert doc["request"]["gait"]["step_times"]["over_single"] == 1.5
+    assert doc["refinement"]["status"] in {"solved", "max_time", "infeasible", "failed"}
 
 
 def test_infeasible_plan_is_422_with_reason(http: httpx.Client) -> None:

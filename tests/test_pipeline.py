@@ -137,7 +137,7 @@ def support_region(doc):
 
 
 # checks shared with test_properties.py ------------------------------------------------
-def check_contract_fields(doc, request):
+def check_contract_fields(doc, request, refined: bool = False):
     for k in ("feasible", "robot", "request", "step_over", "footholds", "trajectory"):
         assert k in doc, k
     assert {"diagnostics", "refinement"} <= doc.keys()
@@ -205,7 +205,8 @@ def check_contract_fields(doc, request):
     assert isinstance(d["adapter_corrections"], int)
     assert set(d["timings_ms"]) >= {"feasibility", "preview", "total"}
     assert all(v >= 0 for v in d["timings_ms"].values())
-    assert doc["refinement"]["status"] == "not_requested"
+    if not refined:
+        assert doc["refinement"]["status"] == "not_requested"
     # the document is JSON (numpy arrays encoded), without NaN or infinity
     back = json.loads(planner.dumps(doc))
     assert back["trajectory"]["t"][:3] == pytest.approx(list(tr["t"][:3]))
@@ -594,7 +595,7 @@ def test_a_coarser_sample_time_leaves_no_foot_under_the_floor() -> None:
 
 
 def test_an_unreachable_ankle_is_refused_with_its_side_and_time() -> None:
-    # 0.02 x 0.30 m: the leading (right) foot's landing leaves the leg's reach (README)
+    # 0.02 x 0.30 m: the leading (right) foot's landing leaves the leg's reach (docs/decisions.md)
     with pytest.raises(Problem) as exc:
         planner.plan({"obstacle": {"height": 0.02, "width": 0.30, "distance": 1.0}})
     p = exc.value
