@@ -3,7 +3,7 @@
     stepover serve [--host H] [--port P] [--workers N]
     stepover plan REQUEST.json|- [--format json|csv] [--no-timings]
     stepover feasibility REQUEST.json|-
-    stepover plot REQUEST.json|- -o plan.png|plan.svg
+    stepover plot REQUEST.json|- -o plan.png|plan.svg|plan.gif
 
 ``plan`` and ``feasibility`` take the same request as the API and print the same document;
 for bad input they exit with status 2 and print the API's problem document on stderr. The
@@ -116,17 +116,21 @@ def parser() -> argparse.ArgumentParser:
     feas.add_argument("request", help="request JSON file, or - for stdin")
     feas.set_defaults(run=lambda a: _compute(a, "feasibility"))
 
-    plot = sub.add_parser("plot", help="draw a plan: legs over the obstacle, ZMP and CoG")
+    plot = sub.add_parser(
+        "plot", help="draw a plan: legs over the obstacle, ZMP and CoG; or animate it (.gif)"
+    )
     plot.add_argument("request", help="request JSON file, or - for stdin")
-    plot.add_argument("-o", "--output", required=True, help="picture file (.png or .svg)")
+    plot.add_argument(
+        "-o", "--output", required=True, help="picture file (.png, .svg, or .gif: animated)"
+    )
     plot.set_defaults(run=_plot)
     return p
 
 
 def _plot(args: argparse.Namespace) -> int:
     import planner
+    from app.render import to_picture
     from planner.errors import Problem
-    from planner.figures import render
 
     try:
         body = _read(args.request, sys.stdin.buffer)
@@ -137,9 +141,10 @@ def _plot(args: argparse.Namespace) -> int:
     except Problem as p:
         sys.stderr.buffer.write(planner.dumps(p.document()) + b"\n")
         return EXIT_BAD_INPUT
-    fmt = "svg" if args.output.lower().endswith(".svg") else "png"
+    ext = args.output.lower().rsplit(".", 1)[-1]
+    fmt = ext if ext in ("svg", "gif") else "png"
     with open(args.output, "wb") as f:
-        f.write(render(doc, fmt))
+        f.write(to_picture(doc, fmt))
     return EXIT_OK
 
 

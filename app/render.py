@@ -1,4 +1,5 @@
-"""Turning planner documents into response bytes: finiteness check, JSON, CSV, timings.
+"""Turning planner documents into response bytes: finiteness check, JSON, CSV, pictures,
+timings.
 
 No web framework here: the pool workers and the CLI use these functions too, so the API and
 the command line give byte-identical answers.
@@ -120,3 +121,15 @@ def csv_lines(doc: Mapping[str, Any]) -> Iterator[str]:
 
 def to_csv(doc: Mapping[str, Any]) -> bytes:
     return ("\n".join(csv_lines(doc)) + "\n").encode()
+
+
+def to_picture(doc: dict[str, Any], fmt: str) -> bytes:
+    """``png``/``svg``: the ``stepover plot`` figure; ``gif``: the animated crossing."""
+    # Imported here: matplotlib costs a second to load, and JSON/CSV answers never need it.
+    if fmt == "gif":
+        from planner.animation import render_gif
+
+        return render_gif(doc)
+    from planner.figures import render
+
+    return render(doc, fmt)

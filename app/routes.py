@@ -63,11 +63,13 @@ def outcome_response(out: Outcome) -> Response:
 
 
 FormatQ = Annotated[
-    Literal["json", "csv"],
+    Literal["json", "csv", "png", "svg", "gif"],
     Query(
         alias="format",
         description="json: the plan document; csv: the trajectory only, one row per sample, "
-        "a header row naming each column with its unit",
+        "a header row naming each column with its unit; png, svg: the `stepover plot` figure "
+        "(legs over the obstacle, ZMP and CoG against time); gif: the crossing animated in "
+        "real time (10 frames per second, looping)",
     ),
 ]
 TimingsQ = Annotated[
@@ -109,7 +111,15 @@ v1 = APIRouter(prefix="/v1", dependencies=[Depends(require_api_key)], tags=["pla
     "cannot be stepped over is a 422 problem whose `reason` says why.",
     response_model=PlanDocument,
     responses={
-        200: {"content": {"text/csv": {"schema": {"type": "string"}}}},
+        200: {
+            "content": {
+                "text/csv": {"schema": {"type": "string"}},
+                **{
+                    media: {"schema": {"type": "string", "format": "binary"}}
+                    for media in ("image/png", "image/svg+xml", "image/gif")
+                },
+            }
+        },
         **_errors(401, 413, 422, 500, 503, 504),
     },
     openapi_extra={PLAN_BODY: "single"},

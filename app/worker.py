@@ -32,7 +32,10 @@ log = logging.getLogger("stepover.worker")
 BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 Kind = Literal["plan", "feasibility"]
-Format = Literal["json", "csv"]
+Format = Literal["json", "csv", "png", "svg", "gif"]
+
+# The pictures of a plan: media type of each format (rendered by planner.figures/animation).
+PICTURE_MEDIA = {"png": "image/png", "svg": "image/svg+xml", "gif": "image/gif"}
 
 
 @dataclass(frozen=True)
@@ -142,6 +145,8 @@ def _compute(kind: Kind, request: Any, opts: Options) -> Outcome:
         doc = render.without_timings(doc)
     if opts.fmt == "csv" and kind == "plan":
         body, media = render.to_csv(doc), "text/csv; charset=utf-8"
+    elif opts.fmt in PICTURE_MEDIA and kind == "plan":
+        body, media = render.to_picture(doc, opts.fmt), PICTURE_MEDIA[opts.fmt]
     else:
         body, media = render.to_json(doc), "application/json"
     return Outcome(200, body, media, None, refinement, timings)

@@ -15,8 +15,9 @@ from typing import Any
 import numpy as np
 
 
-def _link_lines(doc: dict[str, Any], side: str, k: int) -> list[np.ndarray]:
-    """World outlines of one leg at sample k, from the document's joint positions."""
+def leg_outlines(doc: dict[str, Any], side: str, k: int) -> list[np.ndarray]:
+    """World outlines of one leg at sample k (thigh, shank, foot), from the document's joint
+    positions; also used by :mod:`planner.animation`."""
     tr = doc["trajectory"]
     ol = doc["robot"]["outlines"]
     hip = np.array([tr["hip"]["x"][k], tr["hip"]["z"][k]])
@@ -29,6 +30,36 @@ def _link_lines(doc: dict[str, Any], side: str, k: int) -> list[np.ndarray]:
         lines.append(_place(origin, phi, poly))
     lines.append(_place(ankle, float(tr[side]["foot_pitch"][k]), ol["foot"]))
     return lines
+
+
+def crossing_window(doc: dict[str, Any]) -> tuple[float, float]:
+    """From the first leg's lift-off to the second leg's touch-down over the obstacle, s
+    (the whole plan when the footholds name no crossing)."""
+    t = doc["trajectory"]["t"]
+    over = [f for f in doc["footholds"] if f.get("kind") in ("first_over", "second_over")]
+    t0 = over[0]["lift_off"] if over else t[0]
+    t1 = over[-1]["touch_down"] if over else t[-1]
+    return float(t0), float(t1)
+
+
+def draw_obstacle(ax: Any, doc: dict[str, Any]) -> None:
+    """The obstacle and its safety boundary (the obstacle grown by the margins) on ``ax``."""
+    from matplotlib.patches import Rectangle
+
+    req = doc["request"]
+    ob, mg = req["obstacle"], req["safety_margin"]
+    x0, w, h = ob["distance"], ob["width"], ob["height"]
+    ax.add_patch(
+        Rectangle(
+            (x0 - mg["horizontal"], 0),
+            w + 2 * mg["horizontal"],
+            h + mg["vertical"],
+            color="orange",
+            alpha=0.25,
+            label="safety boundary",
+        )
+    )
+    ax.add_patch(Rectangle((x0, 0), w, h, color="firebrick", alpha=0.6, label="obstacle"))
 
 
 def _place(origin: np.ndarray, phi: float, poly: list[list[float]]) -> np.ndarray:
@@ -45,30 +76,16 @@ def render(doc: dict[str, Any], fmt: str = "png", every: float = 0.5) -> bytes:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.patches import Rectangle
 
     if fmt not in ("png", "svg"):
         raise ValueError("format must be png or svg")
     tr = doc["trajectory"]
     t = np.asarray(tr["t"])
-    req = doc["request"]
-    ob, mg = req["obstacle"], req["safety_margin"]
-    over = [f for f in doc["footholds"] if f.get("kind") in ("first_over", "second_over")]
-    t0 = over[0]["lift_off"] if over else t[0]
-    t1 = over[-1]["touch_down"] if over else t[-1]
+    ob = doc["request"]["obstacle"]
+    t0, t1 = crossing_window(doc)
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(10, 8), gridspec_kw={"height_ratios": [1.2, 1]})
     x0, w, h = ob["distance"], ob["width"], ob["height"]
-    ax1.add_patch(
-        Rectangle(
-            (x0 - mg["horizontal"], 0),
-            w + 2 * mg["horizontal"],
-            h + mg["vertical"],
-            color="orange",
-            alpha=0.25,
-            label="safety boundary",
-        )
-    )
-    ax1.add_patch(Rectangle((x0, 0), w, h, color="firebrick", alpha=0.6, label="obstacle"))
+    draw_obstacle(ax1, doc)
     times = np.arange(t0, t1 + 1e-9, every)
     cmap = plt.get_cmap("viridis")
     dt = float(t[1] - t[0])
@@ -76,7 +93,7 @@ def render(doc: dict[str, Any], fmt: str = "png", every: float = 0.5) -> bytes:
         k = round((tk - t[0]) / dt)
         col = cmap(i / max(len(times) - 1, 1))
         for side, style in (("left", "-"), ("right", "--")):
-            for line in _link_lines(doc, side, k):
+            for line in leg_outlines(doc, side, k):
                 ax1.plot(line[:, 0], line[:, 1], style, color=col, lw=1.0)
     ax1.plot(tr["hip"]["x"], tr["hip"]["z"], color="grey", lw=0.8, label="hip")
     for side, mk in (("left", "b"), ("right", "g")):

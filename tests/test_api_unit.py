@@ -9,10 +9,12 @@ real planner).
 from __future__ import annotations
 
 import asyncio
+import io
 import json
 import math
 import time
 import warnings
+import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from concurrent.futures import Executor, ThreadPoolExecutor
 from contextlib import contextmanager
@@ -23,6 +25,7 @@ import httpx
 import numpy as np
 import orjson
 import pytest
+from PIL import Image
 
 with warnings.catch_warnings():
     # Starlette nudges towards httpx2 at import; httpx is what this project uses.
@@ -209,6 +212,38 @@ def test_csv_has_a_unit_header_and_one_row_per_sample(client: TestClient) -> Non
     assert col["left_support"] == (1, 1, 1, 1, 1, 0, 0)
     json_doc = client.post("/v1/plan", json=PAPER).json()
     assert list(col["left_knee_x_m"]) == json_doc["trajectory"]["left"]["knee"]["x"]
+
+
+def test_pictures_of_a_plan(
+    client: TestClient, monkeypatch: pytest.MonkeyPatch, paper_document: dict[str, Any]
+) -> None:
+    """?format=png|svg: the `stepover plot` figure; ?format=gif: the animated crossing. The
+    real paper plan stands in for the fake one here: the pictures need a whole document."""
+    monkeypatch.setattr(planner.api, "plan", lambda request: _Result(paper_document))
+    png = client.post("/v1/plan", params={"format": "png"}, json=PAPER)
+    assert png.status_code == 200
+    assert png.headers["content-type"] == "image/png"
+    assert png.content[:8] == b"\x89PNG\r\n\x1a\n"
+    width, height = (int.from_bytes(png.content[i : i + 4], "big") for i in (16, 20))
+    assert (width, height) == (900, 720)
+    assert 20_000 < len(png.content) < 2_000_000
+    svg = client.post("/v1/plan", params={"format": "svg"}, json=PAPER)
+    assert svg.headers["content-type"] == "image/svg+xml"
+    assert ET.fromstring(svg.content).tag == "{http://www.w3.org/2000/svg}svg"
+    gif = client.post("/v1/plan", params={"format": "gif"}, json=PAPER)
+    assert gif.headers["content-type"] == "image/gif"
+    with Image.open(io.BytesIO(gif.content)) as im:
+        assert im.format == "GIF" and im.n_frames > 20
+    for fmt in ("bmp", "PNG", ""):
+        doc = assert_problem(client.post("/v1/plan", params={"format": fmt}, json=PAPER), 422)
+        assert doc["errors"][0]["loc"][-1] == "format"
+
+
+def test_a_refused_plan_has_no_picture(client: TestClient) -> None:
+    doc = assert_problem(
+        client.post("/v1/plan", params={"format": "png"}, json=TALL), 422, "obstacle-infeasible"
+    )
+    assert doc["detail"]
 
 
 def test_same_request_same_bytes_except_timings(client: TestClient) -> None:

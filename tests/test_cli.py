@@ -176,8 +176,8 @@ def test_dockerfile_cmd_starts_the_service() -> None:
 
 
 def test_plot_draws_a_plan_and_refuses_bad_input(tmp_path) -> None:
-    """`stepover plot` writes a PNG (or SVG by extension); an infeasible obstacle gives exit
-    status 2 and the problem document on stderr, and writes nothing."""
+    """`stepover plot` writes a PNG (or SVG, or an animated GIF, by extension); an infeasible
+    obstacle gives exit status 2 and the problem document on stderr, and writes nothing."""
     import subprocess
     import sys
 
@@ -188,6 +188,11 @@ def test_plot_draws_a_plan_and_refuses_bad_input(tmp_path) -> None:
     r = subprocess.run(cmd, capture_output=True, timeout=300, check=False)
     assert r.returncode == 0, r.stderr
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    gif = tmp_path / "plan.gif"
+    cmd = [sys.executable, "-m", "app.cli", "plot", str(req), "-o", str(gif)]
+    r = subprocess.run(cmd, capture_output=True, timeout=300, check=False)
+    assert r.returncode == 0, r.stderr
+    assert gif.read_bytes()[:6] == b"GIF89a"
     bad = tmp_path / "bad.json"
     bad.write_text('{"obstacle": {"height": 0.6, "width": 0.05, "distance": 1.0}}')
     out2 = tmp_path / "no.svg"
