@@ -23,6 +23,7 @@ from app.pool import ExecutorFactory
 from app.routes import ops, v1
 from app.service import Service
 from app.settings import Settings
+from app.viewer import pages
 
 log = logging.getLogger("stepover.app")
 
@@ -75,6 +76,7 @@ def create_app(
     errors.install(app)
     app.include_router(v1)
     app.include_router(ops)
+    app.include_router(pages)
     # add_middleware prepends: the last added is the outermost. Metrics outermost, so they
     # see every answer, the body limit's 413s and CORS preflights included.
     if settings.cors_origins:

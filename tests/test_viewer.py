@@ -1,0 +1,383 @@
+"""GET /viewer: the page itself (in-process), then what a person sees in a real browser.
+
+The browser tests run Debian's headless Chromium through Selenium against the real service
+(``stepover serve`` on a free 127.0.0.1 port, one planner process, an API key), so they cover
+the form, the key, the plan request, the animation, the slider, and the refusal and
+validation messages as they are drawn. ``.ci/run`` installs Chromium, chromedriver and
+Selenium and sets STEPOVER_REQUIRE_BROWSER=1, which turns a missing browser into a failure;
+elsewhere the browser tests are skipped with the reason.
+"""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import json
+import math
+import os
+import re
+import shutil
+import tempfile
+import time
+import warnings
+from collections.abc import Iterator
+from html.parser import HTMLParser
+from typing import Any
+from urllib.parse import urlsplit
+
+import httpx
+import pytest
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")
+    from fastapi.testclient import TestClient
+
+from app.localserver import LocalServer
+from app.main import create_app
+from app.settings import defaults
+
+KEY = "viewer-test-key"
+PAPER = {"obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0}}
+TALL = {"obstacle": {"height": 0.60, "width": 0.30, "distance": 1.0}}
+CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
+# Headless as root on a closed network: without the background-networking flags Chromium's
+# own connections (updates, sync, field trials) are refused and slow everything down.
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+
+
+# The page, in-process -----------------------------------------------------------------
+class _Links(HTMLParser):
+    """Every URL the markup would make a browser load, and the inline blocks."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.urls: list[tuple[str, str, str]] = []
+        self.tags: list[str] = []
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        self.tags.append(tag)
+        for name, value in attrs:
+            if name in ("src", "href", "action", "srcset", "poster", "data") and value:
+                self.urls.append((tag, name, value))
+
+
+def _viewer(**settings: Any) -> httpx.Response:
+    with TestClient(create_app(defaults(**settings))) as c:
+        return c.get("/viewer")
+
+
+def _config(html: str) -> dict[str, Any]:
+    m = re.search(r'<script id="stepover-config" type="application/json">(.*?)</script>', html)
+    assert m is not None
+    return dict(json.loads(m.group(1)))
+
+
+def test_viewer_page_is_one_self_contained_file() -> None:
+    r = _viewer()
+    assert r.status_code == 200
+    assert r.headers["content-type"] == "text/html; charset=utf-8"
+    html = r.text
+    assert 20_000 < len(r.content) < 150_000
+    links = _Links()
+    links.feed(html)
+    for tag, attr, url in links.urls:
+        # Only this host: relative paths (v1/plan, docs) or inline data.
+        parts = urlsplit(url)
+        assert not parts.scheme or parts.scheme == "data", (tag, attr, url)
+        assert not parts.netloc, (tag, attr, url)
+    assert {u for _, _, u in links.urls} == {"data:,", "docs"}
+    assert "http://" not in html and "https://" not in html
+    assert "@import" not in html and "url(" not in html
+    assert "fetch(" in html and '"v1/plan"' in html
+    assert links.tags.count("script") == 2  # the config (data) and the one inline script
+    assert _config(html) == {"robots": ["hrp2"], "api_key_required": False}
+
+
+def test_viewer_csp_admits_only_its_own_script_and_this_host() -> None:
+    r = _viewer()
+    directives = r.headers["content-security-policy"].split("; ")
+    csp = dict(d.partition(" ")[::2] for d in directives)
+    assert csp["default-src"] == "'none'"
+    assert csp["connect-src"] == "'self'"
+    scripts = re.findall(r"<script>(.*?)</script>", r.text, re.S)
+    assert len(scripts) == 1
+    digest = base64.b64encode(hashlib.sha256(scripts[0].encode()).digest()).decode()
+    assert csp["script-src"] == f"'sha256-{digest}'"
+    assert "unsafe" not in r.headers["content-security-policy"]
+    assert r.headers["x-content-type-options"] == "nosniff"
+
+
+def test_viewer_asks_for_the_key_only_when_the_service_has_one() -> None:
+    r = _viewer(api_key="secret-123")
+    assert r.status_code == 200  # the page is open, like /docs; its API calls need the key
+    assert _config(r.text)["api_key_required"] is True
+    assert "secret-123" not in r.text
+
+
+def test_viewer_is_not_an_api_operation() -> None:
+    spec = create_app(defaults()).openapi()
+    assert "/viewer" not in spec["paths"]
+
+
+# The browser ----------------------------------------------------------------------------
+def _browser_missing() -> str | None:
+    for path in (CHROMIUM, CHROMEDRIVER):
+        if not os.path.exists(path):
+            return f"{path} is missing (apt-get install chromium chromium-driver)"
+    try:
+        import selenium  # noqa: F401
+    except ImportError:
+        return "selenium is not installed (pip install selenium)"
+    return None
+
+
+@pytest.fixture(scope="module")
+def browser_server() -> Iterator[LocalServer]:
+    missing = _browser_missing()
+    if missing is not None:
+        if os.environ.get("STEPOVER_REQUIRE_BROWSER") == "1":
+            pytest.fail(f"browser tests required but {missing}")
+        pytest.skip(missing)
+    env = {"STEPOVER_WORKERS": "1", "STEPOVER_WARM_REFINE": "false", "STEPOVER_API_KEY": KEY}
+    with LocalServer(env) as s:
+        yield s
+
+
+def start_chromium(profile: str, width: int = 1400, height: int = 1800) -> Any:
+    """Headless Debian Chromium through Debian's chromedriver (never Selenium Manager, which
+    would try to download a browser), logging every network request it makes."""
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    for flag in [*CHROMIUM_FLAGS, f"--user-data-dir={profile}", f"--window-size={width},{height}"]:
+        opts.add_argument(flag)
+    opts.set_capability("goog:loggingPrefs", {"performance": "ALL", "browser": "ALL"})
+    return webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
+
+
+@pytest.fixture(scope="module")
+def driver(browser_server: LocalServer) -> Iterator[Any]:
+    profile = tempfile.mkdtemp(prefix="stepover-chromium-")
+    d = start_chromium(profile)
+    try:
+        yield d
+    finally:
+        d.quit()
+        shutil.rmtree(profile, ignore_errors=True)
+
+
+@pytest.fixture
+def page(driver: Any, browser_server: LocalServer) -> Any:
+    """The viewer freshly loaded, with the network log emptied."""
+    driver.get(browser_server.url + "/viewer")
+    driver.get_log("performance")
+    return driver
+
+
+def _by_id(d: Any, name: str) -> Any:
+    from selenium.webdriver.common.by import By
+
+    return d.find_element(By.ID, name)
+
+
+def _fill(d: Any, values: dict[str, str]) -> None:
+    from selenium.webdriver.common.by import By
+
+    for loc, value in values.items():
+        box = d.find_element(By.CSS_SELECTOR, f'[data-loc="{loc}"]')
+        box.clear()
+        box.send_keys(value)
+
+
+def _submit(d: Any, key: str = KEY, timeout: float = 60.0) -> str:
+    """Type the key, press the button, wait for the answer; the page state after it."""
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    field = _by_id(d, "f-api-key")
+    field.clear()
+    field.send_keys(key)
+    _by_id(d, "submit").click()
+    body = _by_id(d, "f-api-key").parent.find_element("tag name", "body")
+    WebDriverWait(d, timeout).until(
+        lambda _: body.get_attribute("data-state") not in ("idle", "loading")
+    )
+    return str(body.get_attribute("data-state"))
+
+
+def _requested_urls(d: Any) -> list[str]:
+    urls = []
+    for entry in d.get_log("performance"):
+        msg = json.loads(entry["message"])["message"]
+        if msg["method"] == "Network.requestWillBeSent":
+            urls.append(msg["params"]["request"]["url"])
+    return urls
+
+
+# Centroid and count of the scene's pixels drawn in each leg's colour (the strokes of the
+# thigh, shank and foot): what a person sees of the legs, measured on the canvas itself.
+_LEG_PIXELS = """
+const c = document.getElementById('scene'), g = c.getContext('2d');
+const px = g.getImageData(0, 0, c.width, c.height).data, out = {};
+for (const [side, rgb] of [['left', [31, 119, 180]], ['right', [217, 96, 12]]]) {
+  let n = 0, sx = 0, sy = 0;
+  for (let i = 0; i < px.length; i += 4) {
+    if (Math.abs(px[i] - rgb[0]) + Math.abs(px[i + 1] - rgb[1]) + Math.abs(px[i + 2] - rgb[2]) < 30
+        && px[i + 3] > 200) {
+      const p = i / 4; n++; sx += p % c.width; sy += Math.floor(p / c.width);
+    }
+  }
+  out[side] = {n, x: n ? sx / n : null, y: n ? sy / n : null};
+}
+return out;
+"""
+
+
+def _seek(d: Any, k: int) -> None:
+    # As a user dragging the slider: set the value, fire the input event the page listens to.
+    d.execute_script(
+        "const s = document.getElementById('time'); s.value = String(arguments[0]);"
+        "s.dispatchEvent(new Event('input', {bubbles: true}));",
+        k,
+    )
+
+
+def test_page_loads_with_no_request_leaving_the_host(
+    page: Any, browser_server: LocalServer
+) -> None:
+    page.get(browser_server.url + "/viewer")
+    assert _by_id(page, "f-api-key").is_displayed()  # the service has a key: the form asks
+    assert [o.text for o in _by_id(page, "f-robot").find_elements("tag name", "option")] == ["hrp2"]
+    assert _submit(page) == "plan"
+    host = urlsplit(browser_server.url).netloc
+    urls = _requested_urls(page)
+    assert any(u.endswith("/viewer") for u in urls) and any("/v1/plan" in u for u in urls)
+    for u in urls:
+        parts = urlsplit(u)
+        assert parts.scheme == "data" or parts.netloc == host, u
+    resources = page.execute_script(
+        "return performance.getEntriesByType('resource').map(e => e.name)"
+    )
+    assert resources and all(urlsplit(u).netloc == host for u in resources), resources
+    # No script error and no Content-Security-Policy violation on the way.
+    severe = [e for e in page.get_log("browser") if e["level"] == "SEVERE"]
+    assert severe == []
+
+
+def test_paper_case_draws_the_animation(page: Any) -> None:
+    start = time.perf_counter()
+    assert _submit(page) == "plan"
+    elapsed = time.perf_counter() - start
+    legs = page.execute_script(_LEG_PIXELS)
+    assert legs["left"]["n"] > 200 and legs["right"]["n"] > 200, legs
+    slider = _by_id(page, "time")
+    assert int(slider.get_attribute("max")) == 2992  # 14.96 s at 5 ms: one position a sample
+    # Every chart is drawn (some ink on each canvas).
+    for name in ("balance", "angle-hip", "angle-knee", "speed-ankle"):
+        ink = page.execute_script(
+            "const c = document.getElementById(arguments[0]), g = c.getContext('2d');"
+            "const d = g.getImageData(0, 0, c.width, c.height).data; let n = 0;"
+            "for (let i = 3; i < d.length; i += 4) if (d[i] > 0) n++; return n;",
+            f"chart-{name}",
+        )
+        assert ink > 2000, name
+    diag = _by_id(page, "diagnostics").text
+    assert "Clearance: the legs come no closer than 31.0 mm to the obstacle" in diag
+    assert "the ZMP stays at least" in diag
+    for kind in ("hip", "knee", "ankle"):
+        assert f"Peak {kind} speed" in diag
+    assert "first leg over the obstacle" in _by_id(page, "footholds").text
+    assert elapsed < 30.0
+
+
+def test_slider_moves_the_legs(page: Any) -> None:
+    from selenium.webdriver.common.keys import Keys
+
+    assert _submit(page) == "plan"
+    slider = _by_id(page, "time")
+    slider.send_keys(Keys.HOME)  # the keyboard, as a person would
+    assert slider.get_attribute("value") == "0"
+    assert _by_id(page, "clock").text.startswith("0.00 s")
+    # 7.0 s: the first (right) leg swings over while the left stands; 9.5 s: the right leg
+    # stands beyond the obstacle while the left swings over.
+    _seek(page, 1400)
+    first = page.execute_script(_LEG_PIXELS)
+    assert _by_id(page, "clock").text.startswith("7.00 s")
+    _seek(page, 1900)
+    second = page.execute_script(_LEG_PIXELS)
+    assert _by_id(page, "clock").text.startswith("9.50 s")
+    for side in ("left", "right"):
+        a, b = first[side], second[side]
+        assert a["n"] > 100 and b["n"] > 100, (side, a, b)
+        # The drawn leg itself moved (by tens of pixels; the scale is about 350 px/m), not
+        # just a label redrawn.
+        assert math.hypot(b["x"] - a["x"], b["y"] - a["y"]) > 40, (side, a, b)
+
+
+def test_play_advances_the_time(page: Any) -> None:
+    assert _submit(page) == "plan"
+    _seek(page, 1000)
+    _by_id(page, "play").click()
+    time.sleep(1.0)
+    _by_id(page, "play").click()  # pause
+    k = int(_by_id(page, "time").get_attribute("value"))
+    assert 1000 + 100 <= k <= 1000 + 400  # about 1 s of real time = 200 samples
+    assert "Play" in _by_id(page, "play").text
+
+
+def test_infeasible_obstacle_shows_the_reason(page: Any, browser_server: LocalServer) -> None:
+    _fill(page, {"obstacle.height": "0.60", "obstacle.width": "0.30"})
+    assert _submit(page) == "refused"
+    r = httpx.post(
+        browser_server.url + "/v1/plan",
+        json=TALL,
+        headers={"Authorization": f"Bearer {KEY}"},
+        timeout=60,
+    )
+    assert r.status_code == 422
+    reason = r.json()["reason"]
+    box = _by_id(page, "problem")
+    assert box.is_displayed()
+    assert "This obstacle cannot be stepped over" in box.text
+    assert _by_id(page, "refusal-reason").text == reason
+
+
+def test_bad_fields_show_the_services_messages(page: Any) -> None:
+    from selenium.webdriver.common.by import By
+
+    _fill(page, {"obstacle.height": "-0.1", "safety_margin.vertical": "lots"})
+    assert _submit(page) == "invalid"
+
+    def message(loc: str) -> str:
+        return str(page.find_element(By.CSS_SELECTOR, f'.field-error[data-for="{loc}"]').text)
+
+    assert message("obstacle.height") == "Input should be greater than 0"
+    assert message("safety_margin.vertical") == "Input should be a valid number"
+    assert message("obstacle.width") == ""
+    height = page.find_element(By.CSS_SELECTOR, '[data-loc="obstacle.height"]')
+    assert height.get_attribute("aria-invalid") == "true"
+    assert "Please correct the marked fields" in _by_id(page, "problem").text
+    # Corrected, the same form plans and the messages go.
+    _fill(page, {"obstacle.height": "0.20", "safety_margin.vertical": "0.03"})
+    assert _submit(page) == "plan"
+    assert message("obstacle.height") == ""
+    assert not _by_id(page, "problem").is_displayed()
+
+
+def test_wrong_api_key_is_said_plainly(page: Any) -> None:
+    assert _submit(page, key="not-the-key") == "error"
+    assert "API key needed" in _by_id(page, "problem").text
+    assert (
+        "this key was refused"
+        in _by_id(page, "f-api-key").find_element("xpath", "following-sibling::span").text
+    )
