@@ -26,6 +26,7 @@ from typing import Any
 from urllib.parse import urlsplit
 
 import httpx
+import numpy as np
 import pytest
 
 with warnings.catch_warnings():
@@ -298,6 +299,52 @@ def test_paper_case_draws_the_animation(page: Any) -> None:
         assert f"Peak {kind} speed" in diag
     assert "first leg over the obstacle" in _by_id(page, "footholds").text
     assert elapsed < 30.0
+
+
+def test_peak_speeds_are_the_planners_and_limits_show_when_the_model_has_them(
+    page: Any, browser_server: LocalServer
+) -> None:
+    """Without trajectory.joint_velocities the page differentiates the joint angles itself:
+    its peaks match the planner's own diagnostics.max_joint_speed. A plan document with
+    joint velocities and robot.speed_limits (HRP-2's) is shown with those instead."""
+    assert _submit(page) == "plan"
+    r = httpx.post(
+        browser_server.url + "/v1/plan",
+        json=PAPER,
+        params={"timings": "false"},
+        headers={"Authorization": f"Bearer {KEY}"},
+        timeout=60,
+    )
+    doc = r.json()
+    diag = _by_id(page, "diagnostics").text
+    for kind, peak in doc["diagnostics"]["max_joint_speed"].items():
+        assert f"Peak {kind} speed {peak:.2f} rad/s" in diag
+        assert "the robot model gives no speed limit" in diag
+    assert "central differences of the joint angles" in diag
+    assert "no speed limit in the robot model" in _by_id(page, "readout-speed-hip").text
+
+    limits = {"hip": 4.42233, "knee": 3.9801, "ankle": 5.07937}
+    doc["robot"]["speed_limits"] = limits
+    dt = doc["trajectory"]["t"][1] - doc["trajectory"]["t"][0]
+    # Half the true speeds: proof that the page shows the document's velocities.
+    doc["trajectory"]["joint_velocities"] = {
+        name: (0.5 * np.gradient(np.asarray(q), dt)).tolist()
+        for name, q in doc["trajectory"]["joints"].items()
+    }
+    page.execute_script("window.stepoverViewer.show(arguments[0])", doc)
+    diag = _by_id(page, "diagnostics").text
+    for kind, peak in doc["diagnostics"]["max_joint_speed"].items():
+        half = max(
+            abs(v)
+            for s in ("left", "right")
+            for v in doc["trajectory"]["joint_velocities"][f"{s}_{kind}"]
+        )
+        assert half == pytest.approx(peak / 2, abs=1e-3)
+        pct = round(100 * half / limits[kind])
+        assert f"Peak {kind} speed {half:.2f} rad/s" in diag
+        assert f"{pct} % of the {limits[kind]:.2f} rad/s limit" in diag
+    assert "the plan's joint velocities" in diag
+    assert "no speed limit" not in _by_id(page, "readout-speed-hip").text
 
 
 def test_slider_moves_the_legs(page: Any) -> None:
