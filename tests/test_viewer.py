@@ -382,6 +382,24 @@ def test_play_advances_the_time(page: Any) -> None:
     assert "Play" in _by_id(page, "play").text
 
 
+def test_the_plans_pictures_download_from_the_page(page: Any) -> None:
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    assert _submit(page) == "plan"
+    for fmt, media in (("gif", "image/gif"), ("csv", "text/csv")):
+        page.find_element(By.CSS_SELECTOR, f'[data-download="{fmt}"]').click()
+        got = WebDriverWait(page, 60).until(
+            lambda d, fmt=fmt: d.execute_script(
+                "const x = window.stepoverViewer.lastDownload; "
+                "return x && x.format === arguments[0] ? x : null",
+                fmt,
+            )
+        )
+        assert got["type"].startswith(media) and got["size"] > 50_000, got
+        assert f"stepover-plan.{fmt}" in _by_id(page, "download-status").text
+
+
 def test_infeasible_obstacle_shows_the_reason(page: Any, browser_server: LocalServer) -> None:
     _fill(page, {"obstacle.height": "0.60", "obstacle.width": "0.30"})
     assert _submit(page) == "refused"
