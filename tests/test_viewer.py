@@ -11,6 +11,7 @@ elsewhere the browser tests are skipped with the reason.
 from __future__ import annotations
 
 import base64
+import copy
 import hashlib
 import json
 import math
@@ -306,8 +307,10 @@ def test_peak_speeds_are_the_planners_and_limits_show_when_the_model_has_them(
 ) -> None:
     """Without trajectory.joint_velocities the page differentiates the joint angles itself:
     its peaks match the planner's own diagnostics.max_joint_speed. A plan document with
-    joint velocities and robot.speed_limits (HRP-2's) is shown with those instead."""
+    joint velocities and robot.speed_limits (HRP-2's) is shown with those instead; a model
+    whose speed_limits is null (a custom robot's) gets no limit."""
     assert _submit(page) == "plan"
+    served = _by_id(page, "diagnostics").text
     r = httpx.post(
         browser_server.url + "/v1/plan",
         json=PAPER,
@@ -316,10 +319,23 @@ def test_peak_speeds_are_the_planners_and_limits_show_when_the_model_has_them(
         timeout=60,
     )
     doc = r.json()
+    # As served: with the model's limits when it has them (HRP-2 gains them on main).
+    model_limits = doc["robot"].get("speed_limits") or {}
+    for kind in ("hip", "knee", "ankle"):
+        if model_limits.get(kind) is not None:
+            assert f"of the {model_limits[kind]:.2f} rad/s limit" in served
+        else:
+            assert f"Peak {kind} speed" in served and "gives no speed limit" in served
+
+    show = "window.stepoverViewer.show(arguments[0])"
+    bare = copy.deepcopy(doc)
+    bare["trajectory"].pop("joint_velocities", None)
+    bare["robot"]["speed_limits"] = None
+    page.execute_script(show, bare)
     diag = _by_id(page, "diagnostics").text
     for kind, peak in doc["diagnostics"]["max_joint_speed"].items():
         assert f"Peak {kind} speed {peak:.2f} rad/s" in diag
-        assert "the robot model gives no speed limit" in diag
+    assert diag.count("the robot model gives no speed limit") == 3
     assert "central differences of the joint angles" in diag
     assert "no speed limit in the robot model" in _by_id(page, "readout-speed-hip").text
 
@@ -331,7 +347,7 @@ def test_peak_speeds_are_the_planners_and_limits_show_when_the_model_has_them(
         name: (0.5 * np.gradient(np.asarray(q), dt)).tolist()
         for name, q in doc["trajectory"]["joints"].items()
     }
-    page.execute_script("window.stepoverViewer.show(arguments[0])", doc)
+    page.execute_script(show, doc)
     diag = _by_id(page, "diagnostics").text
     for kind, peak in doc["diagnostics"]["max_joint_speed"].items():
         half = max(
