@@ -1,0 +1,662 @@
+"""A humanoid's URDF reduced to the planner's planar (sagittal) 7-link model.
+
+Paper §III plans with "a seven link model ... in which all parts above the hip, including
+head and arms, are integrated as one upper-body". This module builds that model from a
+robot description (URDF) instead of a hand-written one. pinocchio (PyPI ``pin``) parses the
+URDF, places every body in the reference posture and carries the mass properties; it is
+imported lazily, so the base install works without it (``pip install 'stepover[robots]'``).
+
+What the reduction does, in the reference posture (every joint at 0, except the joints the
+caller sets in ``reference_posture``; the six leg pitch joints always at 0):
+
+- Frame: the trunk link's frame (``trunk_link``, default the URDF's root link) is the world:
+  x forward, z up, y to the robot's left, so the pitch axis is y. Every hip, knee and ankle
+  pitch axis must be parallel to that y (±1 mrad), or the URDF is refused.
+- Lengths: thigh = hip-axis height minus knee-axis height, shank = knee minus ankle, both
+  from the joint origins; the leg must be straight there (knee and ankle axes below the hip
+  axis within 1 mm), and both legs alike (1 mm).
+- Segments: every body belongs to the last leg pitch joint on its path from the trunk: the
+  thigh holds what lies between the hip pitch and the knee (a hip roll or yaw body placed
+  after the hip pitch rides on the thigh), the shank what lies between knee and ankle pitch,
+  the foot everything after the ankle pitch (ankle roll body, sole). Everything else (pelvis,
+  torso, arms, head, hip yaw/roll bodies before the hip pitch) is the trunk.
+- Mass properties: each segment's spatial inertias summed by pinocchio in the world frame.
+  Left and right segments are merged: the model's thigh has half the pair's mass, the pair's
+  CoM, and half the pair's pitch inertia about that CoM, so two model legs in the reference
+  posture carry exactly the URDF's mass, CoM and sagittal inertia (I_yy about the CoM; the
+  lateral y offsets of the legs do not enter I_yy).
+- CoMs are given in the contract's link frames: trunk and thigh from the hip, shank from the
+  knee, foot from the ankle, x forward and z up.
+- Limits: the pitch joints' ``<limit lower upper velocity effort>``; the two legs' ranges are
+  intersected and the caps take the smaller value. Angle convention: the contract reads a
+  joint as a rotation about +y (the robot's left), as pinocchio and a URDF with ``axis 0 1 0``
+  do (hip = φ_trunk - φ_thigh with φ counter-clockwise in the x-z drawing: a positive
+  rotation about +y turns +z toward +x, i.e. clockwise in that drawing, so φ_child =
+  φ_parent - q). A joint whose axis is -y reads the opposite angle: its range [lo, hi]
+  becomes [-hi, -lo].
+- Geometry: the collision shapes of each segment, placed in the reference posture and
+  projected on the x-z plane. Boxes are projected exactly (the hull of their corners); round
+  shapes (sphere, cylinder, capsule) by circumscribed 16-gons, which contain them; meshes by
+  the convex hull of their vertices. A hull of more than 64 vertices is replaced by the
+  circumscribed 32-gon of its support function (it contains the hull). The foot's sole is the
+  lowest point of the foot's shapes: ankle height = depth of that point below the ankle axis,
+  heel and toe = the extent of the foot's points within 2 mm of the sole.
+- Meshes are loaded only when the URDF comes from a file (``mesh_dirs``: the CLI and the
+  built-in robots); a URDF sent in a request never makes the service read files, so its
+  meshes are ignored and a segment with mesh-only collision needs its outline (and, for the
+  foot, ``foot``) from the caller.
+- Walking height: ``hip_height_nominal`` defaults to the hip straight above the ankle with
+  the knee bent by ``knee_bend`` (default 50°, HRP-2's half-sitting knee); ``knee_min``
+  defaults to the paper's 15°.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from planner.robot import (
+    Foot,
+    JointCaps,
+    JointLimits,
+    Link,
+    Links,
+    Outlines,
+    Polyline,
+    RobotModel,
+    RobotModelError,
+)
+
+AXIS_TOL = 1e-3  # rad: pitch axes parallel to the trunk's y
+POINT_TOL = 1e-3  # m: leg straight, legs alike
+SOLE_TOL = 0.002  # m: points this close to the sole's lowest point bound heel and toe
+MAX_POINTS = 64  # the robot model's outline limit
+KINDS = ("hip", "knee", "ankle")
+SEGMENTS = ("thigh", "shank", "foot")  # the segment after each pitch joint
+
+
+@dataclass(frozen=True)
+class LegJoints:
+    """The URDF names of one leg's pitch joints."""
+
+    hip: str
+    knee: str
+    ankle: str
+
+
+@dataclass(frozen=True)
+class UrdfSpec:
+    """What the URDF does not say: which joints are the legs' pitch joints, and options."""
+
+    left: LegJoints
+    right: LegJoints
+    trunk_link: str | None = None  # default: the URDF's root link
+    name: str | None = None  # default: the URDF's robot name
+    reference_posture: Mapping[str, float] = field(default_factory=dict)  # rad (or m)
+    knee_bend: float = math.radians(50.0)  # rad, knee of the nominal walking posture
+    hip_height_nominal: float | None = None  # m; default from knee_bend
+    knee_min: float = math.radians(15.0)  # rad, q_min of §IV.A
+    foot: Foot | None = None  # overrides the sole's heel/toe from collision geometry
+    ankle_height: float | None = None  # m, with a caller-given foot outline
+    outlines: Mapping[str, Polyline] = field(default_factory=dict)  # thigh/shank/foot
+
+
+def _pin() -> Any:
+    try:
+        import pinocchio
+    except ImportError:  # pragma: no cover - depends on the install
+        raise RobotModelError(
+            ("urdf",),
+            "reducing a URDF needs pinocchio: pip install 'stepover[robots]' (or pin)",
+        ) from None
+    return pinocchio
+
+
+# XML pre-checks: clear messages before pinocchio's C++ parser sees the text ------------
+def _parse_xml(xml: str, read_meshes: bool) -> tuple[ET.Element, str, set[str]]:
+    """The root element, the text handed to pinocchio, and the links whose mesh collision
+    shapes were dropped (a request's URDF never makes the service read files)."""
+    try:
+        root = ET.fromstring(xml)
+    except ET.ParseError as exc:
+        raise RobotModelError(("urdf",), f"is not XML: {exc}") from None
+    if root.tag != "robot":
+        raise RobotModelError(("urdf",), f"the root element is <{root.tag}>, not <robot>")
+    dropped: set[str] = set()
+    for link in root.findall("link"):
+        for vis in link.findall("visual"):
+            link.remove(vis)  # never needed, and may name files
+        if read_meshes:
+            continue
+        for col in link.findall("collision"):
+            if col.find("geometry/mesh") is not None:
+                link.remove(col)
+                dropped.add(link.get("name", "?"))
+    return root, ET.tostring(root, encoding="unicode"), dropped
+
+
+def _check_names(root: ET.Element, spec: UrdfSpec) -> None:
+    joints = {j.get("name"): j for j in root.findall("joint") if j.get("name")}
+    links = {ln.get("name") for ln in root.findall("link")}
+    for side in ("left", "right"):
+        leg: LegJoints = getattr(spec, side)
+        for kind in KINDS:
+            name = getattr(leg, kind)
+            j = joints.get(name)
+            if j is None:
+                known = ", ".join(sorted(str(n) for n in joints)[:40])
+                raise RobotModelError(
+                    ("legs", side, kind), f"joint {name!r} not found in the URDF (joints: {known})"
+                )
+            if j.get("type") not in ("revolute", "continuous"):
+                raise RobotModelError(
+                    ("legs", side, kind),
+                    f"joint {name!r} is {j.get('type')!r}, not a revolute pitch joint",
+                )
+    names = [getattr(getattr(spec, s), k) for s in ("left", "right") for k in KINDS]
+    if len(set(names)) != 6:
+        raise RobotModelError(("legs",), "the six leg pitch joints must be distinct joints")
+    if spec.trunk_link is not None and spec.trunk_link not in links:
+        raise RobotModelError(("trunk_link",), f"link {spec.trunk_link!r} not found in the URDF")
+
+
+def _axis(root: ET.Element, name: str) -> np.ndarray:
+    j = next(j for j in root.findall("joint") if j.get("name") == name)
+    el = j.find("axis")
+    axis = (
+        np.array([1.0, 0.0, 0.0]) if el is None else np.fromstring(el.get("xyz", "1 0 0"), sep=" ")
+    )
+    n = float(np.linalg.norm(axis)) if axis.shape == (3,) else 0.0
+    if not n > 0.0:
+        raise RobotModelError(("urdf",), f"joint {name!r} has no valid <axis xyz>")
+    return axis / n
+
+
+# The reduction ---------------------------------------------------------------------------
+def reduce_urdf(xml: str, spec: UrdfSpec, mesh_dirs: Sequence[str] | None = None) -> RobotModel:
+    """The planar 7-link model of a URDF (raises ``RobotModelError`` naming what is wrong).
+
+    ``mesh_dirs``: directories that ``package://`` and relative mesh paths resolve against;
+    None (a URDF from a request) reads no file and ignores mesh collision shapes."""
+    pin = _pin()
+    root, text, dropped = _parse_xml(xml, mesh_dirs is not None)
+    _check_names(root, spec)
+    try:
+        model = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
+    except Exception as exc:  # pinocchio raises plain ValueError/RuntimeError
+        raise RobotModelError(("urdf",), f"pinocchio cannot read it: {exc}") from None
+    data = model.createData()
+
+    ids: dict[tuple[str, str], int] = {}
+    for side in ("left", "right"):
+        for kind in KINDS:
+            ids[side, kind] = model.getJointId(getattr(getattr(spec, side), kind))
+    q = _reference_configuration(pin, model, spec, ids)
+    pin.forwardKinematics(model, data, q)
+    pin.updateFramePlacements(model, data)
+    world = _trunk_frame(pin, model, data, spec)  # trunk frame in pinocchio's world
+    w_inv = world.inverse()
+
+    # Pitch axes, sign convention and the sagittal joint points.
+    y = np.array([0.0, 1.0, 0.0])
+    signs: dict[tuple[str, str], float] = {}
+    pts: dict[tuple[str, str], np.ndarray] = {}
+    for key, jid in ids.items():
+        m_j = w_inv * data.oMi[jid]
+        a = m_j.rotation @ _axis(root, model.names[jid])
+        if np.linalg.norm(np.cross(a, y)) > AXIS_TOL:
+            raise RobotModelError(
+                ("legs", key[0], key[1]),
+                f"pitch axes are not parallel: joint {model.names[jid]!r} turns about "
+                f"{np.round(a, 4).tolist()} in the trunk frame, the other pitch joints and "
+                "the contract about the trunk's y axis [0, 1, 0]",
+            )
+        signs[key] = 1.0 if a @ y > 0 else -1.0
+        pts[key] = m_j.translation[[0, 2]]
+
+    lengths = _lengths(pts)
+    lu, ll = lengths
+    hip = 0.5 * (pts["left", "hip"] + pts["right", "hip"])
+    origin = {"trunk": hip, "thigh": hip, "shank": hip - [0, lu], "foot": hip - [0, lu + ll]}
+
+    segment_of = _segments(model, ids, spec, world, data)
+    links = _lump(pin, model, data, w_inv, segment_of, origin)
+    outlines, foot, ankle_h = _geometry(
+        pin, model, data, w_inv, text, mesh_dirs, segment_of, pts, spec, dropped
+    )
+    limits, speed, torque, lim_notes = _limits(model, ids, signs)
+    name = spec.name or (root.get("name") or "urdf")[:64]
+    hip_h, nominal_note = _nominal(spec, lu, ll, ankle_h)
+    notes = {
+        "source": f"reduced from the URDF of robot {root.get('name')!r} by planner.urdf "
+        "(pinocchio), reference posture: leg pitch joints 0"
+        + (f", {dict(spec.reference_posture)}" if spec.reference_posture else ""),
+        "thigh_length, shank_length": "hip-knee and knee-ankle pitch-axis distances in the "
+        "reference posture (legs straight)",
+        "ankle_height, foot": "lowest point of the foot's collision shapes below the ankle "
+        "axis; heel/toe: the foot's extent within 2 mm of it"
+        if spec.foot is None
+        else "given by the caller",
+        "links": "URDF inertias lumped per segment by pinocchio (trunk: everything above the "
+        "hip pitch joints), left and right merged",
+        "outlines": "collision shapes projected on the sagittal plane (boxes exact, round "
+        "shapes by circumscribed 16-gons, meshes by convex hull)",
+        "hip_height_nominal": nominal_note,
+        "knee_min": f"{math.degrees(spec.knee_min):g} deg (the paper's q_min unless given)",
+        **lim_notes,
+    }
+    return RobotModel(
+        name=name,
+        thigh_length=lu,
+        shank_length=ll,
+        ankle_height=ankle_h,
+        foot=foot,
+        hip_height_nominal=hip_h,
+        knee_min=spec.knee_min,
+        links=links,
+        outlines=outlines,
+        joint_limits=limits,
+        speed_limits=speed,
+        torque_limits=torque,
+        notes=notes,
+    )
+
+
+def _reference_configuration(
+    pin: Any, model: Any, spec: UrdfSpec, ids: Mapping[tuple[str, str], int]
+) -> np.ndarray:
+    q = pin.neutral(model)
+    q[:7] = [0, 0, 0, 0, 0, 0, 1]
+    leg_ids = set(ids.values())
+    for name, value in spec.reference_posture.items():
+        loc = ("reference_posture", name)
+        if not model.existJointName(name):
+            raise RobotModelError(loc, f"no movable joint {name!r} in the URDF")
+        jid = model.getJointId(name)
+        if jid in leg_ids:
+            raise RobotModelError(loc, "the leg pitch joints are straight (0) by definition")
+        j = model.joints[jid]
+        if j.nq == 2 and j.nv == 1:  # continuous joint: (cos, sin)
+            q[j.idx_q : j.idx_q + 2] = [math.cos(value), math.sin(value)]
+            continue
+        if j.nq != 1:
+            raise RobotModelError(loc, f"joint {name!r} is not a one-degree-of-freedom joint")
+        lo, hi = model.lowerPositionLimit[j.idx_q], model.upperPositionLimit[j.idx_q]
+        if not lo - 1e-9 <= value <= hi + 1e-9:
+            raise RobotModelError(
+                loc, f"the robot cannot reach its reference posture: {value} outside [{lo}, {hi}]"
+            )
+        q[j.idx_q] = value
+    for (side, kind), jid in ids.items():
+        j = model.joints[jid]
+        if j.nq == 1:
+            lo, hi = model.lowerPositionLimit[j.idx_q], model.upperPositionLimit[j.idx_q]
+            if not lo - 1e-9 <= 0.0 <= hi + 1e-9:
+                raise RobotModelError(
+                    ("legs", side, kind),
+                    f"the leg cannot reach its reference posture (straight, 0 rad): joint "
+                    f"{model.names[jid]!r} ranges over [{lo:.4g}, {hi:.4g}] rad",
+                )
+    return q
+
+
+def _trunk_frame(pin: Any, model: Any, data: Any, spec: UrdfSpec) -> Any:
+    if spec.trunk_link is None:
+        return data.oMi[1]  # the free flyer carries the URDF's root link
+    fid = model.getFrameId(spec.trunk_link, pin.BODY)
+    if fid >= model.nframes:
+        raise RobotModelError(("trunk_link",), f"link {spec.trunk_link!r} not found in the URDF")
+    return data.oMf[fid]
+
+
+def _lengths(pts: Mapping[tuple[str, str], np.ndarray]) -> tuple[float, float]:
+    out: dict[str, list[float]] = {"thigh": [], "shank": []}
+    for side in ("left", "right"):
+        h, k, a = pts[side, "hip"], pts[side, "knee"], pts[side, "ankle"]
+        for upper, lower, what in ((h, k, "knee"), (h, a, "ankle")):
+            if abs(lower[0] - upper[0]) > POINT_TOL or lower[1] >= upper[1]:
+                raise RobotModelError(
+                    ("legs", side, what),
+                    f"the leg is not straight in the reference posture: the {what} axis is "
+                    f"{lower[0] - upper[0]:+.4f} m ahead of and {upper[1] - lower[1]:.4f} m "
+                    "below the hip axis (it must be straight below it)",
+                )
+        out["thigh"].append(float(h[1] - k[1]))
+        out["shank"].append(float(k[1] - a[1]))
+    if np.linalg.norm(pts["left", "hip"] - pts["right", "hip"]) > POINT_TOL:
+        raise RobotModelError(("legs",), "the hip pitch axes of the two legs do not coincide")
+    for name, (lv, rv) in out.items():
+        if abs(lv - rv) > POINT_TOL:
+            raise RobotModelError(
+                ("legs",), f"the legs differ: {name} {lv:.4f} m (left) vs {rv:.4f} m (right)"
+            )
+    return 0.5 * sum(out["thigh"]), 0.5 * sum(out["shank"])
+
+
+def _segments(
+    model: Any, ids: Mapping[tuple[str, str], int], spec: UrdfSpec, world: Any, data: Any
+) -> dict[int, tuple[str, str | None]]:
+    """joint id -> (segment, side): the last leg pitch joint on the path from the root."""
+    by_id = {jid: (SEGMENTS[KINDS.index(kind)], side) for (side, kind), jid in ids.items()}
+    out: dict[int, tuple[str, str | None]] = {}
+    for i in range(1, model.njoints):
+        j = i
+        while j > 0 and j not in by_id:
+            j = model.parents[j]
+        out[i] = by_id[j] if j > 0 else ("trunk", None)
+    # The leg chains: the knee below the hip, the ankle below the knee.
+    for side in ("left", "right"):
+        chain = [ids[side, k] for k in KINDS]
+        for upper, lower, kind in ((chain[0], chain[1], "knee"), (chain[1], chain[2], "ankle")):
+            j = model.parents[lower]
+            while j > 0 and j != upper:
+                j = model.parents[j]
+            if j != upper:
+                raise RobotModelError(
+                    ("legs", side, kind),
+                    f"joint {model.names[lower]!r} does not follow {model.names[upper]!r} in "
+                    "the URDF's tree (a leg is hip pitch -> knee -> ankle pitch)",
+                )
+    if spec.trunk_link is not None:
+        # The trunk frame must ride on the trunk, not on a leg.
+        import pinocchio as pin
+
+        parent = model.frames[model.getFrameId(spec.trunk_link, pin.BODY)].parentJoint
+        if parent > 0 and out[parent][0] != "trunk":
+            raise RobotModelError(
+                ("trunk_link",), "the trunk link lies below a leg's hip pitch joint"
+            )
+    return out
+
+
+def _lump(
+    pin: Any,
+    model: Any,
+    data: Any,
+    w_inv: Any,
+    segment_of: Mapping[int, tuple[str, str | None]],
+    origin: Mapping[str, np.ndarray],
+) -> Links:
+    total = {s: pin.Inertia.Zero() for s in ("trunk", "thigh", "shank", "foot")}
+    per_leg: dict[tuple[str, str | None], float] = {}
+    members: dict[str, list[str]] = {s: [] for s in total}
+    for i in range(1, model.njoints):
+        seg, side = segment_of[i]
+        inertia = (w_inv * data.oMi[i]).act(model.inertias[i])
+        total[seg] = total[seg] + inertia
+        per_leg[seg, side] = per_leg.get((seg, side), 0.0) + float(model.inertias[i].mass)
+        members[seg].append(model.names[i])
+    out = {}
+    for seg, inertia in total.items():
+        sides = (None,) if seg == "trunk" else ("left", "right")
+        for side in sides:
+            if not per_leg.get((seg, side), 0.0) > 0.0:
+                where = seg if side is None else f"{side} {seg}"
+                raise RobotModelError(
+                    ("links", seg, "mass"),
+                    f"the {where} has no inertia in the URDF (no <inertial> with a mass on the "
+                    f"bodies of joints {members[seg]})",
+                )
+        share = 1.0 if seg == "trunk" else 0.5  # the pair of legs -> one model leg
+        com = np.asarray(inertia.lever)[[0, 2]] - origin[seg]
+        out[seg] = Link(
+            mass=float(inertia.mass) * share,
+            com=(float(com[0]), float(com[1])),
+            inertia=float(np.asarray(inertia.inertia)[1, 1]) * share,
+        )
+    return Links(**out)
+
+
+# Collision geometry -> sagittal outlines ---------------------------------------------
+def _shape_points(shape: Any) -> np.ndarray | None:
+    """Points (n, 3) in the shape's frame whose hull contains its projection."""
+    import coal
+
+    if isinstance(shape, coal.Box):
+        hx, hy, hz = np.asarray(shape.halfSide)
+        return np.array(
+            [[sx * hx, sy * hy, sz * hz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
+        )
+    ring = _ring(16)
+    if isinstance(shape, coal.Sphere):
+        r = shape.radius * ring
+        # three great circles, circumscribed: their hull contains the sphere's projection on
+        # any coordinate plane
+        z0 = np.zeros(len(r))
+        return np.vstack(
+            [np.c_[r[:, 0], r[:, 1], z0], np.c_[r[:, 0], z0, r[:, 1]], np.c_[z0, r[:, 0], r[:, 1]]]
+        )
+    if isinstance(shape, coal.Cylinder | coal.Capsule):
+        r, h = shape.radius, shape.halfLength
+        caps = [np.c_[r * ring, np.full(len(ring), s * h)] for s in (-1, 1)]
+        pts = np.vstack(caps)
+        if isinstance(shape, coal.Capsule):
+            # the hemispherical ends: the capsule lies within the hull of the end spheres
+            sph = _shape_points(coal.Sphere(r))
+            assert sph is not None
+            pts = np.vstack([pts, sph + [0, 0, h], sph - [0, 0, h]])
+        return pts
+    if isinstance(shape, coal.BVHModelBase | coal.ConvexBase):
+        v = np.asarray(shape.vertices() if callable(shape.vertices) else shape.points())
+        return v.reshape(-1, 3) if v.size else None
+    return None  # planes, half-spaces, cones, ellipsoids: not read
+
+
+def _ring(n: int) -> np.ndarray:
+    """A regular n-gon circumscribing the unit circle (it contains the circle)."""
+    a = 2 * np.pi * np.arange(n) / n
+    return np.c_[np.cos(a), np.sin(a)] / math.cos(math.pi / n)
+
+
+def _hull(points: np.ndarray) -> Polyline:
+    """The convex hull (counter-clockwise), or a circumscribed 32-gon if it has more than
+    MAX_POINTS vertices."""
+    from scipy.spatial import ConvexHull
+
+    pts = np.unique(np.round(points, 9), axis=0)
+    hull = pts[ConvexHull(pts).vertices]
+    if len(hull) > MAX_POINTS:
+        n = 32
+        ang = 2 * np.pi * np.arange(n) / n
+        normals = np.c_[np.cos(ang), np.sin(ang)]
+        h = (hull @ normals.T).max(axis=0)
+        # vertex between consecutive support lines i, i+1
+        nxt = np.roll(np.arange(n), -1)
+        a = np.stack([normals, normals[nxt]], axis=1)
+        b = np.stack([h, h[nxt]], axis=1)
+        hull = np.linalg.solve(a, b[..., None])[..., 0]
+        # support lines meeting at one hull corner give coincident vertices: keep one
+        keep = np.linalg.norm(hull - np.roll(hull, 1, axis=0), axis=1) > 1e-7
+        hull = hull[keep]
+    return tuple((float(x), float(z)) for x, z in hull)
+
+
+def _geometry(
+    pin: Any,
+    model: Any,
+    data: Any,
+    w_inv: Any,
+    text: str,
+    mesh_dirs: Sequence[str] | None,
+    segment_of: Mapping[int, tuple[str, str | None]],
+    pts: Mapping[tuple[str, str], np.ndarray],
+    spec: UrdfSpec,
+    dropped: set[str],
+) -> tuple[Outlines, Foot, float]:
+    try:
+        geom = pin.buildGeomFromUrdfString(
+            model, text, pin.COLLISION, package_dirs=list(mesh_dirs or [])
+        )
+    except Exception as exc:
+        raise RobotModelError(("urdf",), f"its collision geometry cannot be read: {exc}") from None
+    proximal = dict(zip(SEGMENTS, KINDS, strict=True))
+    clouds: dict[str, list[np.ndarray]] = {s: [] for s in SEGMENTS}
+    for go in geom.geometryObjects:
+        seg, side = segment_of[go.parentJoint]
+        if side is None:
+            continue
+        local = _shape_points(go.geometry)
+        if local is None:
+            continue
+        m = w_inv * data.oMi[go.parentJoint] * go.placement
+        world = local @ np.asarray(m.rotation).T + np.asarray(m.translation)
+        clouds[seg].append(world[:, [0, 2]] - pts[side, proximal[seg]])
+    outlines: dict[str, Polyline] = {}
+    for seg in SEGMENTS:
+        given = spec.outlines.get(seg)
+        if given is not None:
+            outlines[seg] = tuple(given)
+        elif clouds[seg]:
+            outlines[seg] = _hull(np.vstack(clouds[seg]))
+        else:
+            why = (
+                f" (links {sorted(dropped)} have mesh collision shapes, which are read only "
+                "from a URDF file, never from a request)"
+                if dropped
+                else ""
+            )
+            raise RobotModelError(
+                ("outlines", seg), f"the {seg} has no collision shape to outline{why}: give it"
+            )
+    foot_pts = np.asarray(outlines["foot"])
+    if spec.foot is not None:
+        foot = spec.foot
+    else:
+        if not clouds["foot"]:
+            raise RobotModelError(
+                ("foot",), "the foot has no collision shape: give foot {heel, toe}"
+            )
+        cloud = np.vstack(clouds["foot"])
+        sole = cloud[cloud[:, 1] <= cloud[:, 1].min() + SOLE_TOL]
+        foot = Foot(heel=float(-sole[:, 0].min()), toe=float(sole[:, 0].max()))
+    ankle_h = spec.ankle_height if spec.ankle_height is not None else float(-foot_pts[:, 1].min())
+    return Outlines(**outlines), foot, ankle_h
+
+
+# Limits and the walking posture ---------------------------------------------------------
+def _limits(
+    model: Any, ids: Mapping[tuple[str, str], int], signs: Mapping[tuple[str, str], float]
+) -> tuple[JointLimits, JointCaps | None, JointCaps | None, dict[str, str]]:
+    ranges: dict[str, tuple[float, float]] = {}
+    speed: dict[str, float] = {}
+    effort: dict[str, float] = {}
+    for kind in KINDS:
+        lo, hi, v, e = -math.pi, math.pi, math.inf, math.inf
+        for side in ("left", "right"):
+            j = model.joints[ids[side, kind]]
+            a, b = (
+                (float(model.lowerPositionLimit[j.idx_q]), float(model.upperPositionLimit[j.idx_q]))
+                if j.nq == 1
+                else (-math.inf, math.inf)
+            )
+            if signs[side, kind] < 0:
+                a, b = -b, -a
+            lo, hi = max(lo, a), min(hi, b)
+            v = min(v, float(model.velocityLimit[j.idx_v]))
+            e = min(e, float(model.effortLimit[j.idx_v]))
+        if not lo < hi:
+            raise RobotModelError(("legs", "left", kind), "the two legs' ranges do not overlap")
+        ranges[kind] = (lo, hi)
+        speed[kind], effort[kind] = v, e
+
+    def caps(d: dict[str, float]) -> JointCaps | None:
+        ok = all(0.0 < x < 1e300 for x in d.values())
+        return JointCaps(**d) if ok else None
+
+    flipped = [model.names[i] for k, i in ids.items() if signs[k] < 0]
+    notes = {
+        "joint_limits": "URDF <limit lower upper> of the pitch joints, both legs' ranges "
+        "intersected, clipped to ±pi" + (f"; axis -y, signs flipped: {flipped}" if flipped else ""),
+        "speed_limits": "URDF <limit velocity>, the smaller of the two legs"
+        if caps(speed)
+        else "none: the URDF gives no velocity limit for every pitch joint",
+        "torque_limits": "URDF <limit effort>, the smaller of the two legs"
+        if caps(effort)
+        else "none: the URDF gives no effort limit for every pitch joint",
+    }
+    return JointLimits(**ranges), caps(speed), caps(effort), notes
+
+
+def _nominal(spec: UrdfSpec, lu: float, ll: float, ankle_h: float) -> tuple[float, str]:
+    if spec.hip_height_nominal is not None:
+        return spec.hip_height_nominal, "given by the caller"
+    d = math.sqrt(lu * lu + ll * ll + 2 * lu * ll * math.cos(spec.knee_bend))
+    return ankle_h + d, (
+        f"hip straight above the ankle with the knee bent {math.degrees(spec.knee_bend):.2f} "
+        f"deg: {ankle_h:.4f} + {d:.4f} m"
+    )
+
+
+# Built-in robots from the example-robot-data package ------------------------------------
+ROBOTS_EXTRA = "pip install 'stepover[robots]' (example-robot-data and pin)"
+TALOS_URDF = "example-robot-data/robots/talos_data/robots/talos_reduced.urdf"
+TALOS_SRDF = "example-robot-data/robots/talos_data/srdf/talos.srdf"
+
+
+def _share_dir() -> str:
+    """The directory holding example-robot-data's files (the ``package://`` root)."""
+    import importlib.metadata as md
+
+    try:
+        dist = md.distribution("example-robot-data")
+    except md.PackageNotFoundError:
+        raise RobotModelError(("robot",), f"the built-in needs {ROBOTS_EXTRA}") from None
+    return str(dist.locate_file("cmeel.prefix/share"))
+
+
+def robots_extra_missing() -> str | None:
+    """Why the URDF-based built-ins are unavailable, or None when they are."""
+    import importlib.util
+
+    try:
+        _share_dir()
+    except RobotModelError:
+        return f"needs {ROBOTS_EXTRA}"
+    if importlib.util.find_spec("pinocchio") is None:
+        return f"needs {ROBOTS_EXTRA}"
+    return None
+
+
+def _half_sitting(srdf: str) -> dict[str, float]:
+    """The SRDF's ``half_sitting`` group state: joint name -> value (1-DoF joints)."""
+    root = ET.parse(srdf).getroot()
+    state = next(s for s in root.iter("group_state") if s.get("name") == "half_sitting")
+    out = {}
+    for j in state.iter("joint"):
+        vals = (j.get("value") or "").split()
+        if len(vals) == 1:
+            out[str(j.get("name"))] = float(vals[0])
+    return out
+
+
+def talos() -> RobotModel:
+    """PAL Robotics' Talos (example-robot-data ``talos_reduced.urdf``, Apache-2.0): arms,
+    head and torso held at the SRDF's half-sitting, legs straight; walking height from the
+    half-sitting knee (0.859395 rad)."""
+    import os
+
+    share = _share_dir()
+    with open(os.path.join(share, TALOS_URDF), encoding="utf-8") as f:
+        xml = f.read()
+    hs = _half_sitting(os.path.join(share, TALOS_SRDF))
+    spec = UrdfSpec(
+        left=LegJoints("leg_left_3_joint", "leg_left_4_joint", "leg_left_5_joint"),
+        right=LegJoints("leg_right_3_joint", "leg_right_4_joint", "leg_right_5_joint"),
+        name="talos",
+        reference_posture={k: v for k, v in hs.items() if not k.startswith("leg_")},
+        knee_bend=hs["leg_left_4_joint"],
+    )
+    model = reduce_urdf(xml, spec, mesh_dirs=[share])
+    notes = {
+        **model.notes,
+        "source": "example-robot-data talos_data/robots/talos_reduced.urdf (PAL Robotics, "
+        "Apache-2.0), reduced by planner.urdf; arms, head, torso at talos.srdf half_sitting",
+    }
+    from dataclasses import replace
+
+    return replace(model, notes=notes)
