@@ -313,16 +313,46 @@ def _hrp2() -> RobotModel:
     return replace(model, links=replace(links, trunk=trunk))
 
 
+# Built-ins reduced from a URDF shipped by example-robot-data (the ``robots`` extra).
+URDF_BUILTINS = ("talos",)
+
+
+def builtin_names() -> list[str]:
+    """Every built-in name, including those that need the optional ``robots`` extra."""
+    return sorted(("hrp2", *URDF_BUILTINS))
+
+
+def unavailable_builtins() -> dict[str, str]:
+    """Built-ins this install cannot load, with what they need (empty with the extra)."""
+    from planner.urdf import robots_extra_missing
+
+    missing = robots_extra_missing()
+    return {} if missing is None else dict.fromkeys(URDF_BUILTINS, missing)
+
+
 def builtin_robots() -> dict[str, RobotModel]:
-    """The built-in models by name (a fresh dict: models are immutable)."""
-    return {"hrp2": _hrp2()}
+    """The built-in models this install can load, by name (a fresh dict: models are
+    immutable; the URDF-based ones are reduced once per process)."""
+    from planner.urdf import cached_builtin
+
+    robots = {"hrp2": _hrp2()}
+    for name in URDF_BUILTINS:
+        if name not in unavailable_builtins():
+            robots[name] = cached_builtin(name)
+    return robots
 
 
 def get_builtin(name: str) -> RobotModel:
-    robots = builtin_robots()
-    if name not in robots:
-        raise RobotModelError(("robot",), f"unknown robot {name!r}; built-in: {sorted(robots)}")
-    return robots[name]
+    if name == "hrp2":
+        return _hrp2()
+    if name not in builtin_names():
+        raise RobotModelError(("robot",), f"unknown robot {name!r}; built-in: {builtin_names()}")
+    why = unavailable_builtins().get(name)
+    if why is not None:
+        raise RobotModelError(("robot",), f"the built-in robot {name!r} {why}")
+    from planner.urdf import cached_builtin
+
+    return cached_builtin(name)
 
 
 # Plain-data conversion (JSON shape of the contract) ---------------------------------

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator
 
 from planner.footholds import StepTimes
 from planner.problem import GaitOptions, Margin, Obstacle, Problem, RefineOptions
-from planner.robot import RobotModel, builtin_robots, get_builtin, robot_from_dict
+from planner.robot import RobotModel, builtin_names, get_builtin, robot_from_dict
 
 _STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
@@ -162,13 +162,97 @@ class RobotModelIn(BaseModel):
     notes: dict[str, str] | None = _m("sources and stand-in marks", default=None)
 
 
+class UrdfLegIn(BaseModel):
+    model_config = _STRICT
+    hip: str = _m("the hip pitch joint's name in the URDF", min_length=1, max_length=200)
+    knee: str = _m("the knee joint's name", min_length=1, max_length=200)
+    ankle: str = _m("the ankle pitch joint's name", min_length=1, max_length=200)
+
+
+class UrdfLegsIn(BaseModel):
+    model_config = _STRICT
+    left: UrdfLegIn
+    right: UrdfLegIn
+
+
+class PartialOutlinesIn(BaseModel):
+    model_config = _STRICT
+    thigh: list[Point] | None = _m("thigh outline, m (default: from collision)", default=None)
+    shank: list[Point] | None = _m("shank outline, m (default: from collision)", default=None)
+    foot: list[Point] | None = _m("foot outline, m (default: from collision)", default=None)
+
+
+class UrdfRobotIn(BaseModel):
+    """A robot given by its URDF: reduced by the planner to its planar 7-link model."""
+
+    model_config = _STRICT
+    urdf: str = _m(
+        "the URDF's XML text (mesh collision shapes are ignored: a request never makes the "
+        "service read files; give outlines for links that only have meshes)",
+        min_length=1,
+        max_length=16 * 1024 * 1024,
+    )
+    legs: UrdfLegsIn = _m("each leg's hip pitch, knee and ankle pitch joint names")
+    trunk_link: str | None = _m(
+        "the trunk's root link, whose frame gives forward (x) and up (z) (default: the "
+        "URDF's root link)",
+        default=None,
+        max_length=200,
+    )
+    name: str | None = _m("model name (default: the URDF's)", default=None, max_length=64)
+    reference_posture: dict[str, float] | None = _m(
+        "joint values (rad, or m) of the other joints in the reference posture, in which "
+        "arms, head and other joints are lumped into the trunk (default: all 0; the leg "
+        "pitch joints are always 0, legs straight)",
+        default=None,
+    )
+    knee_bend: float = _m(
+        "knee angle of the nominal walking posture, rad (default: HRP-2's half-sitting)",
+        default=0.8726646259971648,
+        ge=0.0,
+        le=2.0,
+    )
+    hip_height_nominal: float | None = _m(
+        "walking hip height, m (default: from knee_bend)", default=None, gt=0.0, le=5.0
+    )
+    knee_min: float = _m(
+        "q_min: minimal knee flexion, rad", default=0.2617993877991494, ge=0.0, le=1.5
+    )
+    foot: FootIn | None = _m("heel and toe (default: from the foot's collision)", default=None)
+    ankle_height: float | None = _m(
+        "ankle above the sole, m (default: from the foot's outline)", default=None, gt=0.0, le=2.0
+    )
+    outlines: PartialOutlinesIn | None = _m("outlines overriding the collision's", default=None)
+
+
+def _robot_kind(v: Any) -> str:
+    if isinstance(v, str):
+        return "name"
+    if isinstance(v, dict) and "urdf" in v:
+        return "urdf"
+    if isinstance(v, UrdfRobotIn):
+        return "urdf"
+    return "model"
+
+
+RobotIn = Annotated[
+    Annotated[str, Tag("name")]
+    | Annotated[RobotModelIn, Tag("model")]
+    | Annotated[UrdfRobotIn, Tag("urdf")],
+    Discriminator(_robot_kind),
+]
+
+
 class PlanRequest(BaseModel):
     """The request shared by ``POST /v1/plan``, ``stepover plan`` and ``planner.plan``."""
 
     model_config = _STRICT
     obstacle: ObstacleIn
     safety_margin: SafetyMarginIn = Field(default_factory=SafetyMarginIn)
-    robot: str | RobotModelIn = _m("a built-in model name or a full robot model", default="hrp2")
+    robot: RobotIn = _m(
+        "a built-in model name, a full robot model, or a URDF with its leg joint names",
+        default="hrp2",
+    )
     first_leg: Literal["left", "right"] = _m("the leg that crosses first", default="right")
     sample_time: float = _m("output sample time, s", default=0.005, ge=0.002, le=0.02)
     gait: GaitIn = Field(default_factory=GaitIn)
@@ -182,17 +266,49 @@ class PlanRequest(BaseModel):
 
     @field_validator("robot")
     @classmethod
-    def _known_robot(cls, v: str | RobotModelIn) -> str | RobotModelIn:
-        if isinstance(v, str) and v not in builtin_robots():
-            raise ValueError(f"unknown robot {v!r}; built-in: {sorted(builtin_robots())}")
+    def _known_robot(cls, v: str | RobotModelIn | UrdfRobotIn) -> str | RobotModelIn | UrdfRobotIn:
+        if isinstance(v, str) and v not in builtin_names():
+            raise ValueError(f"unknown robot {v!r}; built-in: {builtin_names()}")
         return v
 
 
-def resolve_robot(robot: str | RobotModelIn) -> RobotModel:
-    """The core model (raises ``RobotModelError`` for an invalid mechanism)."""
+def resolve_robot(
+    robot: str | RobotModelIn | UrdfRobotIn, mesh_dirs: list[str] | None = None
+) -> RobotModel:
+    """The core model (raises ``RobotModelError`` for an invalid mechanism). ``mesh_dirs``:
+    where a URDF's meshes may be read (the CLI's URDF file); None reads no file."""
     if isinstance(robot, str):
         return get_builtin(robot)
+    if isinstance(robot, UrdfRobotIn):
+        from planner.urdf import reduce_urdf
+
+        return reduce_urdf(robot.urdf, urdf_spec(robot), mesh_dirs)
     return robot_from_dict(robot.model_dump(exclude_none=True))
+
+
+def urdf_spec(robot: UrdfRobotIn):  # -> planner.urdf.UrdfSpec (imported lazily)
+    from planner.robot import Foot
+    from planner.urdf import LegJoints, UrdfSpec
+
+    legs = {s: LegJoints(**getattr(robot.legs, s).model_dump()) for s in ("left", "right")}
+    outlines = {
+        k: tuple((p[0], p[1]) for p in v)
+        for k, v in (robot.outlines.model_dump() if robot.outlines else {}).items()
+        if v is not None
+    }
+    return UrdfSpec(
+        left=legs["left"],
+        right=legs["right"],
+        trunk_link=robot.trunk_link,
+        name=robot.name,
+        reference_posture=dict(robot.reference_posture or {}),
+        knee_bend=robot.knee_bend,
+        hip_height_nominal=robot.hip_height_nominal,
+        knee_min=robot.knee_min,
+        foot=Foot(robot.foot.heel, robot.foot.toe) if robot.foot else None,
+        ankle_height=robot.ankle_height,
+        outlines=outlines,
+    )
 
 
 def to_problem(req: PlanRequest) -> Problem:

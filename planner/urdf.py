@@ -39,8 +39,10 @@ caller sets in ``reference_posture``; the six leg pitch joints always at 0):
   shapes (sphere, cylinder, capsule) by circumscribed 16-gons, which contain them; meshes by
   the convex hull of their vertices. A hull of more than 64 vertices is replaced by the
   circumscribed 32-gon of its support function (it contains the hull). The foot's sole is the
-  lowest point of the foot's shapes: ankle height = depth of that point below the ankle axis,
-  heel and toe = the extent of the foot's points within 2 mm of the sole.
+  lowest point of the foot's shapes: ankle height = depth of that point below the ankle axis;
+  heel and toe (the contract's tips) = the foot outline's horizontal extent. The planner's
+  support region runs from heel to toe, so a sole with rounded edges is credited with its
+  full length (Talos: 8 mm at each end, inside the default ZMP margin).
 - Meshes are loaded only when the URDF comes from a file (``mesh_dirs``: the CLI and the
   built-in robots); a URDF sent in a request never makes the service read files, so its
   meshes are ignored and a segment with mesh-only collision needs its outline (and, for the
@@ -52,6 +54,7 @@ caller sets in ``reference_posture``; the six leg pitch joints always at 0):
 
 from __future__ import annotations
 
+import functools
 import math
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
@@ -74,7 +77,6 @@ from planner.robot import (
 
 AXIS_TOL = 1e-3  # rad: pitch axes parallel to the trunk's y
 POINT_TOL = 1e-3  # m: leg straight, legs alike
-SOLE_TOL = 0.002  # m: points this close to the sole's lowest point bound heel and toe
 MAX_POINTS = 64  # the robot model's outline limit
 KINDS = ("hip", "knee", "ankle")
 SEGMENTS = ("thigh", "shank", "foot")  # the segment after each pitch joint
@@ -239,7 +241,7 @@ def reduce_urdf(xml: str, spec: UrdfSpec, mesh_dirs: Sequence[str] | None = None
         "thigh_length, shank_length": "hip-knee and knee-ankle pitch-axis distances in the "
         "reference posture (legs straight)",
         "ankle_height, foot": "lowest point of the foot's collision shapes below the ankle "
-        "axis; heel/toe: the foot's extent within 2 mm of it"
+        "axis; heel/toe: the foot outline's horizontal extent"
         if spec.foot is None
         else "given by the caller",
         "links": "URDF inertias lumped per segment by pinocchio (trunk: everything above the "
@@ -439,7 +441,8 @@ def _shape_points(shape: Any) -> np.ndarray | None:
             # the hemispherical ends: the capsule lies within the hull of the end spheres
             sph = _shape_points(coal.Sphere(r))
             assert sph is not None
-            pts = np.vstack([pts, sph + [0, 0, h], sph - [0, 0, h]])
+            up = np.array([0.0, 0.0, h])
+            pts = np.vstack([pts, sph + up, sph - up])
         return pts
     if isinstance(shape, coal.BVHModelBase | coal.ConvexBase):
         v = np.asarray(shape.vertices() if callable(shape.vertices) else shape.points())
@@ -514,28 +517,32 @@ def _geometry(
         elif clouds[seg]:
             outlines[seg] = _hull(np.vstack(clouds[seg]))
         else:
+            mine = sorted(n for n in dropped if _link_segment(pin, model, n, segment_of) == seg)
             why = (
-                f" (links {sorted(dropped)} have mesh collision shapes, which are read only "
+                f" (links {mine} have mesh collision shapes, which are read only "
                 "from a URDF file, never from a request)"
-                if dropped
+                if mine
                 else ""
             )
             raise RobotModelError(
                 ("outlines", seg), f"the {seg} has no collision shape to outline{why}: give it"
             )
     foot_pts = np.asarray(outlines["foot"])
-    if spec.foot is not None:
-        foot = spec.foot
-    else:
-        if not clouds["foot"]:
-            raise RobotModelError(
-                ("foot",), "the foot has no collision shape: give foot {heel, toe}"
-            )
-        cloud = np.vstack(clouds["foot"])
-        sole = cloud[cloud[:, 1] <= cloud[:, 1].min() + SOLE_TOL]
-        foot = Foot(heel=float(-sole[:, 0].min()), toe=float(sole[:, 0].max()))
+    # heel and toe are the foot's tips (contract): the planner keeps the foot's whole outline
+    # within them when it places a foot next to the boundary.
+    foot = spec.foot or Foot(heel=float(-foot_pts[:, 0].min()), toe=float(foot_pts[:, 0].max()))
     ankle_h = spec.ankle_height if spec.ankle_height is not None else float(-foot_pts[:, 1].min())
     return Outlines(**outlines), foot, ankle_h
+
+
+def _link_segment(
+    pin: Any, model: Any, link: str, segment_of: Mapping[int, tuple[str, str | None]]
+) -> str | None:
+    fid = model.getFrameId(link, pin.BODY)
+    if fid >= model.nframes:
+        return None
+    parent = model.frames[fid].parentJoint
+    return segment_of[parent][0] if parent > 0 else "trunk"
 
 
 # Limits and the walking posture ---------------------------------------------------------
@@ -609,6 +616,7 @@ def _share_dir() -> str:
     return str(dist.locate_file("cmeel.prefix/share"))
 
 
+@functools.cache
 def robots_extra_missing() -> str | None:
     """Why the URDF-based built-ins are unavailable, or None when they are."""
     import importlib.util
@@ -617,9 +625,7 @@ def robots_extra_missing() -> str | None:
         _share_dir()
     except RobotModelError:
         return f"needs {ROBOTS_EXTRA}"
-    if importlib.util.find_spec("pinocchio") is None:
-        return f"needs {ROBOTS_EXTRA}"
-    return None
+    return None if importlib.util.find_spec("pinocchio") is not None else f"needs {ROBOTS_EXTRA}"
 
 
 def _half_sitting(srdf: str) -> dict[str, float]:
@@ -660,3 +666,11 @@ def talos() -> RobotModel:
     from dataclasses import replace
 
     return replace(model, notes=notes)
+
+
+@functools.cache
+def cached_builtin(name: str) -> RobotModel:
+    """A URDF-based built-in, reduced once per process (about a second with its meshes)."""
+    if name != "talos":
+        raise RobotModelError(("robot",), f"no URDF-based built-in {name!r}")
+    return talos()
