@@ -19,7 +19,7 @@ from fastapi.openapi.utils import get_openapi
 from app.routes import PLAN_BODY
 from app.settings import Settings
 from planner.document import ProblemDocument
-from planner.robot import builtin_robots, robot_to_dict
+from planner.robot import builtin_names, get_builtin, robot_to_dict
 from planner.schemas import PlanRequest
 
 REF = "#/components/schemas/{model}"
@@ -49,10 +49,25 @@ PAPER = {"obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0}}
 
 
 def _robot_example() -> dict[str, Any]:
-    model = robot_to_dict(builtin_robots()["hrp2"])
+    model = robot_to_dict(get_builtin("hrp2"))
     model.pop("notes", None)
     model["name"] = "hrp2-copy"
     return model
+
+
+def _urdf_example() -> dict[str, Any]:
+    return {
+        "urdf": "<robot name='biped'> ... </robot>",
+        "legs": {
+            side: {
+                "hip": f"{side}_hip_pitch",
+                "knee": f"{side}_knee",
+                "ankle": f"{side}_ankle_pitch",
+            }
+            for side in ("left", "right")
+        },
+        "reference_posture": {"left_shoulder_pitch": 0.2, "right_shoulder_pitch": 0.2},
+    }
 
 
 def plan_examples() -> dict[str, dict[str, Any]]:
@@ -85,6 +100,17 @@ def plan_examples() -> dict[str, dict[str, Any]]:
         "too_tall": {
             "summary": "An obstacle too tall to step over (plan: 422; feasibility: false)",
             "value": {"obstacle": {"height": 0.60, "width": 0.30, "distance": 1.0}},
+        },
+        "talos": {
+            "summary": "Talos (needs the robots extra): 0.10 x 0.05 m, 1.0 m ahead",
+            "value": {
+                "obstacle": {"height": 0.10, "width": 0.05, "distance": 1.0},
+                "robot": "talos",
+            },
+        },
+        "urdf_robot": {
+            "summary": "A robot given by its URDF and its legs' pitch joints (shortened URDF)",
+            "value": {**PAPER, "robot": _urdf_example()},
         },
         "custom_robot": {
             "summary": "A full robot model instead of a built-in name",
@@ -184,7 +210,7 @@ def _restrict_robot_names(schemas: dict[str, Any]) -> None:
     robot = schemas["PlanRequest"]["properties"]["robot"]
     for option in robot.get("anyOf", []):
         if option.get("type") == "string":
-            option["enum"] = sorted(builtin_robots())
+            option["enum"] = builtin_names()
 
 
 def _problem_responses(op: dict[str, Any]) -> None:

@@ -13,6 +13,7 @@ import re
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Depends, Path, Query, Request
+from pydantic import BaseModel, Field
 from starlette.responses import Response
 
 from app.errors import HTTPProblem, problem_response
@@ -24,7 +25,7 @@ from app.service import Service
 from app.worker import Outcome
 from planner.document import FeasibilityDocument, PlanDocument, ProblemDocument, RobotDocument
 from planner.errors import Problem
-from planner.robot import builtin_robots, robot_to_dict
+from planner.robot import builtin_names, builtin_robots, robot_to_dict, unavailable_builtins
 
 # Marks which routes take a PlanRequest body / a batch body; app.openapi fills in the schema.
 PLAN_BODY = "x-stepover-body"
@@ -158,16 +159,32 @@ async def post_plans(request: Request, timings: TimingsQ = "true") -> Response:
     return Response(b"[" + b",".join(o.body for o in outs) + b"]", media_type="application/json")
 
 
+class RobotsDocument(BaseModel):
+    robots: list[RobotDocument] = Field(description="the built-in models this install serves")
+    unavailable: dict[str, str] = Field(
+        description="built-ins this install cannot serve, with what they need (e.g. talos: "
+        "pip install 'stepover[robots]')"
+    )
+
+
 @v1.get(
     "/robots",
     summary="List the built-in robot models",
-    response_model=dict[str, list[RobotDocument]],
+    description="HRP-2 is always built in; Talos is reduced from the URDF of the "
+    "`example-robot-data` package and needs the optional extra `pip install "
+    "'stepover[robots]'`: without it, it is listed under `unavailable`.",
+    response_model=RobotsDocument,
     responses=_errors(401),
 )
 async def get_robots() -> Response:
     robots = builtin_robots()
     return Response(
-        to_json({"robots": [robot_to_dict(robots[n]) for n in sorted(robots)]}),
+        to_json(
+            {
+                "robots": [robot_to_dict(robots[n]) for n in sorted(robots)],
+                "unavailable": unavailable_builtins(),
+            }
+        ),
         media_type="application/json",
     )
 
@@ -176,20 +193,33 @@ async def get_robots() -> Response:
     "/robots/{name}",
     summary="One built-in robot model",
     response_model=RobotDocument,
-    responses={**_errors(401), 404: {"description": "no built-in robot of that name"}},
+    responses={
+        **_errors(401),
+        404: {
+            "description": "no built-in robot of that name, or one this install cannot serve "
+            "(type ending in /robot-unavailable: it needs the robots extra)"
+        },
+    },
 )
 async def get_robot(
-    name: Annotated[str, Path(description="built-in model name, e.g. hrp2")],
+    name: Annotated[str, Path(description="built-in model name: hrp2 or talos")],
 ) -> Response:
-    robots = builtin_robots()
-    if name not in robots:
+    why = unavailable_builtins().get(name)
+    if why is not None:
+        raise Problem(
+            "robot-unavailable",
+            "Robot not available in this install",
+            404,
+            f"the built-in robot {name!r} {why}",
+        )
+    if name not in builtin_names():
         raise Problem(
             "robot-not-found",
             "Robot not found",
             404,
-            f"no built-in robot of that name; built-in: {', '.join(sorted(robots))}",
+            f"no built-in robot of that name; built-in: {', '.join(builtin_names())}",
         )
-    return Response(to_json(robot_to_dict(robots[name])), media_type="application/json")
+    return Response(to_json(robot_to_dict(builtin_robots()[name])), media_type="application/json")
 
 
 ops = APIRouter(tags=["operations"])

@@ -221,12 +221,12 @@ def reduce_urdf(xml: str, spec: UrdfSpec, mesh_dirs: Sequence[str] | None = None
         signs[key] = 1.0 if a @ y > 0 else -1.0
         pts[key] = m_j.translation[[0, 2]]
 
+    segment_of = _segments(model, ids, spec)
     lengths = _lengths(pts)
     lu, ll = lengths
     hip = 0.5 * (pts["left", "hip"] + pts["right", "hip"])
     origin = {"trunk": hip, "thigh": hip, "shank": hip - [0, lu], "foot": hip - [0, lu + ll]}
 
-    segment_of = _segments(model, ids, spec, world, data)
     links = _lump(pin, model, data, w_inv, segment_of, origin)
     outlines, foot, ankle_h = _geometry(
         pin, model, data, w_inv, text, mesh_dirs, segment_of, pts, spec, dropped
@@ -341,7 +341,7 @@ def _lengths(pts: Mapping[tuple[str, str], np.ndarray]) -> tuple[float, float]:
 
 
 def _segments(
-    model: Any, ids: Mapping[tuple[str, str], int], spec: UrdfSpec, world: Any, data: Any
+    model: Any, ids: Mapping[tuple[str, str], int], spec: UrdfSpec
 ) -> dict[int, tuple[str, str | None]]:
     """joint id -> (segment, side): the last leg pitch joint on the path from the root."""
     by_id = {jid: (SEGMENTS[KINDS.index(kind)], side) for (side, kind), jid in ids.items()}
