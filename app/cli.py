@@ -4,6 +4,13 @@
     stepover plan REQUEST.json|- [--format json|csv] [--no-timings]
     stepover feasibility REQUEST.json|-
     stepover plot REQUEST.json|- -o plan.png|plan.svg
+    stepover robot ROBOT.urdf --legs LEGS.json      (print the reduced robot model)
+
+``--robot-urdf ROBOT.urdf`` (plan, feasibility, plot) takes the robot from a URDF file: the
+request's ``robot`` is then the URDF object of the API without its ``urdf`` text (the leg
+joint names and options), and meshes are read relative to the file (``package://NAME/...``
+from the file's directory or any directory above it). The robot is reduced once and the
+request carries the full model from then on, as if it had been sent.
 
 ``plan`` and ``feasibility`` take the same request as the API and print the same document;
 for bad input they exit with status 2 and print the API's problem document on stderr. The
@@ -56,16 +63,76 @@ def _read(path: str, stdin: BinaryIO) -> bytes:
         return f.read()
 
 
+def _mesh_dirs(path: str) -> list[str]:
+    """The URDF's directory and every one above it: where relative and ``package://``
+    mesh paths may resolve."""
+    import os
+
+    here = os.path.dirname(os.path.abspath(path))
+    out = [here]
+    while os.path.dirname(here) != here:
+        here = os.path.dirname(here)
+        out.append(here)
+    return out
+
+
+def _urdf_robot(urdf_path: str, spec: object) -> dict[str, object]:
+    """The full robot model (contract JSON) reduced from a URDF file and the URDF object
+    ``spec`` (its ``urdf`` text is taken from the file); raises Problem."""
+    from pydantic import ValidationError
+
+    from planner.errors import invalid_robot, validation_problem
+    from planner.robot import RobotModelError, robot_to_dict
+    from planner.schemas import UrdfRobotIn, resolve_robot
+
+    try:
+        with open(urdf_path, encoding="utf-8") as f:
+            xml = f.read()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise invalid_robot(("urdf",), f"cannot read {urdf_path}: {exc}") from None
+    if not isinstance(spec, dict):
+        raise invalid_robot((), "with --robot-urdf, robot must be an object naming the legs")
+    try:
+        robot_in = UrdfRobotIn.model_validate({**spec, "urdf": xml})
+    except ValidationError as exc:
+        errors = [{**e, "loc": ("robot", *e["loc"])} for e in exc.errors(include_input=False)]
+        raise validation_problem(errors) from None
+    try:
+        return robot_to_dict(resolve_robot(robot_in, _mesh_dirs(urdf_path)))
+    except RobotModelError as exc:
+        raise invalid_robot(exc.loc, exc.msg) from None
+
+
+def _request_body(args: argparse.Namespace) -> bytes:
+    """The request bytes, with ``--robot-urdf`` turned into the full robot model."""
+    body = _read(args.request, sys.stdin.buffer)
+    urdf = getattr(args, "robot_urdf", None)
+    if urdf is None:
+        return body
+    import orjson
+
+    from app.inputs import load_json
+    from app.problems import invalid_body
+
+    data = load_json(body)
+    if not isinstance(data, dict):
+        raise invalid_body("the request must be a JSON object")
+    data["robot"] = _urdf_robot(urdf, data.get("robot", {}))
+    return orjson.dumps(data)
+
+
 def _compute(args: argparse.Namespace, kind: str) -> int:
     from app.inputs import parse_plan_request
     from app.worker import Format, Options, Outcome, compute
     from planner.errors import Problem
 
     try:
-        body = _read(args.request, sys.stdin.buffer)
+        body = _request_body(args)
     except OSError as exc:
         print(f"stepover: cannot read {args.request}: {exc.strerror}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except Problem as p:
+        return _fail(p)
     try:
         req = parse_plan_request(body)
     except Problem as p:
@@ -80,6 +147,41 @@ def _compute(args: argparse.Namespace, kind: str) -> int:
     if out.status == 200:
         return EXIT_OK
     return EXIT_BAD_INPUT if out.status < 500 else EXIT_SERVER_FAULT
+
+
+def _fail(p: object) -> int:
+    import planner
+
+    sys.stderr.buffer.write(planner.dumps(p.document()) + b"\n")  # type: ignore[attr-defined]
+    return EXIT_BAD_INPUT
+
+
+def _robot(args: argparse.Namespace) -> int:
+    import json
+
+    import planner
+    from planner.errors import Problem
+
+    try:
+        with open(args.legs, encoding="utf-8") as f:
+            spec = json.load(f)
+        model = _urdf_robot(args.urdf, spec)
+    except OSError as exc:
+        print(f"stepover: cannot read {args.legs}: {exc.strerror}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except json.JSONDecodeError as exc:
+        print(f"stepover: {args.legs} is not JSON: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Problem as p:
+        return _fail(p)
+    sys.stdout.buffer.write(planner.dumps(model) + b"\n")
+    return EXIT_OK
+
+
+URDF_HELP = (
+    "take the robot from this URDF file (the request's robot: the leg joint names and options, "
+    "without urdf); meshes are read relative to it"
+)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -110,16 +212,29 @@ def parser() -> argparse.ArgumentParser:
         action="store_true",
         help="leave diagnostics.timings_ms empty (output then depends on the request only)",
     )
+    plan.add_argument("--robot-urdf", metavar="PATH", help=URDF_HELP)
     plan.set_defaults(run=lambda a: _compute(a, "plan"))
 
     feas = sub.add_parser("feasibility", help="print whether the obstacle can be stepped over")
     feas.add_argument("request", help="request JSON file, or - for stdin")
+    feas.add_argument("--robot-urdf", metavar="PATH", help=URDF_HELP)
     feas.set_defaults(run=lambda a: _compute(a, "feasibility"))
 
     plot = sub.add_parser("plot", help="draw a plan: legs over the obstacle, ZMP and CoG")
     plot.add_argument("request", help="request JSON file, or - for stdin")
     plot.add_argument("-o", "--output", required=True, help="picture file (.png or .svg)")
+    plot.add_argument("--robot-urdf", metavar="PATH", help=URDF_HELP)
     plot.set_defaults(run=_plot)
+
+    robot = sub.add_parser("robot", help="print the planar robot model reduced from a URDF")
+    robot.add_argument("urdf", help="the URDF file")
+    robot.add_argument(
+        "--legs",
+        required=True,
+        help="JSON file: the API's URDF robot object without urdf (legs: each leg's hip, knee "
+        "and ankle pitch joint names; optional trunk_link, reference_posture, ...)",
+    )
+    robot.set_defaults(run=_robot)
     return p
 
 
@@ -129,7 +244,7 @@ def _plot(args: argparse.Namespace) -> int:
     from planner.figures import render
 
     try:
-        body = _read(args.request, sys.stdin.buffer)
+        body = _request_body(args)
         doc = planner.plan(body).document()
     except OSError as exc:
         print(f"stepover: cannot read {args.request}: {exc.strerror}", file=sys.stderr)

@@ -228,7 +228,7 @@ class UrdfRobotIn(BaseModel):
 def _robot_kind(v: Any) -> str:
     if isinstance(v, str):
         return "name"
-    if isinstance(v, dict) and "urdf" in v:
+    if isinstance(v, dict) and ("urdf" in v or "legs" in v):
         return "urdf"
     if isinstance(v, UrdfRobotIn):
         return "urdf"

@@ -37,8 +37,8 @@ caller sets in ``reference_posture``; the six leg pitch joints always at 0):
 - Geometry: the collision shapes of each segment, placed in the reference posture and
   projected on the x-z plane. Boxes are projected exactly (the hull of their corners); round
   shapes (sphere, cylinder, capsule) by circumscribed 16-gons, which contain them; meshes by
-  the convex hull of their vertices. A hull of more than 64 vertices is replaced by the
-  circumscribed 32-gon of its support function (it contains the hull). The foot's sole is the
+  the convex hull of their vertices. A hull of more than 24 vertices is replaced by the
+  circumscribed 24-gon of its support function (it contains the hull). The foot's sole is the
   lowest point of the foot's shapes: ankle height = depth of that point below the ankle axis;
   heel and toe (the contract's tips) = the foot outline's horizontal extent. The planner's
   support region runs from heel to toe, so a sole with rounded edges is credited with its
@@ -77,7 +77,8 @@ from planner.robot import (
 
 AXIS_TOL = 1e-3  # rad: pitch axes parallel to the trunk's y
 POINT_TOL = 1e-3  # m: leg straight, legs alike
-MAX_POINTS = 64  # the robot model's outline limit
+MAX_POINTS = 24  # hull vertices kept as they are (clearance checks cost grows with them)
+SUPPORT_DIRECTIONS = 24  # sides of the circumscribed polygon that replaces a larger hull
 KINDS = ("hip", "knee", "ankle")
 SEGMENTS = ("thigh", "shank", "foot")  # the segment after each pitch joint
 
@@ -457,14 +458,14 @@ def _ring(n: int) -> np.ndarray:
 
 
 def _hull(points: np.ndarray) -> Polyline:
-    """The convex hull (counter-clockwise), or a circumscribed 32-gon if it has more than
+    """The convex hull (counter-clockwise), or a circumscribed SUPPORT_DIRECTIONS-gon if it has more than
     MAX_POINTS vertices."""
     from scipy.spatial import ConvexHull
 
     pts = np.unique(np.round(points, 9), axis=0)
     hull = pts[ConvexHull(pts).vertices]
     if len(hull) > MAX_POINTS:
-        n = 32
+        n = SUPPORT_DIRECTIONS
         ang = 2 * np.pi * np.arange(n) / n
         normals = np.c_[np.cos(ang), np.sin(ang)]
         h = (hull @ normals.T).max(axis=0)

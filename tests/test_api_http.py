@@ -14,6 +14,7 @@ import math
 import threading
 import time
 from collections.abc import Iterator
+from importlib import resources
 from typing import Any
 
 import httpx
@@ -191,10 +192,73 @@ def test_batch(http: httpx.Client, paper_http: httpx.Response) -> None:
 
 
 def test_robots(http: httpx.Client) -> None:
-    robots = http.get("/v1/robots").json()["robots"]
-    assert robots == [robot_to_dict(builtin_robots()["hrp2"])]
+    doc = http.get("/v1/robots").json()
+    robots = doc["robots"]
+    # the test extra installs the robots extra: Talos is served, nothing is unavailable
+    assert [r["name"] for r in robots] == ["hrp2", "talos"]
+    assert robots[0] == robot_to_dict(builtin_robots()["hrp2"])
+    assert robots[1] == robot_to_dict(builtin_robots()["talos"])
+    assert doc["unavailable"] == {}
     assert http.get("/v1/robots/hrp2").json() == robots[0]
+    assert http.get("/v1/robots/talos").json() == robots[1]
     assert_problem(http.get("/v1/robots/asimo"), 404, "robot-not-found")
+
+
+BIPED = resources.files("planner").joinpath("data/biped.urdf").read_text()
+BIPED_LEGS = {
+    s: {"hip": f"{s}_hip_pitch", "knee": f"{s}_knee", "ankle": f"{s}_ankle_pitch"}
+    for s in ("left", "right")
+}
+
+
+def test_a_urdf_in_the_request_is_planned_for(http: httpx.Client) -> None:
+    body = {
+        "obstacle": {"height": 0.10, "width": 0.05, "distance": 1.0},
+        "robot": {"urdf": BIPED, "legs": BIPED_LEGS, "name": "my-biped"},
+    }
+    r = http.post("/v1/plan", json=body)
+    assert r.status_code == 200, r.text[:500]
+    doc = r.json()
+    assert doc["robot"]["name"] == "my-biped"
+    assert (doc["robot"]["thigh_length"], doc["robot"]["shank_length"]) == pytest.approx(
+        (0.30, 0.28)
+    )
+    assert doc["diagnostics"]["min_clearance"] >= 0.03 - 1e-6
+    assert doc["request"]["robot"]["urdf"] == BIPED  # the request echoed with its defaults
+
+
+@pytest.mark.parametrize(
+    ("robot", "loc", "words"),
+    [
+        ({"urdf": "<robot name='x'>", "legs": BIPED_LEGS}, ["robot", "urdf"], "not XML"),
+        (
+            {"urdf": BIPED, "legs": {**BIPED_LEGS, "left": {**BIPED_LEGS["left"], "knee": "k"}}},
+            ["robot", "legs", "left", "knee"],
+            "not found",
+        ),
+        (
+            {
+                "urdf": BIPED,
+                "legs": {**BIPED_LEGS, "right": {**BIPED_LEGS["right"], "hip": "right_hip_roll"}},
+            },
+            ["robot", "legs", "right", "hip"],
+            "not parallel",
+        ),
+    ],
+)
+def test_an_unusable_urdf_is_a_422_naming_the_fault(
+    http: httpx.Client, robot: dict[str, Any], loc: list[str], words: str
+) -> None:
+    for path in ("/v1/plan", "/v1/feasibility"):
+        doc = assert_problem(http.post(path, json={**PAPER, "robot": robot}), 422, "invalid-robot")
+        assert doc["errors"][0]["loc"] == loc and words in doc["errors"][0]["msg"]
+    # a URDF object without its text is a validation error on robot.urdf
+    doc = assert_problem(
+        http.post("/v1/plan", json={**PAPER, "robot": {"legs": BIPED_LEGS}}),
+        422,
+        "validation-error",
+    )
+    assert doc["errors"] == [{"loc": ["robot", "urdf", "urdf"], "msg": "Field required"}]
 
 
 # Bad input ---------------------------------------------------------------------------------------

@@ -276,12 +276,49 @@ def test_request_urdf_reads_no_mesh_and_says_which_outline_is_missing(tmp_path):
     assert r.ankle_height == pytest.approx(0.08) and r.foot == Foot(0.08, 0.14)
 
 
-def test_hull_of_many_points_is_a_containing_32_gon():
+def test_hull_of_many_points_is_a_containing_24_gon():
     a = np.linspace(0, 2 * np.pi, 500, endpoint=False)
     circle = np.c_[0.1 * np.cos(a), 0.05 + 0.1 * np.sin(a)]
     poly = np.asarray(_hull(circle))
-    assert len(poly) == 32
+    assert len(poly) == 24
     from matplotlib.path import Path
 
     assert Path(poly).contains_points(circle * 0.9999 + [0, 0.05 * 0.0001]).all()
-    assert np.linalg.norm(poly - [0, 0.05], axis=1).max() <= 0.1 / math.cos(math.pi / 32) + 1e-9
+    assert np.linalg.norm(poly - [0, 0.05], axis=1).max() <= 0.1 / math.cos(math.pi / 24) + 1e-9
+
+
+def test_without_the_robots_extra_talos_is_named_unavailable_not_unknown(monkeypatch):
+    import warnings
+
+    import planner.urdf
+    from app.main import create_app
+    from app.settings import defaults
+    from planner.api import parse_request
+    from planner.errors import Problem
+    from planner.schemas import to_problem
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        from fastapi.testclient import TestClient
+
+    missing = "needs pip install 'stepover[robots]' (example-robot-data and pin)"
+    monkeypatch.setattr(planner.urdf, "robots_extra_missing", lambda: missing)
+    api = TestClient(create_app(defaults(workers=1)))
+    doc = api.get("/v1/robots").json()
+    assert [r["name"] for r in doc["robots"]] == ["hrp2"]
+    assert doc["unavailable"] == {"talos": missing}
+    r = api.get("/v1/robots/talos")
+    assert r.status_code == 404 and r.json()["type"].endswith("/robot-unavailable")
+    assert "stepover[robots]" in r.json()["detail"]
+    # a plan request naming it: valid JSON, a robot this install cannot build -> 422
+    req = parse_request(
+        {"obstacle": {"height": 0.1, "width": 0.05, "distance": 1.0}, "robot": "talos"}
+    )
+    with pytest.raises(RobotModelError) as ei:
+        to_problem(req)
+    assert ei.value.loc == ("robot",) and "stepover[robots]" in ei.value.msg
+    from planner.api import feasibility
+
+    with pytest.raises(Problem) as pi:
+        feasibility(req)
+    assert pi.value.status == 422 and pi.value.slug == "invalid-robot"
