@@ -458,8 +458,8 @@ def _ring(n: int) -> np.ndarray:
 
 
 def _hull(points: np.ndarray) -> Polyline:
-    """The convex hull (counter-clockwise), or a circumscribed SUPPORT_DIRECTIONS-gon if it has more than
-    MAX_POINTS vertices."""
+    """The convex hull (counter-clockwise), or the circumscribed SUPPORT_DIRECTIONS-gon if it
+    has more than MAX_POINTS vertices."""
     from scipy.spatial import ConvexHull
 
     pts = np.unique(np.round(points, 9), axis=0)

@@ -157,7 +157,7 @@ def check_contract_fields(doc, request):
         assert set(r["links"][link]) >= {"mass", "com", "inertia"}
         assert len(r["links"][link]["com"]) == 2
     assert set(r["outlines"]) >= {"thigh", "shank", "foot"}
-    assert len(r["outlines"]["shank"]) == 7  # l1..l7
+    assert r["name"] != "hrp2" or len(r["outlines"]["shank"]) == 7  # l1..l7 (HRP-2)
     rq = doc["request"]
     for k in ("obstacle", "safety_margin", "robot", "first_leg", "sample_time", "refine"):
         assert k in rq, k

@@ -1,0 +1,70 @@
+"""Plans for robots reduced from a URDF (planner.urdf): Talos (example-robot-data) steps over
+0.10 x 0.05 m at 1.0 m with 3 cm margins with every property of every plan
+(tests/test_pipeline.py CHECKS) and within its own URDF joint ranges; the hip range enforced
+too. Its speed limits (URDF <limit velocity>) are checked against the plan's joint rates."""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pytest
+from test_pipeline import CHECKS
+
+import planner
+from planner.robot import get_builtin, robot_to_dict
+
+TALOS_CASE = {
+    "obstacle": {"height": 0.10, "width": 0.05, "distance": 1.0},
+    "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
+    "robot": "talos",
+}
+
+
+@cache
+def talos_plan(enforce_hip_range: bool) -> dict:
+    return planner.plan({**TALOS_CASE, "enforce_hip_range": enforce_hip_range}).document()
+
+
+@pytest.mark.parametrize("enforce_hip_range", [False, True])
+@pytest.mark.parametrize("prop", list(CHECKS))
+def test_talos_steps_over_with_every_property(enforce_hip_range, prop) -> None:
+    doc = talos_plan(enforce_hip_range)
+    assert doc["robot"] == robot_to_dict(get_builtin("talos"))
+    CHECKS[prop](doc, TALOS_CASE)
+
+
+def test_talos_plan_within_its_urdf_ranges() -> None:
+    doc = talos_plan(False)
+    tr, lim = doc["trajectory"]["joints"], get_builtin("talos").joint_limits
+    for side in ("left", "right"):
+        for j in ("hip", "knee", "ankle"):
+            v = np.asarray(tr[f"{side}_{j}"])
+            lo, hi = getattr(lim, j)
+            assert lo - 1e-6 <= v.min() and v.max() <= hi + 1e-6, (side, j)
+    assert doc["diagnostics"]["joint_limit_excess"] == {"hip": 0.0, "knee": 0.0, "ankle": 0.0}
+    assert doc["diagnostics"]["min_clearance"] >= 0.03 - 1e-6
+
+
+def _max_speeds(doc: dict) -> dict[str, float]:
+    """Largest joint rate per joint kind, by central differences of the sampled joints."""
+    tr, T = doc["trajectory"]["joints"], doc["request"]["sample_time"]
+    return {
+        j: max(
+            float(np.abs(np.gradient(np.asarray(tr[f"{s}_{j}"]), T)).max())
+            for s in ("left", "right")
+        )
+        for j in ("hip", "knee", "ankle")
+    }
+
+
+def test_talos_within_its_urdf_speed_limits() -> None:
+    """The joint rates of the plan (central differences of the sampled joints) within Talos'
+    URDF <limit velocity>: measured hip 2.97, knee 6.87, ankle 3.92 rad/s against 5.8, 7.0,
+    5.8 (the knee within 2 %: the planner does not aim at speed limits yet, it meets them)."""
+    doc = talos_plan(False)
+    caps = get_builtin("talos").speed_limits
+    speeds = _max_speeds(doc)
+    for j, v in speeds.items():
+        assert v <= getattr(caps, j), (j, v)
+    assert speeds["knee"] > 0.5 * caps.knee  # a real motion, not a trivially slow one
