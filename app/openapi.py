@@ -151,6 +151,8 @@ _FALLBACK_DESCRIPTIONS: dict[tuple[str, str], str] = {
     "inertia about the CoM (kg m²) of each link",
     ("RobotDocument", "outlines"): "polygons/polylines in the link frames used by the clearance "
     "checks ([x, z] points, m)",
+    ("UrdfLegsIn", "left"): "the left leg's pitch joints (URDF joint names)",
+    ("UrdfLegsIn", "right"): "the right leg's pitch joints (URDF joint names)",
     ("LinksIn", "trunk"): "the trunk (HAT), frame at the hip",
     ("LinksIn", "thigh"): "each thigh, frame at the hip",
     ("LinksIn", "shank"): "each shank, frame at the knee",
@@ -208,7 +210,7 @@ def _fill_descriptions(schemas: dict[str, Any]) -> None:
 def _restrict_robot_names(schemas: dict[str, Any]) -> None:
     # The request model takes any string and rejects unknown names; the docs list the names.
     robot = schemas["PlanRequest"]["properties"]["robot"]
-    for option in robot.get("anyOf", []):
+    for option in robot.get("oneOf", robot.get("anyOf", [])):
         if option.get("type") == "string":
             option["enum"] = builtin_names()
 

@@ -438,8 +438,9 @@ def test_health_ready_and_robots(client: TestClient) -> None:
         time.sleep(0.02)
     assert r.json()["ready"] is True
     robots = client.get("/v1/robots").json()["robots"]
-    assert [m["name"] for m in robots] == ["hrp2"]
+    assert [m["name"] for m in robots] == ["hrp2", "talos"]  # the test extra has talos
     assert client.get("/v1/robots/hrp2").json() == robots[0]
+    assert client.get("/v1/robots/talos").json() == robots[1]
 
 
 def test_readyz_is_503_until_workers_are_warm(monkeypatch: pytest.MonkeyPatch) -> None:
