@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+import numpy as np
 import pytest
 
 from app.cli import main
@@ -196,3 +197,87 @@ def test_plot_draws_a_plan_and_refuses_bad_input(tmp_path) -> None:
     assert r.returncode == 2
     assert b"obstacle-infeasible" in r.stderr
     assert not out2.exists()
+
+
+# --robot-urdf and `stepover robot` -----------------------------------------------------
+BIPED_PATH = ROOT / "planner" / "data" / "biped.urdf"
+BIPED_LEGS = {
+    "legs": {
+        s: {"hip": f"{s}_hip_pitch", "knee": f"{s}_knee", "ankle": f"{s}_ankle_pitch"}
+        for s in ("left", "right")
+    }
+}
+
+
+def _box_stl(path: Path, lo: tuple[float, ...], hi: tuple[float, ...]) -> None:
+    """An ASCII STL of an axis-aligned box (12 triangles)."""
+    import itertools
+
+    c = [
+        tuple(hi[i] if b[i] else lo[i] for i in range(3))
+        for b in itertools.product((0, 1), repeat=3)
+    ]
+    faces = [(0, 1, 3), (0, 3, 2), (4, 6, 7), (4, 7, 5), (0, 4, 5), (0, 5, 1), (2, 3, 7), (2, 7, 6),
+             (0, 2, 6), (0, 6, 4), (1, 5, 7), (1, 7, 3)]  # fmt: skip
+    lines = ["solid box"]
+    for f in faces:
+        lines += ["facet normal 0 0 0", "outer loop"]
+        lines += [f"vertex {c[i][0]} {c[i][1]} {c[i][2]}" for i in f]
+        lines += ["endloop", "endfacet"]
+    path.write_text("\n".join([*lines, "endsolid box", ""]))
+
+
+def test_robot_prints_the_reduced_model(capsysbinary: Any, request_file: Any) -> None:
+    from planner.robot import robot_to_dict
+    from planner.urdf import LegJoints, UrdfSpec, reduce_urdf
+
+    code, out, err = run_cli(
+        capsysbinary, "robot", str(BIPED_PATH), "--legs", request_file(BIPED_LEGS)
+    )
+    assert code == 0, err
+    legs = {s: LegJoints(**v) for s, v in BIPED_LEGS["legs"].items()}
+    expected = robot_to_dict(reduce_urdf(BIPED_PATH.read_text(), UrdfSpec(**legs), []))
+    assert json.loads(out) == json.loads(json.dumps(expected))
+
+
+def test_robot_urdf_option_plans_with_meshes_read_next_to_the_file(
+    capsysbinary: Any, request_file: Any, tmp_path: Path
+) -> None:
+    # the biped with its foot boxes replaced by STL meshes of the same boxes
+    (tmp_path / "meshes").mkdir()
+    _box_stl(tmp_path / "meshes" / "foot.stl", (-0.08, -0.06, -0.08), (0.14, 0.06, -0.03))
+    xml = re.sub(
+        r'<origin xyz="0.03 0 -0.055"/><geometry><box size="0.22 0.12 0.05"/></geometry>',
+        '<geometry><mesh filename="meshes/foot.stl"/></geometry>',
+        BIPED_PATH.read_text(),
+    )
+    urdf = tmp_path / "robot.urdf"
+    urdf.write_text(xml)
+    req = request_file({**PAPER, "obstacle": {"height": 0.05, "width": 0.05, "distance": 1.0},
+                        "robot": BIPED_LEGS})  # fmt: skip
+    code, out, err = run_cli(capsysbinary, "feasibility", req, "--robot-urdf", str(urdf))
+    assert code == 0, err
+    assert json.loads(out)["feasible"] is True
+    code, out, err = run_cli(capsysbinary, "robot", str(urdf), "--legs", request_file(BIPED_LEGS))
+    model = json.loads(out)
+    foot = np.asarray(model["outlines"]["foot"])
+    assert foot.min(axis=0) == pytest.approx((-0.08, -0.08)) and foot.max(axis=0) == pytest.approx(
+        (0.14, -0.03)
+    )
+    assert model["foot"] == {"heel": pytest.approx(0.08), "toe": pytest.approx(0.14)}
+    # the same URDF sent in a request: the mesh is not read, the foot outline is missing
+    body = {**PAPER, "robot": {**BIPED_LEGS, "urdf": xml}}
+    code, out, err = run_cli(capsysbinary, "feasibility", request_file(body, "inline.json"))
+    assert code == 2
+    assert json.loads(err)["errors"][0]["loc"] == ["robot", "outlines", "foot"]
+
+
+def test_robot_urdf_errors_are_problems(capsysbinary: Any, request_file: Any) -> None:
+    req = request_file({**PAPER, "robot": BIPED_LEGS})
+    code, out, err = run_cli(capsysbinary, "plan", req, "--robot-urdf", "/nonexistent.urdf")
+    assert code == 2 and out == b""
+    assert json.loads(err)["errors"][0]["loc"] == ["robot", "urdf"]
+    bad = request_file({**PAPER, "robot": {"legs": {"left": {}}}}, "bad.json")
+    code, out, err = run_cli(capsysbinary, "plan", bad, "--robot-urdf", str(BIPED_PATH))
+    assert code == 2
+    assert json.loads(err)["type"].endswith("/validation-error")
