@@ -324,7 +324,7 @@ def builtin_names() -> list[str]:
 
 def unavailable_builtins() -> dict[str, str]:
     """Built-ins this install cannot load, with what they need (empty with the extra)."""
-    from planner.urdf import robots_extra_missing
+    from planner.urdf_robots import robots_extra_missing
 
     missing = robots_extra_missing()
     return {} if missing is None else dict.fromkeys(URDF_BUILTINS, missing)
@@ -333,7 +333,7 @@ def unavailable_builtins() -> dict[str, str]:
 def builtin_robots() -> dict[str, RobotModel]:
     """The built-in models this install can load, by name (a fresh dict: models are
     immutable; the URDF-based ones are reduced once per process)."""
-    from planner.urdf import cached_builtin
+    from planner.urdf_robots import cached_builtin
 
     robots = {"hrp2": _hrp2()}
     for name in URDF_BUILTINS:
@@ -350,7 +350,7 @@ def get_builtin(name: str) -> RobotModel:
     why = unavailable_builtins().get(name)
     if why is not None:
         raise RobotModelError(("robot",), f"the built-in robot {name!r} {why}")
-    from planner.urdf import cached_builtin
+    from planner.urdf_robots import cached_builtin
 
     return cached_builtin(name)
 

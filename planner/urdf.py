@@ -35,14 +35,12 @@ caller sets in ``reference_posture``; the six leg pitch joints always at 0):
   φ_parent - q). A joint whose axis is -y reads the opposite angle: its range [lo, hi]
   becomes [-hi, -lo].
 - Geometry: the collision shapes of each segment, placed in the reference posture and
-  projected on the x-z plane. Boxes are projected exactly (the hull of their corners); round
-  shapes (sphere, cylinder, capsule) by circumscribed 16-gons, which contain them; meshes by
-  the convex hull of their vertices. A hull of more than 24 vertices is replaced by the
-  circumscribed 24-gon of its support function (it contains the hull). The foot's sole is the
-  lowest point of the foot's shapes: ankle height = depth of that point below the ankle axis;
-  heel and toe (the contract's tips) = the foot outline's horizontal extent. The planner's
-  support region runs from heel to toe, so a sole with rounded edges is credited with its
-  full length (Talos: 8 mm at each end, inside the default ZMP margin).
+  projected on the x-z plane by planner.outline_projection (boxes exactly, round shapes and
+  meshes by containing polygons). The foot's sole is the lowest point of the foot's shapes:
+  ankle height = depth of that point below the ankle axis; heel and toe (the contract's
+  tips) = the foot outline's horizontal extent. The planner's support region runs from heel
+  to toe, so a sole with rounded edges is credited with its full length (Talos: 8 mm at
+  each end, inside the default ZMP margin).
 - Meshes are loaded only when the URDF comes from a file (``mesh_dirs``: the CLI and the
   built-in robots); a URDF sent in a request never makes the service read files, so its
   meshes are ignored and a segment with mesh-only collision needs its outline (and, for the
@@ -54,7 +52,6 @@ caller sets in ``reference_posture``; the six leg pitch joints always at 0):
 
 from __future__ import annotations
 
-import functools
 import math
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
@@ -63,6 +60,7 @@ from typing import Any
 
 import numpy as np
 
+from planner.outline_projection import hull, shape_points
 from planner.robot import (
     Foot,
     JointCaps,
@@ -77,8 +75,6 @@ from planner.robot import (
 
 AXIS_TOL = 1e-3  # rad: pitch axes parallel to the trunk's y
 POINT_TOL = 1e-3  # m: leg straight, legs alike
-MAX_POINTS = 24  # hull vertices kept as they are (clearance checks cost grows with them)
-SUPPORT_DIRECTIONS = 24  # sides of the circumscribed polygon that replaces a larger hull
 KINDS = ("hip", "knee", "ankle")
 SEGMENTS = ("thigh", "shank", "foot")  # the segment after each pitch joint
 
@@ -192,7 +188,11 @@ def reduce_urdf(xml: str, spec: UrdfSpec, mesh_dirs: Sequence[str] | None = None
     try:
         model = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
     except Exception as exc:  # pinocchio raises plain ValueError/RuntimeError
-        raise RobotModelError(("urdf",), f"pinocchio cannot read it: {exc}") from None
+        raise RobotModelError(
+            ("urdf",),
+            f"pinocchio cannot read it ({exc}): a joint naming a missing link, a cycle, a "
+            "repeated name, a revolute joint without <limit>, or a malformed number",
+        ) from None
     data = model.createData()
 
     ids: dict[tuple[str, str], int] = {}
@@ -402,8 +402,8 @@ def _lump(
                 where = seg if side is None else f"{side} {seg}"
                 raise RobotModelError(
                     ("links", seg, "mass"),
-                    f"the {where} has no inertia in the URDF (no <inertial> with a mass on the "
-                    f"bodies of joints {members[seg]})",
+                    f"the {where} has no inertia in the URDF (no <inertial> with a positive mass "
+                    f"on the bodies of joints {members[seg]})",
                 )
         share = 1.0 if seg == "trunk" else 0.5  # the pair of legs -> one model leg
         com = np.asarray(inertia.lever)[[0, 2]] - origin[seg]
@@ -416,70 +416,6 @@ def _lump(
 
 
 # Collision geometry -> sagittal outlines ---------------------------------------------
-def _shape_points(shape: Any) -> np.ndarray | None:
-    """Points (n, 3) in the shape's frame whose hull contains its projection."""
-    import coal
-
-    if isinstance(shape, coal.Box):
-        hx, hy, hz = np.asarray(shape.halfSide)
-        return np.array(
-            [[sx * hx, sy * hy, sz * hz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
-        )
-    ring = _ring(16)
-    if isinstance(shape, coal.Sphere):
-        r = shape.radius * ring
-        # three great circles, circumscribed: their hull contains the sphere's projection on
-        # any coordinate plane
-        z0 = np.zeros(len(r))
-        return np.vstack(
-            [np.c_[r[:, 0], r[:, 1], z0], np.c_[r[:, 0], z0, r[:, 1]], np.c_[z0, r[:, 0], r[:, 1]]]
-        )
-    if isinstance(shape, coal.Cylinder | coal.Capsule):
-        r, h = shape.radius, shape.halfLength
-        caps = [np.c_[r * ring, np.full(len(ring), s * h)] for s in (-1, 1)]
-        pts = np.vstack(caps)
-        if isinstance(shape, coal.Capsule):
-            # the hemispherical ends: the capsule lies within the hull of the end spheres
-            sph = _shape_points(coal.Sphere(r))
-            assert sph is not None
-            up = np.array([0.0, 0.0, h])
-            pts = np.vstack([pts, sph + up, sph - up])
-        return pts
-    if isinstance(shape, coal.BVHModelBase | coal.ConvexBase):
-        v = np.asarray(shape.vertices() if callable(shape.vertices) else shape.points())
-        return v.reshape(-1, 3) if v.size else None
-    return None  # planes, half-spaces, cones, ellipsoids: not read
-
-
-def _ring(n: int) -> np.ndarray:
-    """A regular n-gon circumscribing the unit circle (it contains the circle)."""
-    a = 2 * np.pi * np.arange(n) / n
-    return np.c_[np.cos(a), np.sin(a)] / math.cos(math.pi / n)
-
-
-def _hull(points: np.ndarray) -> Polyline:
-    """The convex hull (counter-clockwise), or the circumscribed SUPPORT_DIRECTIONS-gon if it
-    has more than MAX_POINTS vertices."""
-    from scipy.spatial import ConvexHull
-
-    pts = np.unique(np.round(points, 9), axis=0)
-    hull = pts[ConvexHull(pts).vertices]
-    if len(hull) > MAX_POINTS:
-        n = SUPPORT_DIRECTIONS
-        ang = 2 * np.pi * np.arange(n) / n
-        normals = np.c_[np.cos(ang), np.sin(ang)]
-        h = (hull @ normals.T).max(axis=0)
-        # vertex between consecutive support lines i, i+1
-        nxt = np.roll(np.arange(n), -1)
-        a = np.stack([normals, normals[nxt]], axis=1)
-        b = np.stack([h, h[nxt]], axis=1)
-        hull = np.linalg.solve(a, b[..., None])[..., 0]
-        # support lines meeting at one hull corner give coincident vertices: keep one
-        keep = np.linalg.norm(hull - np.roll(hull, 1, axis=0), axis=1) > 1e-7
-        hull = hull[keep]
-    return tuple((float(x), float(z)) for x, z in hull)
-
-
 def _geometry(
     pin: Any,
     model: Any,
@@ -504,7 +440,7 @@ def _geometry(
         seg, side = segment_of[go.parentJoint]
         if side is None:
             continue
-        local = _shape_points(go.geometry)
+        local = shape_points(go.geometry)
         if local is None:
             continue
         m = w_inv * data.oMi[go.parentJoint] * go.placement
@@ -516,7 +452,17 @@ def _geometry(
         if given is not None:
             outlines[seg] = tuple(given)
         elif clouds[seg]:
-            outlines[seg] = _hull(np.vstack(clouds[seg]))
+            cloud = np.vstack(clouds[seg])
+            if not (np.isfinite(cloud).all() and np.abs(cloud).max() <= 2.0):
+                raise RobotModelError(
+                    ("outlines", seg), f"the {seg}'s collision shapes reach beyond 2 m"
+                )
+            try:
+                outlines[seg] = hull(cloud)
+            except Exception:  # scipy's QhullError: the shapes project to a point or line
+                raise RobotModelError(
+                    ("outlines", seg), f"the {seg}'s collision shapes have no area in x-z: give it"
+                ) from None
         else:
             mine = sorted(n for n in dropped if _link_segment(pin, model, n, segment_of) == seg)
             why = (
@@ -598,80 +544,3 @@ def _nominal(spec: UrdfSpec, lu: float, ll: float, ankle_h: float) -> tuple[floa
         f"hip straight above the ankle with the knee bent {math.degrees(spec.knee_bend):.2f} "
         f"deg: {ankle_h:.4f} + {d:.4f} m"
     )
-
-
-# Built-in robots from the example-robot-data package ------------------------------------
-ROBOTS_EXTRA = "pip install 'stepover[robots]' (example-robot-data and pin)"
-TALOS_URDF = "example-robot-data/robots/talos_data/robots/talos_reduced.urdf"
-TALOS_SRDF = "example-robot-data/robots/talos_data/srdf/talos.srdf"
-
-
-def _share_dir() -> str:
-    """The directory holding example-robot-data's files (the ``package://`` root)."""
-    import importlib.metadata as md
-
-    try:
-        dist = md.distribution("example-robot-data")
-    except md.PackageNotFoundError:
-        raise RobotModelError(("robot",), f"the built-in needs {ROBOTS_EXTRA}") from None
-    return str(dist.locate_file("cmeel.prefix/share"))
-
-
-@functools.cache
-def robots_extra_missing() -> str | None:
-    """Why the URDF-based built-ins are unavailable, or None when they are."""
-    import importlib.util
-
-    try:
-        _share_dir()
-    except RobotModelError:
-        return f"needs {ROBOTS_EXTRA}"
-    return None if importlib.util.find_spec("pinocchio") is not None else f"needs {ROBOTS_EXTRA}"
-
-
-def _half_sitting(srdf: str) -> dict[str, float]:
-    """The SRDF's ``half_sitting`` group state: joint name -> value (1-DoF joints)."""
-    root = ET.parse(srdf).getroot()
-    state = next(s for s in root.iter("group_state") if s.get("name") == "half_sitting")
-    out = {}
-    for j in state.iter("joint"):
-        vals = (j.get("value") or "").split()
-        if len(vals) == 1:
-            out[str(j.get("name"))] = float(vals[0])
-    return out
-
-
-def talos() -> RobotModel:
-    """PAL Robotics' Talos (example-robot-data ``talos_reduced.urdf``, Apache-2.0): arms,
-    head and torso held at the SRDF's half-sitting, legs straight; walking height from the
-    half-sitting knee (0.859395 rad)."""
-    import os
-
-    share = _share_dir()
-    with open(os.path.join(share, TALOS_URDF), encoding="utf-8") as f:
-        xml = f.read()
-    hs = _half_sitting(os.path.join(share, TALOS_SRDF))
-    spec = UrdfSpec(
-        left=LegJoints("leg_left_3_joint", "leg_left_4_joint", "leg_left_5_joint"),
-        right=LegJoints("leg_right_3_joint", "leg_right_4_joint", "leg_right_5_joint"),
-        name="talos",
-        reference_posture={k: v for k, v in hs.items() if not k.startswith("leg_")},
-        knee_bend=hs["leg_left_4_joint"],
-    )
-    model = reduce_urdf(xml, spec, mesh_dirs=[share])
-    notes = {
-        **model.notes,
-        "source": "example-robot-data talos_data/robots/talos_reduced.urdf (PAL Robotics, "
-        "Apache-2.0), reduced by planner.urdf; arms, head, torso at talos.srdf half_sitting",
-    }
-    from dataclasses import replace
-
-    return replace(model, notes=notes)
-
-
-@functools.cache
-def cached_builtin(name: str) -> RobotModel:
-    """A URDF-based built-in, reduced once per process (about a second with its meshes)."""
-    if name != "talos":
-        raise RobotModelError(("robot",), f"no URDF-based built-in {name!r}")
-    return talos()

@@ -18,8 +18,9 @@ import pytest
 
 from planner.kinematics import LegJoints as JointAngles
 from planner.kinematics import Pose, angles_from_joints, center_of_mass, link_states
+from planner.outline_projection import hull
 from planner.robot import Foot, RobotModelError, get_builtin
-from planner.urdf import LegJoints, UrdfSpec, _hull, reduce_urdf
+from planner.urdf import LegJoints, UrdfSpec, reduce_urdf
 
 BIPED = resources.files("planner").joinpath("data/biped.urdf").read_text()
 LEGS = {s: LegJoints(f"{s}_hip_pitch", f"{s}_knee", f"{s}_ankle_pitch") for s in ("left", "right")}
@@ -158,7 +159,7 @@ def test_talos_reduction_agrees_with_pinocchio_and_its_urdf():
         300.0,
         160.0,
     )
-    from planner.urdf import TALOS_SRDF, TALOS_URDF, _half_sitting, _share_dir
+    from planner.urdf_robots import TALOS_SRDF, TALOS_URDF, _half_sitting, _share_dir
 
     share = _share_dir()
     xml = open(f"{share}/{TALOS_URDF}", encoding="utf-8").read()
@@ -279,7 +280,7 @@ def test_request_urdf_reads_no_mesh_and_says_which_outline_is_missing(tmp_path):
 def test_hull_of_many_points_is_a_containing_24_gon():
     a = np.linspace(0, 2 * np.pi, 500, endpoint=False)
     circle = np.c_[0.1 * np.cos(a), 0.05 + 0.1 * np.sin(a)]
-    poly = np.asarray(_hull(circle))
+    poly = np.asarray(hull(circle))
     assert len(poly) == 24
     from matplotlib.path import Path
 
@@ -290,7 +291,7 @@ def test_hull_of_many_points_is_a_containing_24_gon():
 def test_without_the_robots_extra_talos_is_named_unavailable_not_unknown(monkeypatch):
     import warnings
 
-    import planner.urdf
+    import planner.urdf_robots
     from app.main import create_app
     from app.settings import defaults
     from planner.api import parse_request
@@ -302,7 +303,7 @@ def test_without_the_robots_extra_talos_is_named_unavailable_not_unknown(monkeyp
         from fastapi.testclient import TestClient
 
     missing = "needs pip install 'stepover[robots]' (example-robot-data and pin)"
-    monkeypatch.setattr(planner.urdf, "robots_extra_missing", lambda: missing)
+    monkeypatch.setattr(planner.urdf_robots, "robots_extra_missing", lambda: missing)
     api = TestClient(create_app(defaults(workers=1)))
     doc = api.get("/v1/robots").json()
     assert [r["name"] for r in doc["robots"]] == ["hrp2"]

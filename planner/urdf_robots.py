@@ -1,0 +1,94 @@
+"""Built-in robots reduced from the URDFs of the ``example-robot-data`` package.
+
+That package (PyPI, about 400 MB of URDFs and meshes) and pinocchio are the optional
+``robots`` extra (``pip install 'stepover[robots]'``): the base install works without them
+and says which built-ins need them (``robots_extra_missing``). A model is reduced by
+planner.urdf once per process (about a second with its meshes).
+
+Talos: ``talos_data/robots/talos_reduced.urdf`` (PAL Robotics, Apache-2.0), the legs'
+``leg_*_3/4/5_joint`` as hip, knee, ankle pitch; arms, head and torso held at the
+``half_sitting`` group state of ``talos_data/srdf/talos.srdf``; the walking height from that
+posture's knee (0.859395 rad).
+"""
+
+from __future__ import annotations
+
+import functools
+import xml.etree.ElementTree as ET
+from dataclasses import replace
+
+from planner.robot import RobotModel, RobotModelError
+from planner.urdf import LegJoints, UrdfSpec, reduce_urdf
+
+ROBOTS_EXTRA = "pip install 'stepover[robots]' (example-robot-data and pin)"
+TALOS_URDF = "example-robot-data/robots/talos_data/robots/talos_reduced.urdf"
+TALOS_SRDF = "example-robot-data/robots/talos_data/srdf/talos.srdf"
+
+
+def _share_dir() -> str:
+    """The directory holding example-robot-data's files (the ``package://`` root)."""
+    import importlib.metadata as md
+
+    try:
+        dist = md.distribution("example-robot-data")
+    except md.PackageNotFoundError:
+        raise RobotModelError(("robot",), f"the built-in needs {ROBOTS_EXTRA}") from None
+    return str(dist.locate_file("cmeel.prefix/share"))
+
+
+@functools.cache
+def robots_extra_missing() -> str | None:
+    """Why the URDF-based built-ins are unavailable, or None when they are."""
+    import importlib.util
+
+    try:
+        _share_dir()
+    except RobotModelError:
+        return f"needs {ROBOTS_EXTRA}"
+    return None if importlib.util.find_spec("pinocchio") is not None else f"needs {ROBOTS_EXTRA}"
+
+
+def _half_sitting(srdf: str) -> dict[str, float]:
+    """The SRDF's ``half_sitting`` group state: joint name -> value (1-DoF joints)."""
+    root = ET.parse(srdf).getroot()
+    state = next(s for s in root.iter("group_state") if s.get("name") == "half_sitting")
+    out = {}
+    for j in state.iter("joint"):
+        vals = (j.get("value") or "").split()
+        if len(vals) == 1:
+            out[str(j.get("name"))] = float(vals[0])
+    return out
+
+
+def talos() -> RobotModel:
+    """PAL Robotics' Talos (example-robot-data ``talos_reduced.urdf``, Apache-2.0): arms,
+    head and torso held at the SRDF's half-sitting, legs straight; walking height from the
+    half-sitting knee (0.859395 rad)."""
+    import os
+
+    share = _share_dir()
+    with open(os.path.join(share, TALOS_URDF), encoding="utf-8") as f:
+        xml = f.read()
+    hs = _half_sitting(os.path.join(share, TALOS_SRDF))
+    spec = UrdfSpec(
+        left=LegJoints("leg_left_3_joint", "leg_left_4_joint", "leg_left_5_joint"),
+        right=LegJoints("leg_right_3_joint", "leg_right_4_joint", "leg_right_5_joint"),
+        name="talos",
+        reference_posture={k: v for k, v in hs.items() if not k.startswith("leg_")},
+        knee_bend=hs["leg_left_4_joint"],
+    )
+    model = reduce_urdf(xml, spec, mesh_dirs=[share])
+    notes = {
+        **model.notes,
+        "source": "example-robot-data talos_data/robots/talos_reduced.urdf (PAL Robotics, "
+        "Apache-2.0), reduced by planner.urdf; arms, head, torso at talos.srdf half_sitting",
+    }
+    return replace(model, notes=notes)
+
+
+@functools.cache
+def cached_builtin(name: str) -> RobotModel:
+    """A URDF-based built-in, reduced once per process (about a second with its meshes)."""
+    if name != "talos":
+        raise RobotModelError(("robot",), f"no URDF-based built-in {name!r}")
+    return talos()
