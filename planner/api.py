@@ -58,8 +58,12 @@ def feasibility(request: RequestLike):
 
 def warmup(refine: bool = False) -> None:
     """Fill the per-process caches a first request would otherwise pay for: preview
-    gains, the δ_DS table, and (``refine``) the CasADi/Ipopt solver functions."""
+    gains, the δ_DS table, the URDF-based built-in robots (Talos: about a second, when the
+    robots extra is installed), and (``refine``) the CasADi/Ipopt solver functions."""
     from planner.pipeline import check_feasibility
+    from planner.robot import builtin_robots
+
+    builtin_robots()
 
     req = parse_request({"obstacle": {"height": 0.2, "width": 0.05, "distance": 1.0}})
     problem = _problem(req)
