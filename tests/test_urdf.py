@@ -323,3 +323,27 @@ def test_without_the_robots_extra_talos_is_named_unavailable_not_unknown(monkeyp
     with pytest.raises(Problem) as pi:
         feasibility(req)
     assert pi.value.status == 422 and pi.value.slug == "invalid-robot"
+
+
+def test_trunk_link_sets_the_frame_when_the_root_is_not_the_trunk():
+    """A root link above the pelvis, turned 90 deg about z (a map or odometry frame): the
+    pitch axes are then not its y axis, unless the trunk link is named."""
+    xml = BIPED.replace(
+        '<link name="pelvis">',
+        '<link name="odom"/><joint name="odom_to_pelvis" type="fixed"><parent link="odom"/>'
+        '<child link="pelvis"/><origin xyz="1 2 0.9" rpy="0 0 1.5707963267948966"/></joint>'
+        '<link name="pelvis">',
+    )
+    with pytest.raises(RobotModelError) as ei:
+        reduce_urdf(xml, SPEC)
+    assert "not parallel" in ei.value.msg
+    rooted = reduce_urdf(xml, UrdfSpec(**{**SPEC.__dict__, "trunk_link": "pelvis"}))
+    plain = reduce_urdf(BIPED, SPEC)
+    for name in ("thigh_length", "shank_length", "ankle_height", "hip_height_nominal"):
+        assert getattr(rooted, name) == pytest.approx(getattr(plain, name), abs=1e-12)
+    for link in ("trunk", "thigh", "shank", "foot"):
+        a, b = getattr(rooted.links, link), getattr(plain.links, link)
+        assert (a.mass, *a.com, a.inertia) == pytest.approx((b.mass, *b.com, b.inertia), abs=1e-12)
+    # the torso (fixed 0.1 m above the pelvis, same axes) as the trunk frame: the same model
+    torso = reduce_urdf(BIPED, UrdfSpec(**{**SPEC.__dict__, "trunk_link": "torso"}))
+    assert torso.links.trunk.com == pytest.approx(plain.links.trunk.com, abs=1e-12)

@@ -68,3 +68,28 @@ def test_talos_within_its_urdf_speed_limits() -> None:
     for j, v in speeds.items():
         assert v <= getattr(caps, j), (j, v)
     assert speeds["knee"] > 0.5 * caps.knee  # a real motion, not a trivially slow one
+
+
+def test_talos_plan_as_csv_and_picture() -> None:
+    from app.render import to_csv
+    from planner.figures import render
+
+    doc = talos_plan(False)
+    png = render(doc, "png")
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+    csv = to_csv(doc).decode()
+    lines = csv.strip().splitlines()
+    assert len(lines) == len(doc["trajectory"]["t"]) + 1
+
+
+def test_talos_refinement_solves() -> None:
+    """The CasADi/Ipopt refinement with Talos' outlines (24 + 24 + 22 points per leg) and
+    masses: measured solved in 18 iterations, 2 s, after a 9 s solver build."""
+    doc = planner.plan(
+        {**TALOS_CASE, "refine": {"enabled": True, "max_wall_time": 20.0}}
+    ).document()
+    ref = doc["refinement"]
+    assert ref["status"] == "solved", ref
+    for name, check in CHECKS.items():
+        if name != "contract":  # its refinement field is "not_requested"
+            check(doc, TALOS_CASE)
