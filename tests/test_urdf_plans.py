@@ -84,12 +84,13 @@ def test_talos_plan_as_csv_and_picture() -> None:
 
 def test_talos_refinement_solves() -> None:
     """The CasADi/Ipopt refinement with Talos' outlines (24 + 24 + 22 points per leg) and
-    masses: measured solved in 18 iterations, 2 s, after a 9 s solver build."""
-    doc = planner.plan(
-        {**TALOS_CASE, "refine": {"enabled": True, "max_wall_time": 20.0}}
-    ).document()
-    ref = doc["refinement"]
-    assert ref["status"] == "solved", ref
-    for name, check in CHECKS.items():
-        if name != "contract":  # its refinement field is "not_requested"
-            check(doc, TALOS_CASE)
+    masses, held to every property test_refine_plans.py holds HRP-2's refined plans to
+    (measured: solved in 18 iterations, 2 s, after a 9 s solver build)."""
+    from test_refine_plans import check_outcome, check_properties
+
+    from planner.refine import refine_plan
+
+    plan = planner.plan(TALOS_CASE)
+    refined = refine_plan(plan, 60.0)
+    check_outcome(plan, refined)
+    check_properties(plan, refined)
