@@ -1,6 +1,7 @@
 # stepover: the step-over planning service (FastAPI + uvicorn, planner process pool).
 #   docker build -t stepover .
 #   docker run -p 8000:8000 -e STEPOVER_WORKERS=2 stepover
+#   docker build --build-arg EXTRAS=robots -t stepover .   # with the Talos built-in (+400 MB)
 FROM python:3.11-slim
 
 ENV PYTHONDONTWRITEBYTECODE=1 \
@@ -18,7 +19,8 @@ WORKDIR /opt/stepover
 COPY pyproject.toml README.md ./
 COPY planner ./planner
 COPY app ./app
-RUN pip install . && rm -rf /root/.cache
+ARG EXTRAS=
+RUN pip install ".${EXTRAS:+[$EXTRAS]}" && rm -rf /root/.cache
 
 USER stepover
 EXPOSE 8000
