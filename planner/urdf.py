@@ -71,6 +71,7 @@ from planner.robot import (
     Polyline,
     RobotModel,
     RobotModelError,
+    standing_angles,
 )
 
 AXIS_TOL = 1e-3  # rad: pitch axes parallel to the trunk's y
@@ -253,7 +254,7 @@ def reduce_urdf(xml: str, spec: UrdfSpec, mesh_dirs: Sequence[str] | None = None
         "knee_min": f"{math.degrees(spec.knee_min):g} deg (the paper's q_min unless given)",
         **lim_notes,
     }
-    return RobotModel(
+    model = RobotModel(
         name=name,
         thigh_length=lu,
         shank_length=ll,
@@ -268,6 +269,23 @@ def reduce_urdf(xml: str, spec: UrdfSpec, mesh_dirs: Sequence[str] | None = None
         torque_limits=torque,
         notes=notes,
     )
+    _check_nominal(model)
+    return model
+
+
+def _check_nominal(model: RobotModel) -> None:
+    """The walking posture (hip over the ankle at hip_height_nominal, flat feet) must lie
+    within the pitch joints' ranges: the planner starts and ends every plan in it."""
+    thigh, shank = standing_angles(model, model.hip_height_nominal)
+    joints = {"hip": -thigh, "knee": thigh - shank, "ankle": shank}
+    for kind, q in joints.items():
+        lo, hi = getattr(model.joint_limits, kind)
+        if not lo <= q <= hi:
+            raise RobotModelError(
+                ("hip_height_nominal",),
+                f"the legs cannot reach the walking posture at {model.hip_height_nominal:.4f} m: "
+                f"its {kind} angle {q:.4f} rad lies outside the range [{lo:.4g}, {hi:.4g}]",
+            )
 
 
 def _reference_configuration(

@@ -245,6 +245,12 @@ def _edit(pattern: str, repl: str, count: int = 1) -> str:
             ("trunk_link",),
             "below a leg",
         ),
+        (  # the walking posture's ankle (-0.41 rad at a 50 deg knee) past a -0.3 rad limit
+            _edit(r'lower="-1.2" upper="0.7"', 'lower="-0.3" upper="0.7"', count=2),
+            SPEC,
+            ("hip_height_nominal",),
+            "cannot reach the walking posture",
+        ),
     ],
 )
 def test_unusable_urdfs_are_refused_naming_what_is_wrong(xml, spec, loc, words):
