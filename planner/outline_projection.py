@@ -6,8 +6,9 @@ exactly (the convex hull of their 8 corners); spheres, cylinders and capsules th
 regular 16-gons circumscribing their circles (a projection keeps containment, so the hull
 contains the shape; at most 1/cos(pi/16) - 1 = 2 % larger); meshes and convex shapes by their
 vertices. The result is the convex hull of the points, counter-clockwise; a hull with more
-than MAX_POINTS vertices is replaced by the polygon of SUPPORT_DIRECTIONS support lines
-(every side touches the hull, so it contains it), which keeps the clearance checks cheap.
+than MAX_POINTS vertices is simplified to MAX_POINTS by dropping, one at a time, the edge
+whose removal (extending its neighbours until they meet) adds the least area: the result
+still contains the hull, and keeps the clearance checks cheap.
 """
 
 from __future__ import annotations
@@ -20,7 +21,6 @@ import numpy as np
 from planner.robot import Polyline
 
 MAX_POINTS = 24  # hull vertices kept as they are (clearance checks cost grows with them)
-SUPPORT_DIRECTIONS = 24  # sides of the circumscribed polygon that replaces a larger hull
 
 
 def shape_points(shape: Any) -> np.ndarray | None:
@@ -65,23 +65,40 @@ def _ring(n: int) -> np.ndarray:
 
 
 def hull(points: np.ndarray) -> Polyline:
-    """The convex hull (counter-clockwise), or the circumscribed SUPPORT_DIRECTIONS-gon if it
-    has more than MAX_POINTS vertices."""
+    """The convex hull (counter-clockwise), simplified to at most MAX_POINTS vertices by
+    :func:`enclosing_polygon` (it still contains every point)."""
     from scipy.spatial import ConvexHull
 
     pts = np.unique(np.round(points, 9), axis=0)
-    hull = pts[ConvexHull(pts).vertices]
-    if len(hull) > MAX_POINTS:
-        n = SUPPORT_DIRECTIONS
-        ang = 2 * np.pi * np.arange(n) / n
-        normals = np.c_[np.cos(ang), np.sin(ang)]
-        h = (hull @ normals.T).max(axis=0)
-        # vertex between consecutive support lines i, i+1
-        nxt = np.roll(np.arange(n), -1)
-        a = np.stack([normals, normals[nxt]], axis=1)
-        b = np.stack([h, h[nxt]], axis=1)
-        hull = np.linalg.solve(a, b[..., None])[..., 0]
-        # support lines meeting at one hull corner give coincident vertices: keep one
-        keep = np.linalg.norm(hull - np.roll(hull, 1, axis=0), axis=1) > 1e-7
-        hull = hull[keep]
-    return tuple((float(x), float(z)) for x, z in hull)
+    poly = enclosing_polygon(pts[ConvexHull(pts).vertices], MAX_POINTS)
+    return tuple((float(x), float(z)) for x, z in poly)
+
+
+def enclosing_polygon(poly: np.ndarray, k: int) -> np.ndarray:
+    """A convex polygon of at most ``k`` vertices containing the convex ``poly`` (n, 2),
+    counter-clockwise: repeatedly drop the edge whose removal adds the least area, extending
+    its two neighbouring edges until they meet (the classic enclosing simplification; every
+    step only adds area, so the result contains the original)."""
+    p = [np.asarray(v, dtype=float) for v in poly]
+    while len(p) > k:
+        n = len(p)
+        best, best_area, best_point = -1, math.inf, None
+        for i in range(n):
+            a0, a1, b0, b1 = p[i - 1], p[i], p[(i + 1) % n], p[(i + 2) % n]
+            d1, d2 = a1 - a0, b1 - b0
+            den = d1[0] * d2[1] - d1[1] * d2[0]
+            if den <= 1e-15:  # the neighbours do not meet beyond the edge
+                continue
+            t = ((b0[0] - a1[0]) * d2[1] - (b0[1] - a1[1]) * d2[0]) / den
+            if t < 0.0:
+                continue
+            q = a1 + t * d1
+            e1, e2 = b0 - a1, q - a1
+            area = 0.5 * abs(e1[0] * e2[1] - e1[1] * e2[0])
+            if area < best_area:
+                best, best_area, best_point = i, area, q
+        if best_point is None:  # cannot happen for a convex polygon of more than 4 vertices
+            break
+        p[best] = best_point
+        del p[(best + 1) % n]
+    return np.asarray(p)

@@ -288,10 +288,12 @@ def test_hull_of_many_points_is_a_containing_24_gon():
     circle = np.c_[0.1 * np.cos(a), 0.05 + 0.1 * np.sin(a)]
     poly = np.asarray(hull(circle))
     assert len(poly) == 24
-    from matplotlib.path import Path
+    from scipy.spatial import ConvexHull
 
-    assert Path(poly).contains_points(circle * 0.9999 + [0, 0.05 * 0.0001]).all()
-    assert np.linalg.norm(poly - [0, 0.05], axis=1).max() <= 0.1 / math.cos(math.pi / 24) + 1e-9
+    eq = ConvexHull(poly).equations  # n . p + d <= 0 inside
+    assert (circle @ eq[:, :2].T + eq[:, 2] <= 1e-9).all()  # every point (to the 1e-9 rounding)
+    # tight: the simplification adds little beyond the circle (a regular 24-gon: 0.9 %)
+    assert np.linalg.norm(poly - [0, 0.05], axis=1).max() <= 0.1 * 1.02
 
 
 def test_without_the_robots_extra_talos_is_named_unavailable_not_unknown(monkeypatch):
