@@ -93,9 +93,9 @@ def test_talos_plan_as_csv_and_picture() -> None:
 
 
 def test_talos_refinement_solves() -> None:
-    """The CasADi/Ipopt refinement with Talos' outlines (24 + 24 + 22 points per leg) and
-    masses, held to every property test_refine_plans.py holds HRP-2's refined plans to
-    (measured: solved in 18 iterations, 2 s, after a 9 s solver build)."""
+    """The CasADi/Ipopt refinement with Talos' outlines (24 points each: thigh, shank, foot)
+    and masses, held to every property test_refine_plans.py holds HRP-2's refined plans to
+    (measured: solved in 20 iterations, 1.5 s, after an 8 s solver build)."""
     from test_refine_plans import check_outcome, check_properties
 
     from planner.refine import refine_plan
