@@ -249,7 +249,8 @@ def reduce_urdf(xml: str, spec: UrdfSpec, mesh_dirs: Sequence[str] | None = None
         "links": "URDF inertias lumped per segment by pinocchio (trunk: everything above the "
         "hip pitch joints), left and right merged",
         "outlines": "collision shapes projected on the sagittal plane (boxes exact, round "
-        "shapes by circumscribed 16-gons, meshes by convex hull)",
+        "shapes by circumscribed 16-gons, meshes by convex hull; hulls over 24 vertices "
+        "simplified to 24, still containing them)",
         "hip_height_nominal": nominal_note,
         "knee_min": f"{math.degrees(spec.knee_min):g} deg (the paper's q_min unless given)",
         **lim_notes,
