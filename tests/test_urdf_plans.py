@@ -1,0 +1,106 @@
+"""Plans for robots reduced from a URDF (planner.urdf): Talos (example-robot-data) steps over
+0.10 x 0.05 m at 1.0 m with 3 cm margins with every property of every plan
+(tests/test_pipeline.py CHECKS) and within its own URDF joint ranges; the hip range enforced
+too. Its speed limits (URDF <limit velocity>) are checked against the plan's joint rates: the
+knee's is exceeded today (a strict xfail with the measured numbers)."""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pytest
+from test_pipeline import CHECKS
+
+import planner
+from planner.robot import get_builtin, robot_to_dict
+
+TALOS_CASE = {
+    "obstacle": {"height": 0.10, "width": 0.05, "distance": 1.0},
+    "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
+    "robot": "talos",
+}
+
+
+@cache
+def talos_plan(enforce_hip_range: bool) -> dict:
+    return planner.plan({**TALOS_CASE, "enforce_hip_range": enforce_hip_range}).document()
+
+
+@pytest.mark.parametrize("enforce_hip_range", [False, True])
+@pytest.mark.parametrize("prop", list(CHECKS))
+def test_talos_steps_over_with_every_property(enforce_hip_range, prop) -> None:
+    doc = talos_plan(enforce_hip_range)
+    assert doc["robot"] == robot_to_dict(get_builtin("talos"))
+    CHECKS[prop](doc, TALOS_CASE)
+
+
+def test_talos_plan_within_its_urdf_ranges() -> None:
+    doc = talos_plan(False)
+    tr, lim = doc["trajectory"]["joints"], get_builtin("talos").joint_limits
+    for side in ("left", "right"):
+        for j in ("hip", "knee", "ankle"):
+            v = np.asarray(tr[f"{side}_{j}"])
+            lo, hi = getattr(lim, j)
+            assert lo - 1e-6 <= v.min() and v.max() <= hi + 1e-6, (side, j)
+    assert doc["diagnostics"]["joint_limit_excess"] == {"hip": 0.0, "knee": 0.0, "ankle": 0.0}
+    assert doc["diagnostics"]["min_clearance"] >= 0.03 - 1e-6
+
+
+def _max_speeds(doc: dict) -> dict[str, float]:
+    """Largest joint rate per joint kind, by central differences of the sampled joints."""
+    tr, T = doc["trajectory"]["joints"], doc["request"]["sample_time"]
+    return {
+        j: max(
+            float(np.abs(np.gradient(np.asarray(tr[f"{s}_{j}"]), T)).max())
+            for s in ("left", "right")
+        )
+        for j in ("hip", "knee", "ankle")
+    }
+
+
+def test_talos_joint_rates_are_real_and_hip_ankle_within_limits() -> None:
+    """The plan's joint rates (central differences of the sampled joints) against Talos'
+    URDF <limit velocity> 5.8 / 7.0 / 5.8 rad/s: hip and ankle within (measured 3.6, 5.0)."""
+    doc = talos_plan(False)
+    caps = get_builtin("talos").speed_limits
+    speeds = _max_speeds(doc)
+    assert speeds["hip"] <= caps.hip and speeds["ankle"] <= caps.ankle, speeds
+    assert speeds["knee"] > 0.5 * caps.knee  # a real motion, not a trivially slow one
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="planner limitation: the trailing (left) knee flexes at 8.6 rad/s at t = 10.83 s, "
+    "0.7 s into its 2 s crossing swing, past Talos' 7.0 rad/s; joint speeds are reported "
+    "(diagnostics.max_joint_speed) but not yet limited (the executable-plans issue)",
+)
+def test_talos_knee_within_its_urdf_speed_limit() -> None:
+    doc = talos_plan(False)
+    assert _max_speeds(doc)["knee"] <= get_builtin("talos").speed_limits.knee
+
+
+def test_talos_plan_as_csv_and_picture() -> None:
+    from app.render import to_csv
+    from planner.figures import render
+
+    doc = talos_plan(False)
+    png = render(doc, "png")
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+    csv = to_csv(doc).decode()
+    lines = csv.strip().splitlines()
+    assert len(lines) == len(doc["trajectory"]["t"]) + 1
+
+
+def test_talos_refinement_solves() -> None:
+    """The CasADi/Ipopt refinement with Talos' outlines (24 points each: thigh, shank, foot)
+    and masses, held to every property test_refine_plans.py holds HRP-2's refined plans to
+    (measured: solved in 20 iterations, 1.5 s, after an 8 s solver build)."""
+    from test_refine_plans import check_outcome, check_properties
+
+    from planner.refine import refine_plan
+
+    plan = planner.plan(TALOS_CASE)
+    refined = refine_plan(plan, 60.0)
+    check_outcome(plan, refined)
+    check_properties(plan, refined)
