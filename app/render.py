@@ -46,6 +46,7 @@ CSV_COLUMNS: list[tuple[str, tuple[str, ...]]] = [
             ("joints", "rad"),
             ("joint_velocities", "rad_s"),
             ("joint_accelerations", "rad_s2"),
+            ("joint_torques", "N_m"),
         )
         for side in ("left", "right")
         for joint in ("hip", "knee", "ankle")

@@ -67,7 +67,12 @@ def warmup(refine: bool = False) -> None:
 
     req = parse_request({"obstacle": {"height": 0.2, "width": 0.05, "distance": 1.0}})
     problem = _problem(req)
-    check_feasibility(problem)
+    f = check_feasibility(problem)
+    # The second stage's solver for the default robot and step times (about a second).
+    from planner.executable import ExecOptions, formulation_for
+    from planner.pipeline import gait_for
+
+    formulation_for(problem.robot, gait_for(problem, f), problem.sample_time, ExecOptions())
     if refine:
         from planner.refine import warmup as refine_warmup
 

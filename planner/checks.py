@@ -97,7 +97,10 @@ def verify(
         )
     jl = robot.joint_limits
     enforce = problem.limits == "enforce"
-    enforced = JOINTS if enforce else ENFORCED_JOINTS
+    # limits="report" keeps the knee and ankle ranges, and the hip's where the request
+    # holds the chain to it (the legacy enforce_hip_range).
+    hip = ("hip",) if problem.enforce_hip_range else ()
+    enforced = JOINTS if enforce else ENFORCED_JOINTS + hip
     over = {"hip": 0.0, "knee": 0.0, "ankle": 0.0}
     diag["joint_limit_excess"] = over  # rad, largest excursion past each joint's range
     worst: tuple[float, str] | None = None  # the enforced range left farthest, and why

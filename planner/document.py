@@ -83,6 +83,21 @@ class JointAccelerations(BaseModel):
     right_ankle: Series = _f("right ankle pitch acceleration per sample, rad/s²")
 
 
+class JointTorques(BaseModel):
+    """Joint torques by the inverse dynamics of the 7-link model (planner.dynamics): the
+    torque on the distal link, positive where it increases the joint angle (the robot's
+    pitch convention, as ``joints``); the ground reaction acts at the ZMP, split between
+    the feet in double support by the ZMP's position between the ankles."""
+
+    model_config = _OPEN
+    left_hip: Series = _f("left hip pitch torque per sample, N m")
+    left_knee: Series = _f("left knee torque per sample, N m")
+    left_ankle: Series = _f("left ankle pitch torque per sample, N m")
+    right_hip: Series = _f("right hip pitch torque per sample, N m")
+    right_knee: Series = _f("right knee torque per sample, N m")
+    right_ankle: Series = _f("right ankle pitch torque per sample, N m")
+
+
 class Trajectory(BaseModel):
     """The whole motion sampled uniformly at ``sample_time``; every array has len(t) values.
 
@@ -103,6 +118,7 @@ class Trajectory(BaseModel):
     joints: Joints = _f("joint angles, rad")
     joint_velocities: JointVelocities = _f("joint speeds, same keys as joints, rad/s")
     joint_accelerations: JointAccelerations = _f("joint accelerations, same keys as joints, rad/s²")
+    joint_torques: JointTorques = _f("joint torques, same keys as joints, N m")
 
 
 class StepOver(BaseModel):
@@ -151,13 +167,36 @@ class Diagnostics(BaseModel):
     hip_height_raised: bool = _f("true if the hip was raised above nominal to clear the obstacle")
     adapter_corrections: int = _f("samples the trajectory adapter had to correct (count)")
     joint_limit_excess: dict[str, float] = _f(
-        "largest excursion past each joint's range (hip, knee, ankle), rad; knee and ankle are "
-        "always 0 (enforced), the hip's is only reported unless the request sets "
-        "enforce_hip_range"
+        "largest excursion past each joint's range (hip, knee, ankle), rad: 0 in every plan "
+        "unless the request asks for limits=report (then only knee and ankle are kept)"
     )
     max_joint_speed: dict[str, float] = _f(
-        "largest speed of each joint over both legs (hip, knee, ankle), rad/s: not limited by "
-        "the planner, to compare with the robot's own limits"
+        "largest speed of each joint kind over both legs (hip, knee, ankle), rad/s"
+    )
+    max_joint_torque: dict[str, float] | None = _f(
+        "largest |torque| of each joint kind over both legs (hip, knee, ankle), N m",
+        default=None,
+    )
+    joint_peaks: dict[str, dict[str, Any]] | None = _f(
+        "per joint (left_hip ... right_ankle): peak speed (rad/s) and |torque| (N m), the time "
+        "of each (speed_at, torque_at, s), the robot's limits (null where the model gives "
+        "none) and the ratios peak / limit (at most 1 in every plan with limits=enforce)",
+        default=None,
+    )
+    limits: dict[str, Any] | None = _f(
+        "which limits the plan keeps: mode (enforce or report), enforced, not_given (limits "
+        "the robot model does not give, so they could not be checked) and a note",
+        default=None,
+    )
+    swing_sole_apex: dict[str, float] | None = _f(
+        "per leg, the highest point its sole reaches above the safety boundary's top while it "
+        "swings over the obstacle, m",
+        default=None,
+    )
+    stage: Literal["analytic", "optimised"] | None = _f(
+        "which stage gave the motion: the paper's chain alone (analytic) or the "
+        "executable-motion optimisation after it (optimised, see second_stage)",
+        default=None,
     )
     max_joint_acceleration: dict[str, float] = _f(
         "largest acceleration of each joint over both legs (hip, knee, ankle), rad/s²"
@@ -179,6 +218,20 @@ class Refinement(BaseModel):
     solve_time: float | None = _f("Ipopt wall time, s", default=None)
 
 
+class SecondStage(BaseModel):
+    """The executable-motion optimisation (planner.executable) after the paper's chain."""
+
+    model_config = _OPEN
+    status: Literal["not_needed", "solved", "max_iter", "max_time", "infeasible", "failed"] = _f(
+        "not_needed (the chain's plan kept every limit), or the Ipopt outcome"
+    )
+    iterations: int | None = _f("Ipopt iterations over every solve (count)", default=None)
+    solve_time: float | None = _f("Ipopt wall time over every solve, s", default=None)
+    build_time: float | None = _f("solver build time, 0 when already built, s", default=None)
+    rounds: int | None = _f("solves (separating lines re-chosen between them)", default=None)
+    chain_refusal: str | None = _f("what the chain's own plan broke", default=None)
+
+
 class RobotDocument(RobotModelIn):
     """The full robot model used (the contract's robot model); lengths in m, masses in kg."""
 
@@ -198,6 +251,9 @@ class PlanDocument(BaseModel):
     footholds: list[Foothold] = _f("every foothold in time order")
     trajectory: Trajectory = _f("the sampled motion")
     diagnostics: Diagnostics = _f("margins and timings")
+    second_stage: SecondStage | None = _f(
+        "the executable-motion optimisation's outcome", default=None
+    )
     refinement: Refinement = _f("the optional optimisation's outcome")
 
 

@@ -24,6 +24,7 @@ from planner import delta as delta_table
 from planner.checks import support_interval as support_interval  # re-exported: planner.refine
 from planner.checks import verify
 from planner.crossing import plan_crossings
+from planner.dynamics import joint_torques
 from planner.errors import Problem as ProblemError
 from planner.errors import infeasible
 from planner.feasibility import Feasibility, solve
@@ -83,6 +84,14 @@ def step_over_footholds(problem: Problem, f: Feasibility) -> list[tuple[Side, fl
         (second, x_f + s_n, "closing"),
     ]
     return holds
+
+
+def gait_for(problem: Problem, f: Feasibility) -> Gait:
+    """Every step of the plan (approach, step-over sequence) with its times."""
+    robot = problem.robot
+    offset = 0.5 * (robot.foot.toe - robot.foot.heel)
+    holds = step_over_footholds(problem, f)
+    return build_gait(holds, problem.gait.times, offset, roll=problem.gait.zmp_roll)
 
 
 def hip_height_profile(robot: RobotModel, gait: Gait, t: np.ndarray, z_ds: float) -> np.ndarray:
@@ -194,9 +203,7 @@ def _run_once(problem: Problem, request: PlanRequest) -> Plan:
     lap("feasibility")
     if not f.feasible:
         raise infeasible(f.reason or "infeasible", stage="straddle")
-    holds = step_over_footholds(problem, f)
-    offset = 0.5 * (robot.foot.toe - robot.foot.heel)
-    gait = build_gait(holds, problem.gait.times, offset, roll=problem.gait.zmp_roll)
+    gait = gait_for(problem, f)
     t = sample_times(gait.t_end, problem.sample_time)
     zref = zmp_reference(gait, t)
     hip_z = hip_height_profile(robot, gait, t, f.hip_height)
@@ -347,7 +354,10 @@ def plan_document(p: Plan) -> dict[str, Any]:
         "joints": {},
         "joint_velocities": {},
         "joint_accelerations": {},
+        "joint_torques": {},
     }
+    T = p.problem.sample_time
+    tau = joint_torques(robot, pose, m.left.x, m.right.x, m.left.support, m.right.support, T)
     for side in ("left", "right"):
         leg: LegAngles = getattr(pose, side)
         f: FootTrack = m.foot(side)  # type: ignore[arg-type]
@@ -365,6 +375,7 @@ def plan_document(p: Plan) -> dict[str, Any]:
             traj["joints"][f"{side}_{name}"] = _p(q)
             traj["joint_velocities"][f"{side}_{name}"] = _r(vel)
             traj["joint_accelerations"][f"{side}_{name}"] = _r(acc)
+            traj["joint_torques"][f"{side}_{name}"] = _r(tau[f"{side}_{name}"])
     fz = p.feasibility
     return {
         "feasible": True,

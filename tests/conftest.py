@@ -3,9 +3,11 @@
 ``browser``: a headless Chromium WebDriver (Selenium; see tests/browser.py), one per test
 module.
 
-``paper_plan``: the plan of the paper's case (Verrelst et al. §III/Fig. 3: a 0.20 m high,
-0.05 m wide obstacle; 3 cm safety margins as in the 2006 planner; obstacle 1.0 m ahead),
-computed once per test session because a full plan takes seconds.
+``paper_plan``: the paper's chain alone on the paper's case (Verrelst et al. §III/Fig. 3:
+a 0.20 m high, 0.05 m wide obstacle; 3 cm safety margins as in the 2006 planner; obstacle
+1.0 m ahead; ``limits: report``, so the chain's own plan, whose hip leaves HRP-2's range),
+computed once per test session. ``executable_plan``: the same request with the default
+limits (enforce): the chain, then the second stage that makes it executable.
 """
 
 from __future__ import annotations
@@ -16,13 +18,26 @@ PAPER_REQUEST = {
     "obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0},
     "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
 }
+CHAIN_REQUEST = {**PAPER_REQUEST, "limits": "report"}
 
 
 @pytest.fixture(scope="session")
 def paper_plan():
     import planner
 
+    return planner.plan(CHAIN_REQUEST)
+
+
+@pytest.fixture(scope="session")
+def executable_plan():
+    import planner
+
     return planner.plan(PAPER_REQUEST)
+
+
+@pytest.fixture(scope="session")
+def executable_document(executable_plan):
+    return executable_plan.document()
 
 
 @pytest.fixture(scope="session")

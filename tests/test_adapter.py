@@ -227,6 +227,7 @@ def test_the_foot_turns_only_once_its_sole_is_off_the_floor() -> None:
     req = {
         "obstacle": {"height": 0.006, "width": 0.1432, "distance": 2.6071},
         "safety_margin": {"horizontal": 0.0725, "vertical": 0.0038},
+        "limits": "report",  # the chain's own foot turn
     }
     p = planner.plan(req)
     trailing = next(s for s in p.gait.steps if s.kind == "second_over")

@@ -146,7 +146,7 @@ def test_plan_is_gzipped_when_accepted(http: httpx.Client, paper_http: httpx.Res
     plain = http.post("/v1/plan", json=PAPER, headers={"Accept-Encoding": "identity"})
     assert "content-encoding" not in plain.headers
     assert plain.num_bytes_downloaded == len(plain.content)
-    assert abs(len(plain.content) - size) < 100  # the timings differ
+    assert abs(len(plain.content) - size) < 400  # the timings differ (second stage too)
     a, b = orjson.loads(plain.content), paper_http.json()
     a["diagnostics"].pop("timings_ms"), b["diagnostics"].pop("timings_ms")
     assert a == b
@@ -160,7 +160,7 @@ def test_plan_as_csv(http: httpx.Client, paper_http: httpx.Response) -> None:
     assert lines[0] == ",".join(name for name, _ in CSV_COLUMNS)
     assert lines[0].startswith("t_s,zmp_ref_m,")
     assert "left_knee_x_m" in lines[0] and "joints_right_ankle_rad" in lines[0]
-    assert lines[0].endswith("joint_accelerations_right_ankle_rad_s2")
+    assert lines[0].endswith("joint_torques_right_ankle_N_m")
     doc = paper_http.json()
     assert len(lines) - 1 == len(doc["trajectory"]["t"])
     first = [float(v) for v in lines[1].split(",")]

@@ -101,6 +101,7 @@ def fake_document(req: PlanRequest, n: int = 7) -> dict[str, Any]:
             "joints": joints,
             "joint_velocities": rates,
             "joint_accelerations": rates,
+            "joint_torques": rates,
         },
         "diagnostics": {
             "min_clearance": 0.03,

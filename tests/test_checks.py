@@ -1,12 +1,16 @@
-"""The hip range on request (``enforce_hip_range``): planned for, checked, refused with why.
+"""The robot's limits in the checks, and the chain held to the hip range.
 
-Knee and ankle ranges are always enforced (tests/test_pipeline.py, test_properties.py);
-the hip range only when the request asks, because the trailing leg of the paper's case
-needs more extension than HRP-2's 42 deg. Enforced, the P1/P2 searches (planner.points)
-keep the hip within the range and the adapter corrects samples that leave it
-(planner.adapter); the checks (planner.checks) refuse what is still out, with numbers
-that are checked against the excess they measured. The plans made within the range are
-checked with every property of tests/test_pipeline.py, the joint limits included.
+By default (``limits: enforce``) every returned plan keeps every joint range, speed and
+torque limit (tests/test_executable.py); the checks refuse a motion that breaks one,
+naming the joint, the limit, the time and by how much (the tests below break each limit
+on the chain's own plan of the paper's case). With ``limits: report`` only the knee and
+ankle ranges are kept — the paper's chain alone — and the rest is measured.
+
+``enforce_hip_range`` (legacy) holds the chain itself to the hip range: the P1/P2 searches
+(planner.points) keep the hip within it and the adapter corrects samples that leave it
+(planner.adapter). Under ``limits: report`` the checks then refuse what is still out, as
+before the second stage existed; the plans made within the range are checked with every
+property of tests/test_pipeline.py, the joint limits included.
 """
 
 from __future__ import annotations
@@ -20,13 +24,15 @@ import pytest
 from test_pipeline import CHECKS
 
 import planner
-from planner.checks import _range_reason
+from planner.checks import _range_reason, verify
 from planner.errors import Problem
 from planner.pipeline import HIP_NOTE
+from planner.robot import JointCaps, JointLimits
 
 PAPER_REQUEST = {
     "obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0},
     "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
+    "limits": "report",
 }
 HIP_RANGE = (math.radians(-125.0), math.radians(42.0))  # HRP-2 (robot.joint_limits.hip)
 
@@ -36,11 +42,13 @@ def request(h: float, w: float, margin: float, enforce: bool) -> dict:
         "obstacle": {"height": h, "width": w, "distance": 1.0},
         "safety_margin": {"horizontal": margin, "vertical": margin},
         "enforce_hip_range": enforce,
+        "limits": "report",
     }
 
 
-def test_hip_range_is_reported_by_default(paper_document) -> None:
-    assert paper_document["request"]["enforce_hip_range"] is False
+def test_hip_range_is_reported_in_report_mode(paper_document) -> None:
+    assert paper_document["request"]["limits"] == "report"
+    assert paper_document["diagnostics"]["limits"]["mode"] == "report"
     hip = np.asarray(paper_document["trajectory"]["joints"]["left_hip"])
     excess = paper_document["diagnostics"]["joint_limit_excess"]["hip"]
     assert excess == pytest.approx(hip.max() - HIP_RANGE[1], abs=2e-6)
@@ -76,7 +84,7 @@ def test_a_hip_range_refusal_gives_the_side_the_direction_and_the_numbers() -> N
     p = exc.value
     assert (p.status, p.slug) == (422, "obstacle-infeasible")
     assert "left hip" in p.detail and "more hip extension" in p.detail
-    assert "enforce_hip_range" in p.detail  # says how a plan may be had anyway
+    assert "deg past the limit" in p.detail
     m = re.search(r"from t = ([\d.]+) s, reaching ([\d.-]+) deg at t = ([\d.]+) s", p.detail)
     assert m, p.detail
     first, peak, t_peak = (float(g) for g in m.groups())
@@ -149,4 +157,73 @@ def test_range_reason_names_the_side_the_direction_and_the_peak() -> None:
     assert f"reaching {math.degrees(-1.5):.1f} deg at t = 0.010 s" in r
     knee = np.array([0.3, 2.7, 0.3, 0.3, 0.3, 0.3])
     r = _range_reason("left", "knee", knee, (0.0, 2.6), knee > 2.6, t)
-    assert "left knee" in r and "enforce_hip_range" not in r
+    assert "left knee" in r and "more hip" not in r
+    assert r.endswith(f"{math.degrees(0.1):.1f} deg past the limit")
+
+
+# Every limit refused, with its name, at every sample -------------------------------------
+def _verify(plan, **robot_changes):
+    """The checks of the chain's own plan of the paper's case under limits=enforce, with
+    the robot's limits changed."""
+    from dataclasses import replace
+
+    p = plan.problem
+    problem = replace(p, limits="enforce", robot=replace(p.robot, **robot_changes))
+    return verify(problem, plan.final, plan.pose, plan.mb_first, plan.mb_final, plan.zmp_ref)
+
+
+WIDE = JointLimits(hip=(-3.0, 3.0), knee=(-0.1, 3.0), ankle=(-3.0, 3.0))
+
+
+def test_enforced_limits_refuse_the_chains_hip_range(paper_plan) -> None:
+    with pytest.raises(Problem) as exc:
+        _verify(paper_plan)
+    d = exc.value.detail
+    assert d.startswith("the left hip would leave its range [-125, 42] deg"), d
+    assert "15.5 deg past the limit" in d  # the issue's measurement
+
+
+def test_enforced_limits_refuse_a_speed_over_the_limit(paper_plan) -> None:
+    # hip range widened: the next limit the chain breaks is the trailing hip's speed
+    with pytest.raises(Problem) as exc:
+        _verify(paper_plan, joint_limits=WIDE)
+    d = exc.value.detail
+    m = re.match(
+        r"the (left|right) (hip|knee|ankle) would exceed its speed limit of ([\d.]+) rad/s "
+        r"from t = ([\d.]+) s, reaching ([\d.]+) rad/s \(([\d.]+)x the limit\) at "
+        r"t = ([\d.]+) s",
+        d,
+    )
+    assert m, d
+    side, joint, limit, first, peak, ratio, at = m.groups()
+    assert (side, joint, float(limit)) == ("left", "hip", 4.42233)
+    assert float(peak) == pytest.approx(9.80, abs=0.05)  # issue: 9.8 rad/s, 2.2x
+    assert float(ratio) == pytest.approx(float(peak) / 4.42233, abs=0.01)
+    assert float(first) <= float(at)
+    peaks = exc.value.extra["joint_peaks"]["left_hip"]
+    assert peaks["speed"] == pytest.approx(float(peak), abs=0.01)
+
+
+def test_enforced_limits_refuse_a_torque_over_the_limit(paper_plan) -> None:
+    fast = JointCaps(hip=100.0, knee=100.0, ankle=100.0)
+    with pytest.raises(Problem) as exc:
+        _verify(
+            paper_plan,
+            joint_limits=WIDE,
+            speed_limits=fast,
+            torque_limits=JointCaps(hip=151.4, knee=100.0, ankle=131.6),
+        )
+    d = exc.value.detail
+    assert "knee would exceed its torque limit of 100 N m" in d, d
+    ratio = float(re.search(r"\(([\d.]+)x the limit\)", d).group(1))
+    peak = max(exc.value.extra["joint_peaks"][f"{s}_knee"]["torque"] for s in ("left", "right"))
+    assert ratio == pytest.approx(peak / 100.0, abs=0.01)
+
+
+def test_limits_a_robot_does_not_give_are_reported_not_invented(paper_plan) -> None:
+    diag = _verify(paper_plan, joint_limits=WIDE, speed_limits=None, torque_limits=None)
+    lim = diag["limits"]
+    assert lim["not_given"] == ["speed", "torque"] and "not checked" in lim["note"]
+    for entry in diag["joint_peaks"].values():
+        assert entry["speed_limit"] is None and entry["speed_ratio"] is None
+        assert entry["torque_limit"] is None and entry["torque"] > 0.0

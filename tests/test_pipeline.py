@@ -452,6 +452,7 @@ CHECKS = {
 PAPER_REQUEST = {
     "obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0},
     "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
+    "limits": "report",
 }
 
 
@@ -586,6 +587,7 @@ def test_a_coarser_sample_time_leaves_no_foot_under_the_floor() -> None:
         "safety_margin": {"horizontal": 0.0713, "vertical": 0.0252},
         "first_leg": "left",
         "sample_time": 0.0075,
+        "limits": "report",
     }
     doc = planner.plan(req).document()
     check_feet_above_floor(doc)

@@ -30,6 +30,7 @@ from planner.errors import Problem
 def request(h, w, d, m, leg):
     return {
         "obstacle": {"height": h, "width": w, "distance": d},
+        "limits": "report",
         "safety_margin": {"horizontal": m, "vertical": m},
         "first_leg": leg,
     }
@@ -143,7 +144,11 @@ def test_feasibility_answers_as_the_plan_does(case) -> None:
 def test_first_leg_left_mirrors_the_paper_case(paper_document) -> None:
     """The sagittal model is symmetric: with first_leg "left" the left foot crosses first
     and the plan is the paper plan with the legs' names swapped."""
-    req = {"obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0}, "first_leg": "left"}
+    req = {
+        "obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0},
+        "first_leg": "left",
+        "limits": "report",
+    }
     doc = planner.plan(req).document()
     so = doc["step_over"]
     assert so["first_leg"] == "left"

@@ -32,7 +32,9 @@ GRID_CASES = [(0.10, 0.05), (0.12, 0.05), (0.15, 0.05), (0.18, 0.02)]
 
 def analytic(height: float, width: float):
     try:
-        return planner.plan({"obstacle": {"height": height, "width": width, "distance": 1.0}})
+        return planner.plan(
+            {"obstacle": {"height": height, "width": width, "distance": 1.0}, "limits": "report"}
+        )
     except Problem as exc:  # the analytic chain's own coverage is tested elsewhere
         pytest.skip(f"analytic planner refuses {height} x {width}: {exc.detail}")
 
@@ -171,6 +173,7 @@ def test_other_step_times_get_their_own_solver():
     its own is built (a second one in the process) and the outcome is complete and valid."""
     req = {
         "obstacle": {"height": 0.15, "width": 0.05, "distance": 1.0},
+        "limits": "report",
         "gait": {"step_times": {"over_single": 2.2}},
     }
     plan = planner.plan(req)
@@ -196,7 +199,11 @@ def test_other_step_times_get_their_own_solver():
     ],
 )
 def test_bad_refine_options_are_refused(refine, loc):
-    req = {"obstacle": {"height": 0.2, "width": 0.05, "distance": 1.0}, "refine": refine}
+    req = {
+        "obstacle": {"height": 0.2, "width": 0.05, "distance": 1.0},
+        "refine": refine,
+        "limits": "report",
+    }
     with pytest.raises(Problem) as exc:
         planner.plan(req)
     p = exc.value

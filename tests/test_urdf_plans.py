@@ -17,6 +17,7 @@ from planner.robot import get_builtin, robot_to_dict
 
 TALOS_CASE = {
     "obstacle": {"height": 0.10, "width": 0.05, "distance": 1.0},
+    "limits": "report",  # the paper's chain on Talos (its knee speed: see below)
     "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
     "robot": "talos",
 }

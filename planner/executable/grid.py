@@ -54,6 +54,7 @@ class ExecOptions:
     w_pull: float = 1.0  # cost: correction control points² (m², rad²)
     rounds: int = 3  # solves at most (separating lines re-chosen between them)
     max_iter: int = 300  # Ipopt iterations per solve
+    max_wall_time: float = 20.0  # s per solve (Ipopt stops; the checks then decide)
 
 
 @dataclass(frozen=True)

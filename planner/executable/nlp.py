@@ -5,27 +5,28 @@ Decision vector: the free control points of the correction spline (see
 coordinate that can move at every sample a row reads, tied to the control points by
 linear equality rows V = L c. A node block then reads only its own samples' variables.
 
-Why derivatives per node: CasADi's own derivatives of the whole problem were slow either
-way — an SX graph with the blocks inlined at every node took 18-55 s to build (its
-Hessian graph serialises to 667 MB), the same problem in MX with mapped blocks 0.9 s per
-Hessian evaluation. Here every block's Jacobian and Hessian (of λ · rows + σ · cost) are
-SX functions of the block's few inputs, built once (milliseconds), mapped over its nodes
-and scattered into the global sparse matrices by constant index lists (a node's inputs
-are either parameters or lifted variables, so the chain rule is a selection; Hessian
-entries of samples shared by neighbouring nodes are summed by one sparse product). The
-solver gets them as ``jac_g``, ``hess_lag`` and ``grad_f``.
+One SX graph: the node blocks of :mod:`planner.executable.rows` called on every node
+(inlined), Ipopt with CasADi's exact Hessian and MUMPS. Building it takes 10-20 s (most of
+it CasADi's derivative graphs), once per worker and step times; a solve then takes about
+30 iterations of 0.1-0.2 s. Tried and not kept: the blocks' Jacobians and Hessians taken
+once per block and scattered into the global matrices (build 0.7 s, derivatives checked
+against CasADi's own to 1e-11), given to Ipopt as jac_g / hess_lag / grad_f: the same
+request then gave different iterates from one solve to the next (14 to 60 iterations,
+some ending at the wall-time limit), which the SX graph never did (30 iterations, the
+same bits, three solves in a row); the cause was not found.
 """
 
 from __future__ import annotations
 
 import threading
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
 import numpy as np
-from scipy.sparse import coo_matrix, csc_matrix
+from scipy.sparse import csc_matrix
 
 from planner.executable.grid import (
     ExecOptions,
@@ -106,7 +107,7 @@ class Formulation:
     n_g: int
     lbg: np.ndarray
     ubg: np.ndarray
-    solver: ca.Function
+    solver: ca.Function  # Ipopt; one call at a time (see lock)
     build_time: float  # s
     lock: threading.Lock = field(default_factory=threading.Lock)
 
@@ -202,46 +203,30 @@ def build(robot: RobotModel, window: Window, T: float, opts: ExecOptions) -> For
     n_x = n_c + n_v
     L = csc_matrix((lift_v, (lift_r, lift_c)), shape=(n_v, n_c))
 
-    X = ca.MX.sym("x", n_x)
-    P_y = ca.MX.sym("py", 9, used.size)  # the chain's coordinates at the used samples
+    X = ca.SX.sym("x", n_x)
+    P_y = ca.SX.sym("py", 9, used.size)  # the chain's coordinates at the used samples
     n_par = {"limit": 6, "clearance": 5 * N_POINTS, "floor": 0}
-    P_b = {sp[0]: ca.MX.sym(f"p_{sp[0]}", n_par[sp[0]], sp[3].shape[0]) for sp in specs}
+    P_b = {sp[0]: ca.SX.sym(f"p_{sp[0]}", n_par[sp[0]], sp[3].shape[0]) for sp in specs}
     P = ca.vertcat(ca.vec(P_y), *[ca.vec(P_b[sp[0]]) for sp in specs])
-    lam_f = ca.MX.sym("lam_f")
-    Xv = ca.vertcat(ca.MX.zeros(1), X)  # index 0: "no variable"
+    Xv = ca.vertcat(ca.SX.zeros(1), X)  # index 0: "no variable"
 
     blocks: list[Block] = []
     g_parts: list[Any] = []
     lb_parts: list[np.ndarray] = []
     ub_parts: list[np.ndarray] = []
-    jac_vals: list[Any] = []
-    jac_r: list[np.ndarray] = []
-    jac_c: list[np.ndarray] = []
-    hes_vals: list[Any] = []
-    hes_r: list[np.ndarray] = []
-    hes_c: list[np.ndarray] = []
-    grad_vals: list[Any] = []
-    grad_rows: list[np.ndarray] = []
     cost: Any = 0
     row0 = 0
-    n_g_nonlin = sum(len(sp[2]) * sp[3].shape[0] for sp in specs)
-    lam_g = ca.MX.sym("lam_g", n_g_nonlin + n_v)
     for name, fun, labels, samples in specs:
         n_nodes, n_in = samples.shape[0], 9 * samples.shape[1]
         m = len(labels)
-        blk = Block(name, fun, labels, samples, row0)
-        blocks.append(blk)
-        cols = pos[samples]  # (n_nodes, s)
-        # z per node: the plan's coordinates plus the lifted corrections (or 0)
+        blocks.append(Block(name, fun, labels, samples, row0))
+        cols = pos[samples]  # (n_nodes, samples per node)
+        # z per node: the chain's coordinates plus the lifted corrections (or 0)
         vidx = np.stack([var[:, cols[:, d]] for d in range(samples.shape[1])], axis=1)
         vidx = vidx.transpose(2, 1, 0).reshape(n_nodes, n_in)  # (node, 9 * d + c)
-        py = ca.horzcat(*[P_y[:, cols[:, d].tolist()] for d in range(samples.shape[1])])
-        # py columns: d-major blocks of n_nodes; reorder to (n_in, n_nodes)
-        Zp = ca.vertcat(*[py[:, d * n_nodes : (d + 1) * n_nodes] for d in range(samples.shape[1])])
+        Zp = ca.vertcat(*[P_y[:, cols[:, d].tolist()] for d in range(samples.shape[1])])
         Zv = ca.reshape(Xv[(vidx.T + 1).ravel(order="F").tolist()], n_in, n_nodes)
-        Z = Zp + Zv
-        Pn = P_b[name]
-        rows, node_cost = fun.map(n_nodes)(Z, Pn)
+        rows, node_cost = fun.map(n_nodes)(Zp + Zv, P_b[name])
         g_parts.append(ca.vec(rows))
         if name == "limit":
             lo, hi = _limit_bounds(robot, opts, labels)
@@ -252,98 +237,17 @@ def build(robot: RobotModel, window: Window, T: float, opts: ExecOptions) -> For
         lb_parts.append(np.tile(lo, n_nodes))
         ub_parts.append(np.tile(hi, n_nodes))
         cost = cost + ca.sum2(node_cost)
-        # Jacobian: d rows / d z, kept where z is a variable.
-        zs, ps = ca.SX.sym("z", n_in), ca.SX.sym("p", fun.size1_in(1))
-        r_s, c_s = fun(zs, ps)
-        J = ca.Function("J", [zs, ps], [ca.densify(ca.jacobian(r_s, zs))])
-        Jm = ca.vec(J.map(n_nodes)(Z, Pn))  # entry (i, j, n) at i + m (j + n_in n)
-        node, j_in = np.nonzero(vidx >= 0)
-        ii = np.arange(m)
-        e = (ii[None, :] + m * (j_in[:, None] + n_in * node[:, None])).ravel()
-        jac_vals.append(Jm[e.tolist()])
-        jac_r.append((row0 + ii[None, :] + m * node[:, None]).ravel())
-        jac_c.append(np.repeat(vidx[node, j_in], m))
-        # Hessian of λ · rows + σ · cost over z, upper triangle of the variables.
-        lam_s, sig_s = ca.SX.sym("lam", m), ca.SX.sym("sig")
-        Hs = ca.hessian(ca.dot(lam_s, r_s) + sig_s * c_s, zs)[0]
-        H = ca.Function("H", [zs, ps, lam_s, sig_s], [ca.densify(Hs)])
-        lam_b = ca.reshape(lam_g[row0 : row0 + m * n_nodes], m, n_nodes)
-        Hm = ca.vec(H.map(n_nodes)(Z, Pn, lam_b, ca.repmat(lam_f, 1, n_nodes)))
-        a_in, b_in = np.meshgrid(np.arange(n_in), np.arange(n_in), indexing="ij")
-        va = vidx[:, a_in.ravel()]  # (n_nodes, n_in²)
-        vb = vidx[:, b_in.ravel()]
-        keep = (va >= 0) & (vb >= 0) & (va <= vb)
-        node_h, flat = np.nonzero(keep)
-        eh = a_in.ravel()[flat] + n_in * (b_in.ravel()[flat] + n_in * node_h)
-        hes_vals.append(Hm[eh.tolist()])
-        hes_r.append(va[node_h, flat])
-        hes_c.append(vb[node_h, flat])
-        # Cost gradient over z.
-        if name == "limit":
-            Gf = ca.Function("G", [zs, ps], [ca.gradient(c_s, zs)])
-            Gm = ca.vec(Gf.map(n_nodes)(Z, Pn))
-            eg = (j_in + n_in * node).tolist()
-            grad_vals.append(Gm[eg])
-            grad_rows.append(vidx[node, j_in])
         row0 += m * n_nodes
     # Lift rows: V - L c = 0 (linear).
-    Lc = ca.mtimes(ca.DM(L), X[:n_c])
-    g_parts.append(X[n_c:] - Lc)
+    g_parts.append(X[n_c:] - ca.mtimes(ca.DM(L), X[:n_c]))
     lb_parts.append(np.zeros(n_v))
     ub_parts.append(np.zeros(n_v))
-    Lcoo = coo_matrix(L)
-    jac_vals += [ca.DM.ones(n_v), ca.DM(-Lcoo.data)]
-    jac_r += [row0 + np.arange(n_v), row0 + Lcoo.row]
-    jac_c += [n_c + np.arange(n_v), Lcoo.col]
     n_g = row0 + n_v
-    g = ca.vertcat(*g_parts)
     f = cost + opts.w_pull * ca.sumsqr(X[:n_c])
-    # Global Jacobian.
-    jr, jc = np.concatenate(jac_r), np.concatenate(jac_c)
-    jv = ca.vertcat(*jac_vals)
-    order = np.lexsort((jr, jc))
-    Jsp = ca.Sparsity.triplet(n_g, n_x, jr[order].tolist(), jc[order].tolist())
-    Jg = ca.MX(Jsp, jv[order.tolist()])
-    # Global Hessian (upper triangle), duplicates summed; the pull's on the control points.
-    hr = np.concatenate([*hes_r, np.arange(n_c)])
-    hc = np.concatenate([*hes_c, np.arange(n_c)])
-    hv = ca.vertcat(*hes_vals, ca.repmat(2 * opts.w_pull * lam_f, n_c, 1))
-    key = hr * n_x + hc
-    uniq, inv = np.unique(key, return_inverse=True)
-    ur, uc = uniq // n_x, uniq % n_x
-    order_h = np.lexsort((ur, uc))  # CasADi's column-major nonzero order
-    rank = np.empty_like(order_h)
-    rank[order_h] = np.arange(order_h.size)
-    S = csc_matrix(
-        (np.ones(key.size), (rank[inv], np.arange(key.size))), shape=(uniq.size, key.size)
-    )
-    Hsp = ca.Sparsity.triplet(n_x, n_x, ur[order_h].tolist(), uc[order_h].tolist())
-    Hg = ca.MX(Hsp, ca.mtimes(ca.DM(S), hv))
-    # Cost gradient.
-    gr = np.concatenate([*grad_rows, np.arange(n_c)])
-    gv = ca.vertcat(*grad_vals, 2 * opts.w_pull * X[:n_c])
-    Gsum = csc_matrix((np.ones(gr.size), (gr, np.arange(gr.size))), shape=(n_x, gr.size))
-    grad = ca.mtimes(ca.DM(Gsum), gv)
-
-    jac_fun = ca.Function("jac_g", [X, P], [g, Jg], ["x", "p"], ["g", "jac_g_x"])
-    hess_fun = ca.Function(
-        "hess_lag",
-        [X, P, lam_f, lam_g],
-        [Hg],
-        ["x", "p", "lam_f", "lam_g"],
-        ["triu_hess_gamma_x_x"],
-    )
-    grad_fun = ca.Function("grad_f", [X, P], [f, grad], ["x", "p"], ["f", "grad_f_x"])
     ipopt = dict(IPOPT)
-    ipopt.update(
-        {
-            "ipopt.max_iter": opts.max_iter,
-            "jac_g": jac_fun,
-            "hess_lag": hess_fun,
-            "grad_f": grad_fun,
-        }
-    )
-    solver = ca.nlpsol("executable", "ipopt", {"x": X, "p": P, "f": f, "g": g}, ipopt)
+    ipopt.update({"ipopt.max_iter": opts.max_iter, "ipopt.max_wall_time": opts.max_wall_time})
+    nlp = {"x": X, "p": P, "f": f, "g": ca.vertcat(*g_parts)}
+    solver = ca.nlpsol("executable", "ipopt", nlp, ipopt)
     return Formulation(
         robot,
         window,
@@ -371,7 +275,10 @@ def swing_mask(form: Formulation, k: np.ndarray) -> np.ndarray:
     return np.stack([swinging(form.window, leg, t) for leg in (0, 1)])
 
 
-_CACHE: dict[Any, Formulation] = {}
+# Built formulations, most recently used last. Bounded: the step times (and so the window
+# structure) come from the request, and each entry holds its solver.
+_CACHE: OrderedDict[Any, Formulation] = OrderedDict()
+_CACHE_SIZE = 3
 _CACHE_LOCK = threading.Lock()
 
 
@@ -384,7 +291,10 @@ def formulation_for(
     with _CACHE_LOCK:
         f = _CACHE.get(key)
         if f is not None:
+            _CACHE.move_to_end(key)
             return f, False
         f = build(robot, window, T, opts)
         _CACHE[key] = f
+        while len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
         return f, True

@@ -1,0 +1,67 @@
+"""The paper's case end to end with the default limits: the analytic chain, then the
+second stage that makes the motion executable (planner.executable).
+
+Baseline measured in the same run: the chain alone (``limits: report``) on the same
+request. The solver is built once per process (as in a service worker) before the timed
+runs. Prints, per run, the second stage's iterations and solve time; then the medians,
+the ratio to the chain alone, the problem size and the time per Ipopt iteration; last
+line ``executable_p50_s: X``.
+
+    python bench/executable.py [--runs N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import planner
+
+PAPER = {
+    "obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0},
+    "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
+}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--runs", type=int, default=5)
+    args = ap.parse_args()
+    planner.warmup()  # preview gains, δ_DS table, the second stage's solver
+    chain, total, iters, solve = [], [], [], []
+    for i in range(args.runs):
+        t0 = time.perf_counter()
+        planner.plan({**PAPER, "limits": "report"})
+        chain.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        plan = planner.plan(PAPER)
+        total.append(time.perf_counter() - t0)
+        s = plan.second
+        iters.append(s["iterations"])
+        solve.append(s["solve_time"])
+        print(
+            f"run {i}: chain {chain[-1]:.3f} s, end to end {total[-1]:.3f} s, second stage "
+            f"{s['status']} in {s['iterations']} iterations, {s['solve_time']:.3f} s"
+        )
+    from planner.executable import ExecOptions, formulation_for
+    from planner.pipeline import check_feasibility, gait_for
+
+    problem = planner.api._problem(planner.api.parse_request(PAPER))
+    form, _ = formulation_for(
+        problem.robot, gait_for(problem, check_feasibility(problem)), 0.005, ExecOptions()
+    )
+    p50 = statistics.median(total)
+    print(f"chain alone (baseline) median: {statistics.median(chain):.3f} s")
+    print(f"ratio end to end / chain alone: {p50 / statistics.median(chain):.1f}")
+    print(f"problem: {form.n_x} variables, {form.n_g} constraints, built in {form.build_time:.2f} s")
+    print(
+        f"second stage median: {statistics.median(solve):.3f} s, "
+        f"{statistics.median(iters)} iterations, "
+        f"{1000 * sum(solve) / max(1, sum(iters)):.0f} ms per iteration"
+    )
+    print(f"executable_p50_s: {p50:.3f}")
+
+
+if __name__ == "__main__":
+    main()
