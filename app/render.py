@@ -80,14 +80,21 @@ def first_non_finite(doc: Any, path: str = "") -> str | None:
 
 
 def without_timings(doc: dict[str, Any]) -> dict[str, Any]:
-    """The document with ``diagnostics.timings_ms`` emptied (a shallow copy, input untouched).
+    """The document with ``diagnostics.timings_ms`` emptied and the second stage's solve and
+    build times left out (a shallow copy, input untouched).
 
     Timings are wall-clock measurements, the one thing that differs between identical
-    requests; with them emptied the bytes are a pure function of the request."""
+    requests; without them the bytes are a pure function of the request."""
     diag = doc.get("diagnostics")
     if not isinstance(diag, Mapping) or "timings_ms" not in diag:
         return doc
-    return {**doc, "diagnostics": {**diag, "timings_ms": {}}}
+    out = {**doc, "diagnostics": {**diag, "timings_ms": {}}}
+    second = doc.get("second_stage")
+    if isinstance(second, Mapping):
+        out["second_stage"] = {
+            k: v for k, v in second.items() if k not in ("solve_time", "build_time")
+        }
+    return out
 
 
 def timings_of(doc: Mapping[str, Any]) -> dict[str, float]:

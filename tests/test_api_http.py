@@ -146,7 +146,7 @@ def test_plan_is_gzipped_when_accepted(http: httpx.Client, paper_http: httpx.Res
     plain = http.post("/v1/plan", json=PAPER, headers={"Accept-Encoding": "identity"})
     assert "content-encoding" not in plain.headers
     assert plain.num_bytes_downloaded == len(plain.content)
-    assert abs(len(plain.content) - size) < 400  # the timings differ (second stage too)
+    assert abs(len(plain.content) - size) < 1000  # the timings differ (second stage too)
     a, b = orjson.loads(plain.content), paper_http.json()
     a["diagnostics"].pop("timings_ms"), b["diagnostics"].pop("timings_ms")
     assert a == b
@@ -177,6 +177,8 @@ def test_same_request_same_bytes(http: httpx.Client, paper_http: httpx.Response)
     full = paper_http.json()
     assert full["diagnostics"]["timings_ms"]
     full["diagnostics"]["timings_ms"] = {}
+    for k in ("solve_time", "build_time"):  # the second stage's wall-clock times
+        full["second_stage"].pop(k, None)
     assert orjson.dumps(full) == a.content
 
 

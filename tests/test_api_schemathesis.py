@@ -61,10 +61,13 @@ def live() -> Iterator[LocalServer]:
 
 def _bounded(body: Any) -> Any:
     """A schema-valid body made cheaper: refinement wall time at most MAX_REFINE_S, batches
-    cut to MAX_BATCH items."""
+    cut to MAX_BATCH items, the limits only reported (the second stage takes seconds per
+    plan and a solver build per new set of step times; tests/test_executable.py covers it)."""
     if isinstance(body, list):
         body = body[:MAX_BATCH]
     for item in body if isinstance(body, list) else [body]:
+        if isinstance(item, dict) and "obstacle" in item:
+            item["limits"] = "report"
         refine = item.get("refine") if isinstance(item, dict) else None
         if isinstance(refine, dict):
             refine["max_wall_time"] = min(refine.get("max_wall_time", 5.0), MAX_REFINE_S)
