@@ -54,7 +54,8 @@ def main() -> None:
     p50 = statistics.median(total)
     print(f"chain alone (baseline) median: {statistics.median(chain):.3f} s")
     print(f"ratio end to end / chain alone: {p50 / statistics.median(chain):.1f}")
-    print(f"problem: {form.n_x} variables, {form.n_g} constraints, built in {form.build_time:.2f} s")
+    size = f"{form.n_x} variables, {form.n_g} constraints"
+    print(f"problem: {size}, built in {form.build_time:.2f} s")
     print(
         f"second stage median: {statistics.median(solve):.3f} s, "
         f"{statistics.median(iters)} iterations, "
