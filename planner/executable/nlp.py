@@ -21,7 +21,7 @@ from __future__ import annotations
 import threading
 import time
 from collections import OrderedDict
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -69,6 +69,9 @@ IPOPT: dict[str, Any] = {
 }
 
 
+IPOPT_OPTIONS_OF: dict[int, dict[str, Any]] = {}  # a built solver's options, by id
+
+
 @dataclass(frozen=True)
 class Block:
     """One kind of row, at its nodes: rows ``labels`` per node, node-major in g."""
@@ -107,9 +110,26 @@ class Formulation:
     n_g: int
     lbg: np.ndarray
     ubg: np.ndarray
-    solver: ca.Function  # Ipopt; one call at a time (see lock)
+    solver: ca.Function  # Ipopt, as built: its derivative functions are reused
     build_time: float  # s
-    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def fresh_solver(self) -> ca.Function:
+        """A new Ipopt solver on the built solver's own functions (milliseconds).
+
+        A solver called again kept state from its earlier solves: the paper's case after
+        other obstacles ended outside the support region where it passes on a new solver
+        (measured on the 7 x 5 grid); a new one per solve makes a plan a function of its
+        request only."""
+        s = self.solver
+        opts = dict(IPOPT_OPTIONS_OF[id(s)])
+        opts.update(
+            {
+                "grad_f": s.get_function("nlp_grad_f"),
+                "jac_g": s.get_function("nlp_jac_g"),
+                "hess_lag": s.get_function("nlp_hess_l"),
+            }
+        )
+        return ca.nlpsol("executable", "ipopt", s.oracle(), opts)
 
     def block(self, name: str) -> Block:
         return next(b for b in self.blocks if b.name == name)
@@ -248,6 +268,7 @@ def build(robot: RobotModel, window: Window, T: float, opts: ExecOptions) -> For
     ipopt.update({"ipopt.max_iter": opts.max_iter, "ipopt.max_wall_time": opts.max_wall_time})
     nlp = {"x": X, "p": P, "f": f, "g": ca.vertcat(*g_parts)}
     solver = ca.nlpsol("executable", "ipopt", nlp, ipopt)
+    IPOPT_OPTIONS_OF[id(solver)] = ipopt
     return Formulation(
         robot,
         window,

@@ -180,9 +180,9 @@ def make_executable(
         lbg[form.rows("floor")] = _floor_bounds(form, y_now[kf], robot)
         p = np.concatenate([a.reshape(-1, order="F") for a in (p_plan, p_limit, p_clear)])
         t1 = time.perf_counter()
-        with form.lock:  # one solver object must not run in two threads at once
-            sol = form.solver(x0=x, p=p, lbg=lbg, ubg=form.ubg)
-            stats = form.solver.stats()
+        solver = form.fresh_solver()  # a plan depends on its request only
+        sol = solver(x0=x, p=p, lbg=lbg, ubg=form.ubg)
+        stats = solver.stats()
         solve_time += time.perf_counter() - t1
         iters += int(stats.get("iter_count", 0))
         status = _status(str(stats.get("return_status", "")))
