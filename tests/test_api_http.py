@@ -148,7 +148,10 @@ def test_plan_is_gzipped_when_accepted(http: httpx.Client, paper_http: httpx.Res
     assert plain.num_bytes_downloaded == len(plain.content)
     assert abs(len(plain.content) - size) < 1000  # the timings differ (second stage too)
     a, b = orjson.loads(plain.content), paper_http.json()
-    a["diagnostics"].pop("timings_ms"), b["diagnostics"].pop("timings_ms")
+    for doc in (a, b):  # wall-clock times: the plan's and the second stage's
+        doc["diagnostics"].pop("timings_ms")
+        doc["second_stage"].pop("solve_time", None)
+        doc["second_stage"].pop("build_time", None)
     assert a == b
 
 
