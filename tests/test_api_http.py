@@ -204,6 +204,7 @@ def test_refined_request_with_shorter_single_supports_is_answered(http: httpx.Cl
         "safety_margin": {"horizontal": 0.02, "vertical": 0.02},
         "refine": {"enabled": True},
         "gait": {"step_times": {"over_single": 1.5}},
+        "limits": "report",  # the chain's plan refined (the second stage: test_executable)
     }
     r = http.post("/v1/feasibility", json=req)
     assert r.status_code == 200, r.text[:300]
