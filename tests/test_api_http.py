@@ -222,7 +222,8 @@ def test_infeasible_plan_is_422_with_reason(http: httpx.Client) -> None:
 
 
 def test_batch(http: httpx.Client, paper_http: httpx.Response) -> None:
-    items = [PAPER, {"obstacle": {"height": -1, "width": 0.05, "distance": 1}}, TALL, PAPER]
+    chain = {**PAPER, "limits": "report"}  # two plans in one worker, within the budget
+    items = [chain, {"obstacle": {"height": -1, "width": 0.05, "distance": 1}}, TALL, chain]
     r = http.post("/v1/plans", json=items, params={"timings": "false"})
     assert r.status_code == 200
     out = r.json()

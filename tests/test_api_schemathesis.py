@@ -14,6 +14,7 @@ a fixed seed and a bounded number of examples per operation. Two adjustments:
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Iterator
 from typing import Any
 
@@ -63,6 +64,7 @@ def _bounded(body: Any) -> Any:
     """A schema-valid body made cheaper: refinement wall time at most MAX_REFINE_S, batches
     cut to MAX_BATCH items, the limits only reported (the second stage takes seconds per
     plan and a solver build per new set of step times; tests/test_executable.py covers it)."""
+    body = copy.deepcopy(body)  # a generated body can be the spec's own example object
     if isinstance(body, list):
         body = body[:MAX_BATCH]
     for item in body if isinstance(body, list) else [body]:

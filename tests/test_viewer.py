@@ -30,6 +30,8 @@ import httpx
 import numpy as np
 import pytest
 
+from planner.robot import builtin_robots
+
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")
     from fastapi.testclient import TestClient
@@ -72,6 +74,9 @@ class _Links(HTMLParser):
                 self.urls.append((tag, name, value))
 
 
+BUILTINS = sorted(builtin_robots())  # this install's (Talos with the robots extra)
+
+
 def _viewer(**settings: Any) -> httpx.Response:
     with TestClient(create_app(defaults(**settings))) as c:
         return c.get("/viewer")
@@ -101,7 +106,8 @@ def test_viewer_page_is_one_self_contained_file() -> None:
     assert "@import" not in html and "url(" not in html
     assert "fetch(" in html and '"v1/plan"' in html
     assert links.tags.count("script") == 2  # the config (data) and the one inline script
-    assert _config(html) == {"robots": ["hrp2"], "api_key_required": False}
+    # the built-ins this install has (Talos with the robots extra)
+    assert _config(html) == {"robots": BUILTINS, "api_key_required": False}
 
 
 def test_viewer_csp_admits_only_its_own_script_and_this_host() -> None:
@@ -259,7 +265,8 @@ def test_page_loads_with_no_request_leaving_the_host(
 ) -> None:
     page.get(browser_server.url + "/viewer")
     assert _by_id(page, "f-api-key").is_displayed()  # the service has a key: the form asks
-    assert [o.text for o in _by_id(page, "f-robot").find_elements("tag name", "option")] == ["hrp2"]
+    options = _by_id(page, "f-robot").find_elements("tag name", "option")
+    assert [o.text for o in options] == BUILTINS
     assert _submit(page) == "plan"
     host = urlsplit(browser_server.url).netloc
     urls = _requested_urls(page)
@@ -390,11 +397,14 @@ def test_slider_moves_the_legs(page: Any) -> None:
 def test_play_advances_the_time(page: Any) -> None:
     assert _submit(page) == "plan"
     _seek(page, 1000)
+    t0 = time.perf_counter()
     _by_id(page, "play").click()
     time.sleep(1.0)
     _by_id(page, "play").click()  # pause
+    elapsed = time.perf_counter() - t0  # 1 s plus the clicks' latency (more on a busy machine)
     k = int(_by_id(page, "time").get_attribute("value"))
-    assert 1000 + 100 <= k <= 1000 + 400  # about 1 s of real time = 200 samples
+    # real time: 200 samples a second, within the elapsed time of the two clicks
+    assert 1000 + 100 <= k <= 1000 + 200 * elapsed + 100, (k, elapsed)
     assert "Play" in _by_id(page, "play").text
 
 
