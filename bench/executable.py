@@ -17,6 +17,7 @@ import statistics
 import time
 
 import planner
+import planner.api
 
 PAPER = {
     "obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0},
@@ -28,7 +29,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--runs", type=int, default=5)
     args = ap.parse_args()
-    planner.warmup()  # preview gains, δ_DS table, the second stage's solver
+    planner.api.warmup()  # preview gains, δ_DS table, the second stage's solver
     chain, total, iters, solve = [], [], [], []
     for i in range(args.runs):
         t0 = time.perf_counter()
