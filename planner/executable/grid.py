@@ -28,6 +28,7 @@ import numpy as np
 from scipy.interpolate import BSpline
 
 from planner.refine.grid import Window
+from planner.refine.variables import swinging  # legs numbered first / second, as here
 
 DEGREE = 4
 TOL = 1e-9  # s, time comparisons
@@ -103,15 +104,6 @@ def free_points(window: Window, spl: Spline) -> list[np.ndarray]:
             if p.swing == leg:
                 ok |= (a >= p.start - TOL) & (b <= p.end + TOL)
         out += [inner[ok[inner]]] * 3
-    return out
-
-
-def swinging(window: Window, leg: int, t: np.ndarray) -> np.ndarray:
-    """True where leg 0 (first) or 1 (second) swings at local times t."""
-    out = np.zeros(np.shape(t), dtype=bool)
-    for p in window.phases:
-        if p.swing == leg:
-            out |= (t > p.start + TOL) & (t < p.end - TOL)
     return out
 
 
