@@ -23,6 +23,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from planner.checks import leg_clearances, support_interval
+from planner.dynamics import support_weight_terms
 from planner.executable.grid import ExecOptions
 from planner.executable.nlp import Formulation, formulation_for, swing_mask
 from planner.executable.rows import N_POINTS, PARTS, POINTS_PER_PART, pose_of
@@ -109,25 +110,11 @@ def separating_lines(
 
 
 def reaction_shares(m: Motion, first: Side, k: np.ndarray) -> np.ndarray:
-    """(4, len(k)) each leg's share of the ground reaction a + b p at plan samples k: 1
-    on a lone stance foot, the ZMP's position between the ankles in double support (the
-    rule of :func:`planner.dynamics.support_weights`, before its clipping)."""
+    """(4, len(k)) each leg's share of the ground reaction a + b p at plan samples k, legs
+    as first / second: the rule of the plan's own torques
+    (:func:`planner.dynamics.support_weight_terms`, before its clipping)."""
     a, b = m.foot(first), m.foot(other(first))
-    sa, sb = a.support[k], b.support[k]
-    xa, xb = a.x[k], b.x[k]
-    w = np.zeros((4, k.size))
-    w[0] = np.where(sa & ~sb, 1.0, 0.0)
-    w[2] = np.where(sb & ~sa, 1.0, 0.0)
-    ds = sa & sb
-    gap = xb - xa
-    apart = ds & (np.abs(gap) > 1e-9)
-    w[0, ds & ~apart] = w[2, ds & ~apart] = 0.5
-    g = np.where(apart, gap, 1.0)
-    w[0] = np.where(apart, xb / g, w[0])
-    w[1] = np.where(apart, -1.0 / g, 0.0)
-    w[2] = np.where(apart, -xa / g, w[2])
-    w[3] = np.where(apart, 1.0 / g, 0.0)
-    return w
+    return np.stack(support_weight_terms(a.x[k], b.x[k], a.support[k], b.support[k]))
 
 
 def _floor_bounds(form: Formulation, y: np.ndarray, robot: RobotModel) -> np.ndarray:
