@@ -116,11 +116,13 @@ def verify(
                 worst = (excess, _range_reason(side, name, v, lim, out, m.t))
     if worst is not None:
         raise infeasible(worst[1], **diag)
-    diag["max_joint_speed"], diag["max_joint_acceleration"] = _joint_rates(joints, problem)
     tau = joint_torques(
         robot, pose, m.left.x, m.right.x, m.left.support, m.right.support, problem.sample_time
     )
     peaks, refusal = joint_peaks(robot, joints, tau, m.t, problem.sample_time)
+    # per joint kind over both legs, from the per-joint peaks (speeds computed once)
+    diag["max_joint_speed"] = {n: max(peaks[f"{s}_{n}"]["speed"] for s in SIDES) for n in JOINTS}
+    diag["max_joint_acceleration"] = _joint_accelerations(joints, problem)
     diag["max_joint_torque"] = {n: max(peaks[f"{s}_{n}"]["torque"] for s in SIDES) for n in JOINTS}
     diag["joint_peaks"] = peaks
     diag["limits"] = limits_summary(robot, problem.limits)
@@ -252,18 +254,14 @@ def _range_reason(
     return reason
 
 
-def _joint_rates(
-    joints: dict[str, LegJoints], problem: Problem
-) -> tuple[dict[str, float], dict[str, float]]:
-    """Largest joint speed (rad/s, central differences) and acceleration (rad/s², second
-    differences) per joint kind, over both legs."""
+def _joint_accelerations(joints: dict[str, LegJoints], problem: Problem) -> dict[str, float]:
+    """Largest joint acceleration (rad/s², second differences) per joint kind, over both
+    legs."""
     T = problem.sample_time
-    speed = {"hip": 0.0, "knee": 0.0, "ankle": 0.0}
-    acc = dict(speed)
+    acc = {"hip": 0.0, "knee": 0.0, "ankle": 0.0}
     for j in joints.values():
-        for name in speed:
+        for name in acc:
             v = np.asarray(getattr(j, name), dtype=float)
-            speed[name] = max(speed[name], round(float(np.abs(np.gradient(v, T)).max()), 4))
             a = np.abs(v[2:] - 2.0 * v[1:-1] + v[:-2]).max() / (T * T)
             acc[name] = max(acc[name], round(float(a), 3))
-    return speed, acc
+    return acc
