@@ -69,9 +69,6 @@ IPOPT: dict[str, Any] = {
 }
 
 
-IPOPT_OPTIONS_OF: dict[int, dict[str, Any]] = {}  # a built solver's options, by id
-
-
 @dataclass(frozen=True)
 class Block:
     """One kind of row, at its nodes: rows ``labels`` per node, node-major in g."""
@@ -111,6 +108,7 @@ class Formulation:
     lbg: np.ndarray
     ubg: np.ndarray
     solver: ca.Function  # Ipopt, as built: its derivative functions are reused
+    options: dict[str, Any]  # its Ipopt options
     build_time: float  # s
 
     def fresh_solver(self) -> ca.Function:
@@ -121,7 +119,7 @@ class Formulation:
         (measured on the 7 x 5 grid); a new one per solve makes a plan a function of its
         request only."""
         s = self.solver
-        opts = dict(IPOPT_OPTIONS_OF[id(s)])
+        opts = dict(self.options)
         opts.update(
             {
                 "grad_f": s.get_function("nlp_grad_f"),
@@ -268,7 +266,6 @@ def build(robot: RobotModel, window: Window, T: float, opts: ExecOptions) -> For
     ipopt.update({"ipopt.max_iter": opts.max_iter, "ipopt.max_wall_time": opts.max_wall_time})
     nlp = {"x": X, "p": P, "f": f, "g": ca.vertcat(*g_parts)}
     solver = ca.nlpsol("executable", "ipopt", nlp, ipopt)
-    IPOPT_OPTIONS_OF[id(solver)] = ipopt
     return Formulation(
         robot,
         window,
@@ -286,6 +283,7 @@ def build(robot: RobotModel, window: Window, T: float, opts: ExecOptions) -> For
         np.concatenate(lb_parts),
         np.concatenate(ub_parts),
         solver,
+        ipopt,
         time.perf_counter() - t0,
     )
 
