@@ -7,6 +7,8 @@ the trailing hip for 15° more extension than it has and 2.2x its speed limit. H
 crossing is posed again as a nonlinear program (CasADi, Ipopt) whose constraints are the
 robot's true limits, with the chain's motion as the warm start:
 
+- warm start: the chain's motion, its swings low-pass filtered (the adapter's
+  corrections kink them at single samples, which no smooth correction removes);
 - motion: the chain's nine coordinates y = (hip x, hip z, trunk pitch, and per leg ankle
   x, ankle z, foot angle) *plus a correction* δ(t), a quartic B-spline per coordinate
   over the window of :func:`planner.refine.grid.window_for` (the step before the
@@ -22,18 +24,20 @@ robot's true limits, with the chain's motion as the warm start:
   soles above the floor, and every leg outline point on the safe side of a separating
   line of the safety boundary (eq. 3's boundary; the line per node and leg part is
   chosen from the current motion, a parameter);
-- cost: joint accelerations and speeds (smoothness, and swing feet no higher than they
+- cost: joint speeds and ankle heights (smoothness, and swing feet no higher than they
   need), plus a small pull to the chain's motion.
 
 Modules: :mod:`~planner.executable.grid` (window, spline, nodes, options),
 :mod:`~planner.executable.rows` (the rows at one node), :mod:`~planner.executable.nlp`
-(the NLP and its derivatives, built once per robot, sample time and step times, cached),
+(the NLP and its derivatives, built once per robot, sample time and phase structure,
+cached, and called again for every request),
 :mod:`~planner.executable.solve` (a request's parameters, the solves, the motion).
 
-The solution is resampled at every 5 ms sample and checked by the same checks as every
-plan (:mod:`planner.checks`); where a leg outline still touches the boundary between
-nodes, the separating lines are chosen again from the new motion and it is solved again
-(at most ``ExecOptions.rounds`` times).
+After each solve the rows are evaluated at every 5 ms sample of the window, not only at
+the nodes; where one breaks between nodes (or a leg outline touches the boundary), the
+bounds of the nodes around are tightened, the separating lines chosen again, and it is
+solved again (rounds, see :mod:`~planner.executable.solve`). The motion is then checked by
+the same checks as every plan (:mod:`planner.checks`).
 """
 
 from planner.executable.grid import ExecOptions

@@ -53,8 +53,10 @@ class ExecOptions:
     w_speed: float = 1e-2  # cost: joint speeds² (rad²/s²) per second
     w_lift: float = 2.0  # cost: ankle heights above rest² (m²) per second
     w_pull: float = 1.0  # cost: correction control points² (m², rad²)
-    rounds: int = 3  # solves at most (separating lines re-chosen between them)
-    max_iter: int = 300  # Ipopt iterations per solve
+    smooth: float = 0.02  # s, Gaussian filter of the chain's swings before (see solve)
+    rounds: int = 6  # solves at most (bounds tightened, separating lines re-chosen between)
+    max_iter: int = 200  # Ipopt iterations per solve
+    max_iterations: int = 300  # over all rounds: no new round past it
     max_wall_time: float = 20.0  # s per solve (Ipopt stops; the checks then decide)
 
 

@@ -6,14 +6,15 @@ coordinate that can move at every sample a row reads, tied to the control points
 linear equality rows V = L c. A node block then reads only its own samples' variables.
 
 One SX graph: the node blocks of :mod:`planner.executable.rows` called on every node
-(inlined), Ipopt with CasADi's exact Hessian and MUMPS. Building it takes 10-20 s (most of
-it CasADi's derivative graphs), once per worker and step times; a solve then takes about
-30 iterations of 0.1-0.2 s. Tried and not kept: the blocks' Jacobians and Hessians taken
-once per block and scattered into the global matrices (build 0.7 s, derivatives checked
-against CasADi's own to 1e-11), given to Ipopt as jac_g / hess_lag / grad_f: the same
-request then gave different iterates from one solve to the next (14 to 60 iterations,
-some ending at the wall-time limit), which the SX graph never did (30 iterations, the
-same bits, three solves in a row); the cause was not found.
+(inlined), Ipopt with CasADi's exact Hessian and MUMPS. Building it takes 12-20 s (most of
+it CasADi's derivative graphs), once per worker and phase structure; the built solver is
+then called for every request (the same request gives the same bits whatever came
+before: docs/decisions.md); the paper's case takes 11 iterations of about 0.11 s.
+Tried and not kept: the blocks' Jacobians and Hessians taken once per block and
+scattered into the global matrices (build 0.7 s, derivatives checked against CasADi's own
+to 1e-11), given to Ipopt as jac_g / hess_lag / grad_f: the same request then gave
+different iterates from one solve to the next (14 to 60 iterations, some ending at the
+wall-time limit), which the SX graph never did; the cause was not found.
 """
 
 from __future__ import annotations
@@ -93,7 +94,7 @@ class Formulation:
     """A built executable-motion NLP (one per robot, sample time and window structure)."""
 
     robot: RobotModel
-    window: Window
+    window: Window  # phases in window time; its t0 is that of the request it was built for
     opts: ExecOptions
     T: float
     spline: Spline
@@ -107,27 +108,8 @@ class Formulation:
     n_g: int
     lbg: np.ndarray
     ubg: np.ndarray
-    solver: ca.Function  # Ipopt, as built: its derivative functions are reused
-    options: dict[str, Any]  # its Ipopt options
+    solver: ca.Function  # Ipopt, called again for every request (see make_executable)
     build_time: float  # s
-
-    def fresh_solver(self) -> ca.Function:
-        """A new Ipopt solver on the built solver's own functions (milliseconds).
-
-        A solver called again kept state from its earlier solves: the paper's case after
-        other obstacles ended outside the support region where it passes on a new solver
-        (measured on the 7 x 5 grid); a new one per solve makes a plan a function of its
-        request only."""
-        s = self.solver
-        opts = dict(self.options)
-        opts.update(
-            {
-                "grad_f": s.get_function("nlp_grad_f"),
-                "jac_g": s.get_function("nlp_jac_g"),
-                "hess_lag": s.get_function("nlp_hess_l"),
-            }
-        )
-        return ca.nlpsol("executable", "ipopt", s.oracle(), opts)
 
     def block(self, name: str) -> Block:
         return next(b for b in self.blocks if b.name == name)
@@ -146,9 +128,9 @@ class Formulation:
             k += f.size
         return self.spline.basis(t) @ ctrl.T
 
-    def violations(self, g: np.ndarray, lbg: np.ndarray) -> dict[str, float]:
+    def violations(self, g: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> dict[str, float]:
         """Largest violation per row kind (rad, m, share of a limit)."""
-        v = np.maximum(np.maximum(lbg - g, g - self.ubg), 0.0)
+        v = np.maximum(np.maximum(lbg - g, g - ubg), 0.0)
         out: dict[str, float] = {}
         for b in self.blocks:
             vb = v[b.row0 : b.row0 + b.n_rows].reshape(b.n_nodes, len(b.labels))
@@ -159,7 +141,7 @@ class Formulation:
         return out
 
 
-def _limit_bounds(robot: RobotModel, opts: ExecOptions, labels: list[str]) -> tuple[Any, Any]:
+def limit_bounds(robot: RobotModel, opts: ExecOptions, labels: list[str]) -> tuple[Any, Any]:
     lo, hi = [], []
     jl = robot.joint_limits
     j = 0
@@ -247,7 +229,7 @@ def build(robot: RobotModel, window: Window, T: float, opts: ExecOptions) -> For
         rows, node_cost = fun.map(n_nodes)(Zp + Zv, P_b[name])
         g_parts.append(ca.vec(rows))
         if name == "limit":
-            lo, hi = _limit_bounds(robot, opts, labels)
+            lo, hi = limit_bounds(robot, opts, labels)
         elif name == "clearance":
             lo, hi = np.full(m, opts.clearance), np.full(m, np.inf)
         else:
@@ -283,7 +265,6 @@ def build(robot: RobotModel, window: Window, T: float, opts: ExecOptions) -> For
         np.concatenate(lb_parts),
         np.concatenate(ub_parts),
         solver,
-        ipopt,
         time.perf_counter() - t0,
     )
 

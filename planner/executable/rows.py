@@ -39,9 +39,13 @@ POINTS_PER_PART = (1, 2, 2)
 N_POINTS = 2 * sum(POINTS_PER_PART)  # per clearance node, both legs
 
 
-def pose_of(robot: RobotModel, y: Any) -> Pose:
-    """The 7-link pose of the coordinates y (legs: first as ``left``, second as ``right``)."""
-    legs = [leg_ik(robot, y[0], y[1], y[3 + 3 * i], y[4 + 3 * i], y[5 + 3 * i]) for i in (0, 1)]
+def pose_of(robot: RobotModel, y: Any, clip: bool = False) -> Pose:
+    """The 7-link pose of the coordinates y (legs: first as ``left``, second as ``right``);
+    ``clip`` solves a numeric leg out of reach at its reach (a warm start may be)."""
+    legs = [
+        leg_ik(robot, y[0], y[1], y[3 + 3 * i], y[4 + 3 * i], y[5 + 3 * i], clip=clip)
+        for i in (0, 1)
+    ]
     return Pose(y[0], y[1], y[2], legs[0], legs[1])
 
 

@@ -6,9 +6,15 @@ leg's share of the ground reaction; per clearance node and leg part a separating
 the safety boundary and the part's outline points nearest it. A line is the supporting
 line through the boundary's nearer top corner whose normal leaves the part farthest
 away (:func:`separating_lines`, eq. 3's boundary o1..o4 of the paper): for a convex part
-its signed distance to the boundary. The lines come from the current motion, so after a
-solve whose motion still touches the boundary between nodes they are chosen again from
-it and the problem solved again, warm-started (at most ``ExecOptions.rounds`` solves).
+its signed distance to the boundary. The lines come from the current motion.
+
+Rounds: after a solve, :class:`_Watch` evaluates the limit rows at every sample of the
+window (the checks' own bounds), the floor under each swinging sole and the legs against
+the boundary; where one breaks between nodes, the nodes on either side get a tighter
+bound (the excess and a step), the lines are chosen again from the new motion, and the
+problem is solved again from it. Rounds end when nothing breaks, or at the limits of
+:class:`~planner.executable.grid.ExecOptions` (solves, iterations) or the caller's
+deadline.
 
 Rows that nothing can satisfy — a stance foot resting next to the boundary closer than
 the clearance margin, a sole just lifting off below the floor margin — ask only not to
@@ -17,20 +23,24 @@ get worse there (their lower bounds per request).
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
 
-from planner.checks import leg_clearances, support_interval
+from planner.checks import FLOOR_TOL, leg_clearances, support_interval
 from planner.dynamics import support_weight_terms
 from planner.executable.grid import ExecOptions
-from planner.executable.nlp import Formulation, formulation_for, swing_mask
+from planner.executable.nlp import Formulation, formulation_for, limit_bounds, swing_mask
 from planner.executable.rows import N_POINTS, PARTS, POINTS_PER_PART, pose_of
 from planner.footholds import Gait, Side, other
 from planner.kinematics import KinematicsError, link_states
+from planner.limits import sole_height
 from planner.motion import FootTrack, Motion, legs
 from planner.problem import Boundary, Problem
+from planner.refine.grid import GridOptions, window_for
 from planner.robot import RobotModel
 
 
@@ -90,7 +100,7 @@ def separating_lines(
     off = nx * np.where(theta <= np.pi / 2, b.x1, b.x0) + nz * b.top
     par = np.zeros((N_POINTS, 5, n))
     dist = np.zeros((N_POINTS, n))
-    ls = link_states(robot, pose_of(robot, y.T))
+    ls = link_states(robot, pose_of(robot, y.T, clip=True))
     col = 0
     for leg in (0, 1):
         for part, m in zip(PARTS, POINTS_PER_PART, strict=True):
@@ -132,15 +142,157 @@ def _floor_bounds(form: Formulation, y: np.ndarray, robot: RobotModel) -> np.nda
     return out.reshape(-1)
 
 
+# How much a row's bound is tightened at the nodes on either side of a sample (between
+# nodes) where the plan breaks the true limit, beyond the excess itself: per row kind.
+_DEBUG = bool(__import__("os").environ.get("EXEC_DEBUG_ROWS"))
+BUMPS = {
+    "zmp": 0.004,  # m
+    "joint range": math.radians(0.5),
+    "joint speed": 0.03,  # of the limit
+    "joint torque": 0.03,
+    "reach": 1e-4,  # m²
+}
+FLOOR_BUMP = 0.0005  # m
+CLEAR_BUMP = 0.003  # m
+
+
+def _neighbours(nodes: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """Indices into the sorted ``nodes`` of the nodes just before and after samples k."""
+    if k.size == 0 or nodes.size == 0:
+        return np.zeros(0, dtype=int)
+    j = np.searchsorted(nodes, k)
+    return np.unique(np.clip(np.concatenate([j - 1, j]), 0, nodes.size - 1))
+
+
+@dataclass
+class _Watch:
+    """The limit rows evaluated at every sample of the window, not only at nodes, against
+    the checks' own bounds: where the motion breaks one between nodes, the nodes on
+    either side get a tighter bound for the next round (by the excess and a bump)."""
+
+    form: Formulation
+    robot: RobotModel
+    samples: np.ndarray  # window samples with limit rows possible (all but the ends)
+    p: np.ndarray  # (6, len(samples)): the limit block's parameters there
+    true_lo: np.ndarray  # (rows,) the checks' bounds
+    true_hi: np.ndarray
+    swing: np.ndarray  # (2, len(samples)) bool: the legs that swing there
+    lo_extra: np.ndarray  # (rows, limit nodes) m, rad, share: added to the lower bounds
+    hi_extra: np.ndarray  # ... taken from the upper bounds
+    floor_extra: np.ndarray  # (floor nodes,) m
+    clear_extra: np.ndarray  # (clearance nodes,) m
+
+    @classmethod
+    def of(cls, form: Formulation, problem: Problem, motion: Motion, k0: int) -> _Watch:
+        robot, first = problem.robot, problem.first_leg
+        n_win = round(form.window.duration / form.T) + 1
+        ks = np.arange(2, n_win - 2)
+        lo, hi = support_interval(robot, motion)
+        p = np.vstack([reaction_shares(motion, first, k0 + ks), lo[k0 + ks], hi[k0 + ks]])
+        exact = replace(form.opts, range_margin=0.0, limit_share=1.0)
+        labels = form.block("limit").labels
+        t_lo, t_hi = limit_bounds(robot, exact, labels)
+        shape = (len(labels), form.nodes.limit.size)
+        return cls(
+            form,
+            robot,
+            ks,
+            p,
+            t_lo,
+            t_hi,
+            swing_mask(form, ks),
+            np.zeros(shape),
+            np.zeros(shape),
+            np.zeros(form.nodes.floor.size),
+            np.zeros(form.nodes.clear.size),
+        )
+
+    def clear_rows(self) -> np.ndarray:
+        """The clearance rows' extra margins, node-major: only a swinging leg's (a standing
+        foot cannot move away from the boundary)."""
+        sw = swing_mask(self.form, self.form.nodes.clear)  # (2, nodes)
+        per_leg = N_POINTS // 2
+        rows = np.repeat(sw.T, per_leg, axis=1) * self.clear_extra[:, None]
+        return rows.reshape(-1)
+
+    def tighten(self, y: np.ndarray) -> bool:
+        """True when the window's motion y keeps every limit row and the floor at every
+        sample; else the bounds around each breach are tightened."""
+        ks, blk = self.samples, self.form.block("limit")
+        z = np.hstack([y[ks - 1], y[ks], y[ks + 1]]).T
+        rows = np.asarray(blk.fun.map(ks.size)(z, self.p)[0])
+        under = self.true_lo[:, None] - rows
+        over = rows - self.true_hi[:, None]
+        ok = True
+        kl = self.form.nodes.limit
+        for j, name in enumerate(blk.labels):
+            for excess, extra in ((under[j], self.lo_extra), (over[j], self.hi_extra)):
+                bad = np.flatnonzero(excess > 1e-7)
+                if bad.size:
+                    ok = False
+                    for i in _neighbours(kl, ks[bad]):
+                        near = np.abs(ks[bad] - kl[i]) <= np.diff(kl).max(initial=1)
+                        worst = float(excess[bad][near].max(initial=0.0))
+                        extra[j, i] = max(extra[j, i], worst + BUMPS[name])
+                    if _DEBUG:
+                        print(
+                            "tighten", name, j, ks[bad][:5] * self.form.T, float(excess[bad].max())
+                        )
+        kf = self.form.nodes.floor
+        for leg in (0, 1):
+            c = 3 + 3 * leg
+            low = sole_height(self.robot, y[ks, c], y[ks, c + 1], y[ks, c + 2])
+            bad = np.flatnonzero(self.swing[leg] & (low < -FLOOR_TOL))
+            if bad.size:
+                ok = False
+                for i in _neighbours(kf, ks[bad]):
+                    self.floor_extra[i] += float(-low[bad].min()) + FLOOR_BUMP
+        return ok
+
+
+def _smoothed_swings(form: Formulation, y: np.ndarray, k0: int, sigma: float) -> np.ndarray:
+    """The chain's coordinates with each swing inside the window low-pass filtered
+    (Gaussian, ``sigma`` s), blended in and out by a C² smoothstep over its first and last
+    fifth: the adapter's corrections (eqs. 7-9) kink a swing at single samples, and a
+    correction from the spline cannot remove a kink (it is smooth), so the ZMP spiked
+    between nodes (2.7 mm past the support region on 0.02 x 0.30 m, however tight
+    the nodes around). Lift-off and touch-down are the chain's own."""
+    if sigma <= 0.0:
+        return y
+    out = y.copy()
+    T = form.T
+    for ph in form.window.phases:
+        if ph.swing is None:
+            continue
+        a, b = k0 + round(ph.start / T), k0 + round(ph.end / T)
+        u = np.linspace(0.0, 1.0, b - a + 1)
+        ramp = np.clip(np.minimum(u, 1.0 - u) / 0.2, 0.0, 1.0)
+        w = ramp**3 * (10 - 15 * ramp + 6 * ramp**2)
+        c = 3 + 3 * ph.swing
+        seg = y[a : b + 1, c : c + 3]
+        smooth = gaussian_filter1d(seg, sigma / T, axis=0, mode="nearest")
+        out[a : b + 1, c : c + 3] = seg + w[:, None] * (smooth - seg)
+    return out
+
+
 def make_executable(
-    problem: Problem, gait: Gait, motion: Motion, opts: ExecOptions | None = None
+    problem: Problem,
+    gait: Gait,
+    motion: Motion,
+    opts: ExecOptions | None = None,
+    deadline: float | None = None,
 ) -> Outcome:
-    """The chain's ``motion`` made to keep every limit (see :mod:`planner.executable`)."""
+    """The chain's ``motion`` made to keep every limit (see :mod:`planner.executable`).
+    Rounds stop at ``opts.rounds``, at ``opts.max_iterations`` Ipopt iterations in all
+    (both deterministic), or past ``deadline`` (``time.perf_counter()``; the one limit
+    that depends on the machine, a safety net for the service's time budget)."""
     opts = opts or ExecOptions()
     robot, T, first = problem.robot, problem.sample_time, problem.first_leg
     form, built = formulation_for(robot, gait, T, opts)
-    k0 = round(form.window.t0 / T)
-    y_plan = coordinates(motion, first)
+    # The request's own window: a cached formulation serves every gait of the same phase
+    # structure, wherever its window lies in time (form.window.t0 is its first request's).
+    k0 = round(window_for(gait, GridOptions()).t0 / T)
+    y_plan = _smoothed_swings(form, coordinates(motion, first), k0, opts.smooth)
     n_win = round(form.window.duration / T) + 1
     kl, kc, kf = form.nodes.limit, form.nodes.clear, form.nodes.floor
     lo, hi = support_interval(robot, motion)
@@ -154,34 +306,47 @@ def make_executable(
     p_plan = y_plan[k0 + form.used].T
     x = np.zeros(form.n_x)
     t_win = np.arange(n_win) * T
+    watch = _Watch.of(form, problem, motion, k0)
     iters, solve_time, status, rounds = 0, 0.0, "failed", 0
     viol: dict[str, float] = {}
     result: Motion | None = None
-    for rounds in range(1, opts.rounds + 1):  # noqa: B007 (reported)
+    for rounds in range(1, opts.rounds + 1):
+        if rounds > 1 and (
+            iters >= opts.max_iterations
+            or (deadline is not None and time.perf_counter() > deadline)
+        ):
+            rounds -= 1
+            break
         y_now = y_plan[k0 : k0 + n_win] + form.correction(x, t_win)
         p_clear, dist = separating_lines(robot, y_now[kc], problem.boundary)
-        lbg = form.lbg.copy()
-        lbg[form.rows("clearance")] = np.where(
-            dist >= 0.0, np.minimum(opts.clearance, dist - 1e-5), opts.clearance
-        ).reshape(-1, order="F")
-        lbg[form.rows("floor")] = _floor_bounds(form, y_now[kf], robot)
+        lbg, ubg = form.lbg.copy(), form.ubg.copy()
+        lbg[form.rows("clearance")] = (
+            np.where(dist >= 0.0, np.minimum(opts.clearance, dist - 1e-5), opts.clearance).reshape(
+                -1, order="F"
+            )
+            + watch.clear_rows()
+        )
+        lbg[form.rows("floor")] = _floor_bounds(form, y_now[kf], robot) + np.repeat(
+            watch.floor_extra, 4
+        )
+        lbg[form.rows("limit")] += watch.lo_extra.reshape(-1, order="F")
+        ubg[form.rows("limit")] -= watch.hi_extra.reshape(-1, order="F")
         p = np.concatenate([a.reshape(-1, order="F") for a in (p_plan, p_limit, p_clear)])
         t1 = time.perf_counter()
-        solver = form.fresh_solver()  # a plan depends on its request only
-        sol = solver(x0=x, p=p, lbg=lbg, ubg=form.ubg)
-        stats = solver.stats()
+        sol = form.solver(x0=x, p=p, lbg=lbg, ubg=ubg)
+        stats = form.solver.stats()
         solve_time += time.perf_counter() - t1
         iters += int(stats.get("iter_count", 0))
         status = _status(str(stats.get("return_status", "")))
         x = np.asarray(sol["x"]).reshape(-1)
         x[form.n_c :] = form.lift @ x[: form.n_c]  # exact ties for the next warm start
-        viol = form.violations(np.asarray(sol["g"]).reshape(-1), lbg)
+        viol = form.violations(np.asarray(sol["g"]).reshape(-1), lbg, ubg)
         y = y_plan[k0 : k0 + n_win] + form.correction(x, t_win)
         result = with_coordinates(motion, first, k0, y)
         if max(viol.values(), default=0.0) > 1e-4:
             break  # the problem itself is not met: another round would not help
-        if _clear(problem, result, k0, n_win):
-            break
+        if watch.tighten(y) & _clear(problem, result, k0, n_win, watch):
+            break  # (both run: each tightens its own rows for the next round)
     return Outcome(
         result,
         status,
@@ -194,8 +359,9 @@ def make_executable(
     )
 
 
-def _clear(problem: Problem, m: Motion, k0: int, n: int) -> bool:
-    """Every leg outline outside the safety boundary at every sample of the window."""
+def _clear(problem: Problem, m: Motion, k0: int, n: int, watch: _Watch) -> bool:
+    """Every leg outline outside the safety boundary at every sample of the window; where
+    one is not, the clearance nodes around the contact get a larger margin next round."""
     sl = slice(k0, k0 + n)
     part = replace(
         m,
@@ -212,7 +378,11 @@ def _clear(problem: Problem, m: Motion, k0: int, n: int) -> bool:
         return False
     ob = problem.obstacle
     box = Boundary(ob.distance, ob.distance + ob.width, ob.height)
-    return not bool(leg_clearances(problem.robot, pose, problem.boundary, box)["hits"].any())
+    hits = np.flatnonzero(leg_clearances(problem.robot, pose, problem.boundary, box)["hits"])
+    kc = watch.form.nodes.clear
+    for i in _neighbours(kc, hits):
+        watch.clear_extra[i] += CLEAR_BUMP
+    return hits.size == 0
 
 
 def _cut(f: FootTrack, sl: slice) -> FootTrack:
