@@ -47,12 +47,13 @@ class Motion:
         return self.left if side == "left" else self.right
 
 
-def legs(robot: RobotModel, m: Motion) -> Pose:
-    """Leg inverse kinematics of both legs over all samples."""
+def legs(robot: RobotModel, m: Motion, clip: bool = False) -> Pose:
+    """Leg inverse kinematics of both legs over all samples (``clip``: an ankle out of
+    reach is solved at the leg's reach instead of raising, see :func:`leg_ik`)."""
 
     def leg(side: str, f: FootTrack) -> LegAngles:
         try:
-            a = leg_ik(robot, m.hip_x, m.hip_z, f.x, f.z, f.pitch)
+            a = leg_ik(robot, m.hip_x, m.hip_z, f.x, f.z, f.pitch, clip=clip)
         except KinematicsError as exc:  # the same error, told in time and side
             reach = robot.thigh_length + robot.shank_length
             t = float(np.atleast_1d(m.t)[exc.sample])

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -23,7 +24,7 @@ import numpy as np
 from planner import delta as delta_table
 from planner.checks import support_interval as support_interval  # re-exported: planner.refine
 from planner.checks import verify
-from planner.crossing import plan_crossings
+from planner.crossing import CrossingResult, plan_crossings
 from planner.dynamics import joint_torques
 from planner.errors import Problem as ProblemError
 from planner.errors import infeasible
@@ -129,6 +130,9 @@ class Plan:
         return plan_document(self)
 
 
+# s: the second stages of one request start no new Ipopt round past this (the service's
+# default time budget is 30 s; the chain and the checks take well under a second).
+SECOND_STAGE_BUDGET_S = 25.0
 EXTRA_LOOPS = 5  # repetitions of (second loop, re-run) at most
 EXTRA_LOOP_ABOVE = 0.004  # m, ZMP error above which they are tried
 # rad: the straddle knee bends tried in order: 45 deg, then 25 deg for wide obstacles
@@ -142,19 +146,31 @@ HIP_NOTE = (
 
 
 def run(problem: Problem, request: PlanRequest) -> Plan:
-    """The analytic plan (Fig. 8); raises an ``obstacle-infeasible`` Problem when refused.
+    """The plan (Fig. 8, then the second stage); raises an ``obstacle-infeasible``
+    Problem when refused.
 
     The chain is heuristic: when its result fails a check, the straddle is planned again
     with another knee bend (a longer, lower or a shorter, higher straddle) and the chain
-    rerun; the first plan that passes every check is returned, else the first refusal."""
+    rerun; the first plan that passes every check is returned. Only when no straddle
+    gives one (and the limits are enforced) does the second stage reshape the chain's
+    plans, straddle by straddle, the first that passes every check returned: the chain
+    alone is the paper's method and a fraction of the optimisation's cost. Else the
+    first refusal."""
     chain_error: ProblemError | None = None
     straddle_error: ProblemError | None = None
     t0 = time.perf_counter()
-    tries = []
+    tries: list[float] = []
+    pending: list[tuple[float, Callable[[float], Plan]]] = []  # (knee, its second stage)
+    plan: Plan | None = None
     for q in STRADDLE_KNEES:
         variant = replace(problem, gait=replace(problem.gait, straddle_knee_min=q))
+
+        def defer(finish: Callable[[float], Plan], q: float = q) -> None:
+            pending.append((q, finish))
+
         try:
-            plan = _run_once(variant, request)
+            plan = _run_once(variant, request, defer)
+            break
         except ProblemError as exc:
             if exc.slug != "obstacle-infeasible":
                 raise
@@ -163,7 +179,22 @@ def run(problem: Problem, request: PlanRequest) -> Plan:
                 straddle_error = exc  # the last, most permissive bend's reason
             else:
                 chain_error = chain_error or exc
-            continue
+    else:
+        q = STRADDLE_KNEES[0]
+        deadline = time.perf_counter() + SECOND_STAGE_BUDGET_S
+        for q, finish in pending:
+            if time.perf_counter() > deadline:
+                break
+            try:
+                plan = finish(deadline)
+                tries.remove(round(math.degrees(q), 1))
+                break
+            except ProblemError as exc:
+                if exc.slug != "obstacle-infeasible":
+                    raise
+                if chain_error is None or "second_stage" not in chain_error.extra:
+                    chain_error = exc  # the first second stage's refusal says the most
+    if plan is not None:
         if problem.refine.enabled:
             from planner.refine import refine_plan  # CasADi is loaded only when asked for
 
@@ -187,7 +218,12 @@ def run(problem: Problem, request: PlanRequest) -> Plan:
     raise error
 
 
-def _run_once(problem: Problem, request: PlanRequest) -> Plan:
+def _run_once(
+    problem: Problem, request: PlanRequest, defer: Callable[[Callable[[float], Plan]], None]
+) -> Plan:
+    """The chain for one straddle. Where its plan breaks a check and the limits are
+    enforced, its second stage is handed to ``defer`` (run later by :func:`run`) and the
+    chain's refusal raised."""
     timings: dict[str, float] = {}
     t_start = clock = time.perf_counter()
 
@@ -213,9 +249,12 @@ def _run_once(problem: Problem, request: PlanRequest) -> Plan:
     cog1 = preview(gains, zref).x
     base = Motion(t, cog1 - c0, hip_z, np.zeros_like(t), tracks["left"], tracks["right"])
     lap("preview")
+    r1 = plan_crossings(problem, gait, base, hip_z, None)
+    lap("swing_adapter")
+    r2: CrossingResult | None = None
+    mb1: MultibodyMotion | None = None
+    warm: tuple[Motion, MultibodyMotion, ProblemError] | None = None
     try:
-        r1 = plan_crossings(problem, gait, base, hip_z, None)
-        lap("swing_adapter")
         mb1 = multibody(robot, legs(robot, r1.motion), problem.sample_time)
         dx = second_loop(gains, zref, mb1.zmp)
         lap("multibody_second_loop")
@@ -225,7 +264,91 @@ def _run_once(problem: Problem, request: PlanRequest) -> Plan:
         mb2 = multibody(robot, pose, problem.sample_time)
         lap("second_run")
     except KinematicsError as exc:
-        raise infeasible(f"a leg cannot follow the planned motion: {exc}") from None
+        refusal = infeasible(f"a leg cannot follow the planned motion: {exc}")
+        if problem.limits != "enforce":
+            raise refusal from None
+        # The chain's swings exist but a leg overstretches (often by a fraction of a
+        # millimetre): its latest motion is the second stage's warm start, whose reach
+        # rows bring the ankles within reach. The first loop's ZMP (a diagnostic) is
+        # then that of the legs solved at their reach.
+        if mb1 is None:
+            mb1 = multibody(robot, legs(robot, r1.motion, clip=True), problem.sample_time)
+        last = r2 or r1
+        warm = (last.motion, mb1, refusal)
+        extra = 0
+    else:
+        final, pose, mb2, last, extra = _rest_of_chain(
+            problem, gait, gains, base, hip_z, zref, r2, m2, pose, mb2, lap
+        )
+        try:
+            diag = verify(problem, final, pose, mb1, mb2, zref)
+        except ProblemError as exc:
+            if problem.limits != "enforce" or exc.slug != "obstacle-infeasible":
+                raise
+            warm = (final, mb1, exc)
+
+    def assemble(
+        final: Motion,
+        pose: Pose,
+        mb1: MultibodyMotion,
+        mb2: MultibodyMotion,
+        diag: dict[str, Any],
+        second: dict[str, Any],
+    ) -> Plan:
+        diag["adapter_corrections"] = r1.corrections + last.corrections
+        diag["adapter_corrections_second_run"] = last.corrections
+        diag["extra_second_loops"] = extra
+        diag["hip_height_raised"] = bool(f.hip_height_raised or last.lift > 0)
+        diag["hip_lift_second_leg"] = round(last.lift, 6)
+        lap("checks" if second["status"] == "not_needed" else "second_stage")
+        timings["total"] = round((time.perf_counter() - t_start) * 1000, 3)
+        diag["timings_ms"] = timings
+        diag["stage"] = "analytic" if second["status"] == "not_needed" else "optimised"
+        return Plan(
+            problem,
+            request,
+            f,
+            gait,
+            t,
+            zref,
+            r1.motion,
+            final,
+            pose,
+            mb1,
+            mb2,
+            diag,
+            second=second,
+        )
+
+    if warm is None:
+        return assemble(final, pose, mb1, mb2, diag, {"status": "not_needed"})
+    motion, mb1_, refusal_ = warm
+
+    def finish(deadline: float) -> Plan:
+        nonlocal clock
+        clock = time.perf_counter()
+        out = second_stage(problem, gait, motion, mb1_, zref, refusal_, deadline)
+        return assemble(out[0], out[1], mb1_, out[2], out[3], out[4])
+
+    defer(finish)
+    raise refusal_
+
+
+def _rest_of_chain(
+    problem: Problem,
+    gait: Gait,
+    gains: PreviewGains,
+    base: Motion,
+    hip_z: np.ndarray,
+    zref: np.ndarray,
+    r2: CrossingResult,
+    m2: Motion,
+    pose: Pose,
+    mb2: MultibodyMotion,
+    lap: Callable[[str], None],
+) -> tuple[Motion, Pose, MultibodyMotion, CrossingResult, int]:
+    """The repeated second loops: the repetition with the lowest ZMP error."""
+    robot = problem.robot
     # The re-run's own adapter corrections are not compensated by the second loop; when
     # they leave a large ZMP error, the loop and the re-run are repeated, each time on the
     # latest result (corrections remembered), and the repetition with the lowest error is
@@ -250,27 +373,7 @@ def _run_once(problem: Problem, request: PlanRequest) -> Plan:
             best = (err, last, pose_last, mb_last, i + 1)
     _, r2, pose, mb2, extra = best
     lap("extra_loops")
-    final = r2.motion
-    try:
-        diag = verify(problem, final, pose, mb1, mb2, zref)
-        second: dict[str, Any] = {"status": "not_needed"}
-    except ProblemError as exc:
-        if problem.limits != "enforce" or exc.slug != "obstacle-infeasible":
-            raise
-        final, pose, mb2, diag, second = second_stage(problem, gait, final, mb1, zref, exc)
-        lap("second_stage")
-    diag["adapter_corrections"] = r1.corrections + r2.corrections
-    diag["adapter_corrections_second_run"] = r2.corrections
-    diag["extra_second_loops"] = extra
-    diag["hip_height_raised"] = bool(f.hip_height_raised or r2.lift > 0)
-    diag["hip_lift_second_leg"] = round(r2.lift, 6)
-    lap("checks")
-    timings["total"] = round((time.perf_counter() - t_start) * 1000, 3)
-    diag["timings_ms"] = timings
-    diag["stage"] = "analytic" if second["status"] == "not_needed" else "optimised"
-    return Plan(
-        problem, request, f, gait, t, zref, r1.motion, final, pose, mb1, mb2, diag, second=second
-    )
+    return r2.motion, pose, mb2, r2, extra
 
 
 def second_stage(
@@ -280,13 +383,14 @@ def second_stage(
     mb1: MultibodyMotion,
     zref: np.ndarray,
     chain_refusal: ProblemError,
+    deadline: float | None = None,
 ) -> tuple[Motion, Pose, MultibodyMotion, dict[str, Any], dict[str, Any]]:
     """The chain's plan broke a check (a limit, most often): the optimisation of
     :mod:`planner.executable` reshapes it; its result passes the same checks or the plan
     is refused with what stopped it."""
     from planner.executable import make_executable  # CasADi is loaded only when needed
 
-    out = make_executable(problem, gait, motion)
+    out = make_executable(problem, gait, motion, deadline=deadline)
     info: dict[str, Any] = {
         "status": out.status,
         "iterations": out.iterations,

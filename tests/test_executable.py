@@ -25,12 +25,12 @@ SIDES = ("left", "right")
 JOINTS = ("hip", "knee", "ankle")
 
 
-def test_the_paper_case_is_executable(executable_document) -> None:
-    doc = executable_document
-    assert doc["diagnostics"]["stage"] == "optimised"
-    s = doc["second_stage"]
-    assert s["status"] == "solved" and 5 <= s["iterations"] <= 150
-    assert "left hip would leave its range" in s["chain_refusal"]
+def assert_executable(doc: dict, request: dict) -> None:
+    """Every joint within its range, speed and torque limit at every published sample
+    (from the published angles and torques, independently of the planner's checks), and
+    every property of a plan but two of the chain's own: the optimiser keeps the ZMP in
+    the support region without tracking the reference (second_loop_5x), and it may move
+    the straddle's hip beyond δ_DS's tolerance."""
     robot, tr = doc["robot"], doc["trajectory"]
     T = doc["request"]["sample_time"]
     for side in SIDES:
@@ -38,7 +38,6 @@ def test_the_paper_case_is_executable(executable_document) -> None:
             q = np.asarray(tr["joints"][f"{side}_{j}"])
             lo, hi = robot["joint_limits"][j]
             assert lo - 1e-6 <= q.min() and q.max() <= hi + 1e-6, (side, j)
-            # speeds from the published angles, independently of the planner's own
             speed = np.abs(np.gradient(q, T)).max()
             assert speed <= robot["speed_limits"][j] * (1 + 1e-6), (side, j, speed)
             tau = np.abs(np.asarray(tr["joint_torques"][f"{side}_{j}"])).max()
@@ -47,12 +46,19 @@ def test_the_paper_case_is_executable(executable_document) -> None:
     assert max(p["speed_ratio"] for p in peaks.values()) <= 1.0
     assert max(p["torque_ratio"] for p in peaks.values()) <= 1.0
     assert doc["diagnostics"]["joint_limit_excess"] == {"hip": 0.0, "knee": 0.0, "ankle": 0.0}
-    # Every property of a plan but two of the chain's own: the optimiser keeps the ZMP in
-    # the support region without tracking the reference (second_loop_5x), and it may move
-    # the straddle's hip beyond δ_DS's tolerance (the footholds it keeps: below).
     for name, check in CHECKS.items():
         if name not in ("second_loop_5x", "straddle"):
-            check(doc, PAPER_REQUEST)
+            check(doc, request)
+
+
+def test_the_paper_case_is_executable(executable_document) -> None:
+    doc = executable_document
+    assert doc["diagnostics"]["stage"] == "optimised"
+    s = doc["second_stage"]
+    assert s["status"] == "solved" and 5 <= s["iterations"] <= 150
+    assert "left hip would leave its range" in s["chain_refusal"]
+    assert_executable(doc, PAPER_REQUEST)
+    tr = doc["trajectory"]
     so, kinds = doc["step_over"], {f.get("kind"): f for f in doc["footholds"]}
     t = np.asarray(tr["t"])
     m = (t >= kinds["first_over"]["touch_down"]) & (t <= kinds["second_over"]["lift_off"])
@@ -130,3 +136,129 @@ def test_nodes_cover_the_window_and_the_double_supports_densely() -> None:
     # the correction vanishes with three derivatives at both ends of the window
     B = spl.basis(np.array([0.0, window.duration]))
     assert np.abs(B[:, 4:-4]).max() < 1e-12
+
+
+def _request(height: float, width: float, **extra) -> dict:
+    return {
+        "obstacle": {"height": height, "width": width, "distance": 1.0},
+        "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
+        **extra,
+    }
+
+
+def _same_motion(a: dict, b: dict) -> bool:
+    ta, tb = a["trajectory"], b["trajectory"]
+    return all(
+        np.array_equal(np.asarray(ta[k][c]), np.asarray(tb[k][c]))
+        for k, cs in (("hip", ("x", "z")), ("joints", tuple(ta["joints"])))
+        for c in cs
+    )
+
+
+def test_a_plan_depends_on_its_request_only(executable_document) -> None:
+    # One built solver serves every request of a worker: the paper's case after another
+    # optimised obstacle (another window in time, two rounds) comes back bit for bit.
+    other = planner.plan(_request(0.02, 0.30))
+    assert other.diagnostics["stage"] == "optimised"
+    again = planner.plan(PAPER_REQUEST).document()
+    assert _same_motion(again, executable_document)
+
+
+def test_the_second_stage_works_on_the_requests_own_window() -> None:
+    # 0.02 x 0.20 m: its window starts 1.6 s later than the paper's case, whose gait built
+    # the cached solver (same phase structure). The motion changes inside its own window
+    # only, and is the chain's outside it.
+    import planner.api as api
+    from planner.pipeline import check_feasibility, gait_for
+
+    req = _request(0.02, 0.20)
+    problem = api._problem(api.parse_request(req))
+    w = window_for(gait_for(problem, check_feasibility(problem)), GridOptions())
+    paper = api._problem(api.parse_request(PAPER_REQUEST))
+    w_paper = window_for(gait_for(paper, check_feasibility(paper)), GridOptions())
+    assert w.structure() == w_paper.structure() and w.t0 > w_paper.t0 + 1.0
+    chain = planner.plan({**req, "limits": "report"}).document()["trajectory"]
+    doc = planner.plan(req).document()
+    assert doc["diagnostics"]["stage"] == "optimised"
+    tr = doc["trajectory"]
+    t = np.asarray(tr["t"])
+    moved = np.abs(np.asarray(tr["hip"]["x"]) - np.asarray(chain["hip"]["x"])) > 1e-9
+    assert moved.any()
+    assert t[moved].min() >= w.t0 - 1e-9 and t[moved].max() <= w.t1 + 1e-9
+    assert_executable(doc, req)
+
+
+# The 7 x 5 grid (heights x widths 0.02-0.30 m, 1.0 m away, 3 cm margins): obstacles the
+# chain alone does not make executable, each made so by the second stage (the paper's
+# case is tested above): 0.15 x 0.10 m needs two rounds (bounds tightened between nodes),
+# 0.02 x 0.30 m starts from a chain that stopped on an overstretched ankle. Not here, as
+# they are not met: 0.25 x 0.05 and 0.30 x 0.02 m (docs/performance.md).
+GRID_OPTIMISED = [(0.15, 0.10), (0.05, 0.20), (0.02, 0.30)]
+
+
+@pytest.mark.parametrize(("height", "width"), GRID_OPTIMISED)
+def test_grid_obstacles_are_made_executable(height: float, width: float) -> None:
+    req = _request(height, width)
+    doc = planner.plan(req).document()
+    assert doc["diagnostics"]["stage"] == "optimised"
+    assert doc["second_stage"]["status"] in ("solved", "max_iter", "max_time")
+    assert_executable(doc, req)
+
+
+def test_when_the_second_stage_fails_the_refusal_names_the_limit(monkeypatch) -> None:
+    # An optimisation that gives back the chain's own motion (as if Ipopt had stopped at
+    # once): the plan is refused by the checks, naming the joint, the limit, the time and
+    # by how much, with the chain's refusal and the second stage's report.
+    import planner.executable as ex
+    from planner.errors import Problem as ProblemError
+
+    def no_progress(problem, gait, motion, opts=None, deadline=None):
+        return ex.Outcome(motion, "max_iter", 200, 1.0, 0.0, 1, {}, (10, 10))
+
+    monkeypatch.setattr(ex, "make_executable", no_progress)
+    with pytest.raises(ProblemError) as err:
+        planner.plan(PAPER_REQUEST)
+    e = err.value
+    assert e.slug == "obstacle-infeasible"
+    assert "the left hip would leave its range [-125, 42] deg" in e.detail
+    assert "15.5 deg past the limit" in e.detail
+    assert "ended max_iter after 200 iterations" in e.detail
+    info = e.extra["second_stage"]
+    assert info["status"] == "max_iter" and info["iterations"] == 200
+    assert "left hip would leave its range" in info["chain_refusal"]
+
+
+def test_neighbour_nodes_of_a_breach() -> None:
+    from planner.executable.solve import _neighbours
+
+    nodes = np.array([2, 10, 18, 19, 20, 28])
+    assert _neighbours(nodes, np.array([14])).tolist() == [1, 2]
+    assert _neighbours(nodes, np.array([0, 30])).tolist() == [0, 5]
+    assert _neighbours(nodes, np.array([19])).tolist() == [2, 3]
+    assert _neighbours(nodes, np.array([], dtype=int)).size == 0
+
+
+def test_smoothing_keeps_the_swing_ends_and_removes_a_kink() -> None:
+    import planner.api as api
+    from planner.executable.nlp import Formulation
+    from planner.executable.solve import _smoothed_swings
+    from planner.pipeline import check_feasibility, gait_for
+
+    problem = api._problem(api.parse_request(PAPER_REQUEST))
+    window = window_for(gait_for(problem, check_feasibility(problem)), GridOptions())
+    form = Formulation.__new__(Formulation)  # only window and T are read
+    form.window, form.T = window, 0.005
+    k0 = round(window.t0 / 0.005)
+    n = k0 + round(window.duration / 0.005) + 10
+    y = np.zeros((n, 9))
+    ph = window.phases[2]  # the first crossing swing (leg 0)
+    a, b = k0 + round(ph.start / 0.005), k0 + round(ph.end / 0.005)
+    y[a : b + 1, 4] = np.sin(np.linspace(0.0, np.pi, b - a + 1))  # ankle z: a smooth arch
+    mid = (a + b) // 2
+    y[mid, 4] += 0.01  # a 1 cm kink at one sample
+    out = _smoothed_swings(form, y, k0, 0.02)
+    assert out[a, 4] == y[a, 4] and out[b, 4] == y[b, 4]  # lift-off, touch-down kept
+    second = np.abs(np.diff(out[:, 4], 2))
+    assert second[mid - 1] < 0.1 * np.abs(np.diff(y[:, 4], 2))[mid - 1]
+    np.testing.assert_array_equal(out[:, [0, 1, 2, 3, 6, 7, 8]], y[:, [0, 1, 2, 3, 6, 7, 8]])
+    assert np.abs(out[a : a + 20, 4] - y[a : a + 20, 4]).max() < 1e-3  # blended in

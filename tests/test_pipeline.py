@@ -597,9 +597,13 @@ def test_a_coarser_sample_time_leaves_no_foot_under_the_floor() -> None:
 
 
 def test_an_unreachable_ankle_is_refused_with_its_side_and_time() -> None:
-    # 0.02 x 0.30 m: the leading (right) foot's landing leaves the leg's reach (docs/decisions.md)
+    # 0.02 x 0.30 m: the leading (right) foot's landing leaves the leg's reach in the chain
+    # (docs/decisions.md); by default the second stage makes it executable from there
+    # (tests/test_executable.py), so the chain alone is asked here.
     with pytest.raises(Problem) as exc:
-        planner.plan({"obstacle": {"height": 0.02, "width": 0.30, "distance": 1.0}})
+        planner.plan(
+            {"obstacle": {"height": 0.02, "width": 0.30, "distance": 1.0}, "limits": "report"}
+        )
     p = exc.value
     assert (p.status, p.slug) == (422, "obstacle-infeasible")
     m = re.search(r"the (left|right) ankle is out of the leg's reach at t = ([\d.]+) s", p.detail)
