@@ -262,3 +262,22 @@ def test_smoothing_keeps_the_swing_ends_and_removes_a_kink() -> None:
     assert second[mid - 1] < 0.1 * np.abs(np.diff(y[:, 4], 2))[mid - 1]
     np.testing.assert_array_equal(out[:, [0, 1, 2, 3, 6, 7, 8]], y[:, [0, 1, 2, 3, 6, 7, 8]])
     assert np.abs(out[a : a + 20, 4] - y[a : a + 20, 4]).max() < 1e-3  # blended in
+
+
+def test_rounds_stop_at_the_deadline(monkeypatch) -> None:
+    # 0.15 x 0.10 m needs a second round (bounds tightened between nodes); with its
+    # deadline already past, the second stage stops after its first solve.
+    import time
+
+    import planner.executable as ex
+
+    real, seen = ex.make_executable, []
+
+    def spy(problem, gait, motion, opts=None, deadline=None):
+        seen.append(real(problem, gait, motion, opts, deadline=time.perf_counter()))
+        return seen[-1]
+
+    monkeypatch.setattr(ex, "make_executable", spy)
+    with pytest.raises(planner.errors.Problem):
+        planner.plan(_request(0.15, 0.10))
+    assert seen and all(o.rounds == 1 for o in seen)

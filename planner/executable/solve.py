@@ -289,6 +289,8 @@ def make_executable(
     opts = opts or ExecOptions()
     robot, T, first = problem.robot, problem.sample_time, problem.first_leg
     form, built = formulation_for(robot, gait, T, opts)
+    if built and deadline is not None:
+        deadline += form.build_time  # the budget is the solves'
     # The request's own window: a cached formulation serves every gait of the same phase
     # structure, wherever its window lies in time (form.window.t0 is its first request's).
     k0 = round(window_for(gait, GridOptions()).t0 / T)
