@@ -1,0 +1,69 @@
+"""The 7 x 5 grid of docs/performance.md: heights and widths 0.02-0.30 m, 1.0 m ahead, 3 cm
+margins, HRP-2, each obstacle planned twice: the chain alone (``limits: report``, the
+baseline, counted executable when its plan keeps every range, speed and torque limit)
+and the default request (the second stage where needed). Prints one line per obstacle
+(outcome, stage, Ipopt iterations and rounds, seconds, or the refusal), then both counts;
+last line ``grid_executable: N``. The solver is built once first (as in a worker).
+
+    python bench/grid.py [--reverse]    (about 3 min on an idle 2-core machine)
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import planner
+import planner.api
+from planner.errors import Problem
+
+HEIGHTS = (0.02, 0.05, 0.10, 0.15, 0.20, 0.25, 0.30)
+WIDTHS = (0.02, 0.05, 0.10, 0.20, 0.30)
+
+
+def within_limits(doc: dict) -> bool:
+    d = doc["diagnostics"]
+    peaks = d["joint_peaks"].values()
+    return (
+        not any(d["joint_limit_excess"].values())
+        and max(p["speed_ratio"] for p in peaks) <= 1.0
+        and max(p["torque_ratio"] for p in peaks) <= 1.0
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--reverse", action="store_true", help="the grid in reverse order")
+    args = ap.parse_args()
+    planner.api.warmup()
+    cases = [(h, w) for h in HEIGHTS for w in WIDTHS]
+    if args.reverse:
+        cases.reverse()
+    chain_ok = done = 0
+    for h, w in cases:
+        req = {
+            "obstacle": {"height": h, "width": w, "distance": 1.0},
+            "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
+        }
+        try:
+            chain_ok += within_limits(planner.plan({**req, "limits": "report"}).document())
+        except Problem:
+            pass
+        t0 = time.perf_counter()
+        try:
+            doc = planner.plan(req).document()
+            s = doc["second_stage"]
+            what = f"executable, {doc['diagnostics']['stage']}"
+            if s["status"] != "not_needed":
+                what += f" ({s['iterations']} iterations, {s['rounds']} rounds)"
+            done += 1
+        except Problem as exc:
+            what = f"refused: {exc.detail[:150]}"
+        print(f"{h:.2f} x {w:.2f} m: {what}, {time.perf_counter() - t0:.2f} s", flush=True)
+    print(f"chain alone (baseline): {chain_ok} of {len(cases)} within every limit")
+    print(f"default: {done} of {len(cases)} executable")
+    print(f"grid_executable: {done}")
+
+
+if __name__ == "__main__":
+    main()
