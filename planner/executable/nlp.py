@@ -6,10 +6,10 @@ coordinate that can move at every sample a row reads, tied to the control points
 linear equality rows V = L c. A node block then reads only its own samples' variables.
 
 One SX graph: the node blocks of :mod:`planner.executable.rows` called on every node
-(inlined), Ipopt with CasADi's exact Hessian and MUMPS. Building it takes 12-20 s (most of
+(inlined), Ipopt with CasADi's exact Hessian and MUMPS. Building it takes 9-14 s (most of
 it CasADi's derivative graphs), once per worker and phase structure; the built solver is
 then called for every request (the same request gives the same bits whatever came
-before: docs/decisions.md); the paper's case takes 11 iterations of about 0.11 s.
+before: docs/decisions.md); the paper's case takes 11 iterations of about 0.09 s.
 Tried and not kept: the blocks' Jacobians and Hessians taken once per block and
 scattered into the global matrices (build 0.7 s, derivatives checked against CasADi's own
 to 1e-11), given to Ipopt as jac_g / hess_lag / grad_f: the same request then gave

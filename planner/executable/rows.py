@@ -108,7 +108,11 @@ def limit_block(
     labels += ["reach"] * 2
     lift = ca.vertcat(y[4], y[7]) - robot.ankle_height
     cost = dt * (w_speed * ca.sumsqr(ca.vertcat(*speed)) + w_lift * ca.sumsqr(lift))
-    return ca.Function("limit_rows", [z, p], [ca.vertcat(*rows), cost]), labels
+    # cse: the three samples' kinematics share terms; merged before the blocks are inlined,
+    # the NLP builds in 10 s instead of 14 and an iteration takes ~100 ms instead of ~115
+    # (paper's case, two builds side by side; the same iterations).
+    fun = ca.Function("limit_rows", [z, p], [ca.vertcat(*rows), cost], {"cse": True})
+    return fun, labels
 
 
 def clearance_block(robot: RobotModel) -> tuple[ca.Function, list[str]]:
@@ -127,7 +131,8 @@ def clearance_block(robot: RobotModel) -> tuple[ca.Function, list[str]]:
                 px, pz = link.point(lx, lz)
                 rows.append(nx * px + nz * pz - b)
                 col += 1
-    return ca.Function("clearance_rows", [y, p], [ca.vertcat(*rows), 0]), ["clearance"] * N_POINTS
+    fun = ca.Function("clearance_rows", [y, p], [ca.vertcat(*rows), 0], {"cse": True})
+    return fun, ["clearance"] * N_POINTS
 
 
 def floor_block(robot: RobotModel) -> tuple[ca.Function, list[str]]:
@@ -141,4 +146,4 @@ def floor_block(robot: RobotModel) -> tuple[ca.Function, list[str]]:
         for leg in (0, 1)
         for px in (-robot.foot.heel, robot.foot.toe)
     ]
-    return ca.Function("floor_rows", [y, p], [ca.vertcat(*rows), 0]), ["floor"] * 4
+    return ca.Function("floor_rows", [y, p], [ca.vertcat(*rows), 0], {"cse": True}), ["floor"] * 4
