@@ -144,7 +144,6 @@ def _floor_bounds(form: Formulation, y: np.ndarray, robot: RobotModel) -> np.nda
 
 # How much a row's bound is tightened at the nodes on either side of a sample (between
 # nodes) where the plan breaks the true limit, beyond the excess itself: per row kind.
-_DEBUG = bool(__import__("os").environ.get("EXEC_DEBUG_ROWS"))
 BUMPS = {
     "zmp": 0.004,  # m
     "joint range": math.radians(0.5),
@@ -234,10 +233,6 @@ class _Watch:
                         near = np.abs(ks[bad] - kl[i]) <= np.diff(kl).max(initial=1)
                         worst = float(excess[bad][near].max(initial=0.0))
                         extra[j, i] = max(extra[j, i], worst + BUMPS[name])
-                    if _DEBUG:
-                        print(
-                            "tighten", name, j, ks[bad][:5] * self.form.T, float(excess[bad].max())
-                        )
         kf = self.form.nodes.floor
         for leg in (0, 1):
             c = 3 + 3 * leg
