@@ -130,8 +130,10 @@ class Plan:
         return plan_document(self)
 
 
-# s: the second stages of one request start no new Ipopt round past this (the service's
-# default time budget is 30 s; the chain and the checks take well under a second).
+# s: the second stages of one request end within this: a solve starts only with its own
+# wall-time limit (ExecOptions.max_wall_time) left (the service's default time budget is
+# 30 s; the chain and the checks take well under a second). A refusal that tried both
+# straddles took 33-42 s before, past the budget: a 504 instead of the 422 and its reason.
 SECOND_STAGE_BUDGET_S = 25.0
 EXTRA_LOOPS = 5  # repetitions of (second loop, re-run) at most
 EXTRA_LOOP_ABOVE = 0.004  # m, ZMP error above which they are tried
@@ -183,8 +185,6 @@ def run(problem: Problem, request: PlanRequest) -> Plan:
         q = STRADDLE_KNEES[0]
         deadline = time.perf_counter() + SECOND_STAGE_BUDGET_S
         for q, finish in pending:
-            if time.perf_counter() > deadline:
-                break
             try:
                 plan = finish(deadline)
                 tries.remove(round(math.degrees(q), 1))

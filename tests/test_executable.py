@@ -265,19 +265,27 @@ def test_smoothing_keeps_the_swing_ends_and_removes_a_kink() -> None:
 
 
 def test_rounds_stop_at_the_deadline(monkeypatch) -> None:
-    # 0.15 x 0.10 m needs a second round (bounds tightened between nodes); with its
-    # deadline already past, the second stage stops after its first solve.
+    # 0.15 x 0.10 m needs a second round (bounds tightened between nodes). A solve starts
+    # only with its wall-time limit left before the deadline: with just that left, the
+    # second stage stops after its first solve; with less, it does not solve at all.
     import time
 
     import planner.executable as ex
 
     real, seen = ex.make_executable, []
+    left = [ExecOptions().max_wall_time + 0.5, 1.0]
 
     def spy(problem, gait, motion, opts=None, deadline=None):
-        seen.append(real(problem, gait, motion, opts, deadline=time.perf_counter()))
+        seen.append(real(problem, gait, motion, opts, deadline=time.perf_counter() + left[0]))
         return seen[-1]
 
     monkeypatch.setattr(ex, "make_executable", spy)
     with pytest.raises(planner.errors.Problem):
         planner.plan(_request(0.15, 0.10))
     assert seen and all(o.rounds == 1 for o in seen)
+    seen.clear()
+    left.pop(0)
+    with pytest.raises(planner.errors.Problem) as err:
+        planner.plan(_request(0.15, 0.10))
+    assert seen and all(o.rounds == 0 and o.status == "out_of_time" for o in seen)
+    assert err.value.extra["second_stage"]["status"] == "out_of_time"

@@ -57,7 +57,9 @@ class ExecOptions:
     rounds: int = 6  # solves at most (bounds tightened, separating lines re-chosen between)
     max_iter: int = 200  # Ipopt iterations per solve
     max_iterations: int = 300  # over all rounds: no new round past it
-    max_wall_time: float = 20.0  # s per solve (Ipopt stops; the checks then decide)
+    # s per solve (Ipopt stops; the checks then decide). A solve starts only with this much
+    # left of the caller's deadline, so that a request's second stages end within it.
+    max_wall_time: float = 12.0
 
 
 @dataclass(frozen=True)

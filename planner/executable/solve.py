@@ -49,7 +49,7 @@ class Outcome:
     """The second stage's result: the motion (None when Ipopt gave nothing usable)."""
 
     motion: Motion | None
-    status: str  # solved, max_iter, infeasible, failed (the last solve)
+    status: str  # solved, max_iter, max_time, infeasible, failed (the last solve), out_of_time
     iterations: int  # over every solve
     solve_time: float  # s, over every solve
     build_time: float  # s, 0 when the solver was already built
@@ -279,8 +279,10 @@ def make_executable(
 ) -> Outcome:
     """The chain's ``motion`` made to keep every limit (see :mod:`planner.executable`).
     Rounds stop at ``opts.rounds``, at ``opts.max_iterations`` Ipopt iterations in all
-    (both deterministic), or past ``deadline`` (``time.perf_counter()``; the one limit
-    that depends on the machine, a safety net for the service's time budget)."""
+    (both deterministic), or when less than ``opts.max_wall_time`` is left before
+    ``deadline`` (``time.perf_counter()``; the one limit that depends on the machine, so
+    that a request ends within the service's time budget): no solve at all then
+    (status ``out_of_time``, no motion)."""
     opts = opts or ExecOptions()
     robot, T, first = problem.robot, problem.sample_time, problem.first_leg
     form, built = formulation_for(robot, gait, T, opts)
@@ -308,10 +310,11 @@ def make_executable(
     viol: dict[str, float] = {}
     result: Motion | None = None
     for rounds in range(1, opts.rounds + 1):
-        if rounds > 1 and (
-            iters >= opts.max_iterations
-            or (deadline is not None and time.perf_counter() > deadline)
-        ):
+        late = deadline is not None and time.perf_counter() > deadline - opts.max_wall_time
+        if late and rounds == 1:
+            status, rounds = "out_of_time", 0
+            break
+        if rounds > 1 and (iters >= opts.max_iterations or late):
             rounds -= 1
             break
         y_now = y_plan[k0 : k0 + n_win] + form.correction(x, t_win)
