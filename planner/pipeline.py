@@ -182,7 +182,6 @@ def run(problem: Problem, request: PlanRequest) -> Plan:
             else:
                 chain_error = chain_error or exc
     else:
-        q = STRADDLE_KNEES[0]
         deadline = time.perf_counter() + SECOND_STAGE_BUDGET_S
         for q, finish in pending:
             try:

@@ -82,7 +82,7 @@ class Chord:
         return (np.hypot(qx - self.hip_x[:, None], qz - self.hip_z[:, None]) <= reach).all(axis=0)
 
 
-def _smooth(s: np.ndarray) -> np.ndarray:
+def rest_to_rest(s: np.ndarray) -> np.ndarray:
     # Rest-to-rest progress (a quintic): how a polynomial leaves or reaches a rest end.
     return s**3 * (10 - 15 * s + 6 * s * s)
 
@@ -98,7 +98,7 @@ def _chord(
 ) -> Chord:
     ks = np.unique(np.linspace(hp.k(ta), hp.k(tb), 9).round().astype(int))
     s = (hp.t[ks] - ta) / (tb - ta)
-    w = {"from_rest": _smooth(s), "to_rest": 1 - _smooth(s), "between": s}[kind]
+    w = {"from_rest": rest_to_rest(s), "to_rest": 1 - rest_to_rest(s), "between": s}[kind]
     ox, oz = other
     return Chord(hp.x[ks], hp.z[ks], (ox, oz), w, hip_a, frame, kind != "between")
 

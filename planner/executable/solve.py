@@ -39,6 +39,7 @@ from planner.footholds import Gait, Side, other
 from planner.kinematics import KinematicsError, link_states
 from planner.limits import sole_height
 from planner.motion import FootTrack, Motion, legs
+from planner.points import rest_to_rest
 from planner.problem import Boundary, Problem
 from planner.refine.grid import GridOptions, window_for
 from planner.robot import RobotModel
@@ -224,13 +225,14 @@ class _Watch:
         over = rows - self.true_hi[:, None]
         ok = True
         kl = self.form.nodes.limit
+        spacing = np.diff(kl).max(initial=1)  # a breach tightens the nodes this close
         for j, name in enumerate(blk.labels):
             for excess, extra in ((under[j], self.lo_extra), (over[j], self.hi_extra)):
                 bad = np.flatnonzero(excess > 1e-7)
                 if bad.size:
                     ok = False
                     for i in _neighbours(kl, ks[bad]):
-                        near = np.abs(ks[bad] - kl[i]) <= np.diff(kl).max(initial=1)
+                        near = np.abs(ks[bad] - kl[i]) <= spacing
                         worst = float(excess[bad][near].max(initial=0.0))
                         extra[j, i] = max(extra[j, i], worst + BUMPS[name])
         kf = self.form.nodes.floor
@@ -261,8 +263,7 @@ def _smoothed_swings(form: Formulation, y: np.ndarray, k0: int, sigma: float) ->
             continue
         a, b = k0 + round(ph.start / T), k0 + round(ph.end / T)
         u = np.linspace(0.0, 1.0, b - a + 1)
-        ramp = np.clip(np.minimum(u, 1.0 - u) / 0.2, 0.0, 1.0)
-        w = ramp**3 * (10 - 15 * ramp + 6 * ramp**2)
+        w = rest_to_rest(np.clip(np.minimum(u, 1.0 - u) / 0.2, 0.0, 1.0))
         c = 3 + 3 * ph.swing
         seg = y[a : b + 1, c : c + 3]
         smooth = gaussian_filter1d(seg, sigma / T, axis=0, mode="nearest")
@@ -294,18 +295,14 @@ def make_executable(
     y_plan = _smoothed_swings(form, coordinates(motion, first), k0, opts.smooth)
     n_win = round(form.window.duration / T) + 1
     kl, kc, kf = form.nodes.limit, form.nodes.clear, form.nodes.floor
-    lo, hi = support_interval(robot, motion)
-    p_limit = np.vstack(
-        [
-            reaction_shares(motion, first, k0 + kl),
-            lo[k0 + kl] + opts.zmp_margin,
-            hi[k0 + kl] - opts.zmp_margin,
-        ]
-    )
+    watch = _Watch.of(form, problem, motion, k0)
+    # The limit block's parameters at its nodes: the watch's (every sample), the support
+    # region less the ZMP margin.
+    margin = np.array([0.0, 0.0, 0.0, 0.0, opts.zmp_margin, -opts.zmp_margin])
+    p_limit = watch.p[:, kl - watch.samples[0]] + margin[:, None]
     p_plan = y_plan[k0 + form.used].T
     x = np.zeros(form.n_x)
     t_win = np.arange(n_win) * T
-    watch = _Watch.of(form, problem, motion, k0)
     iters, solve_time, status, rounds = 0, 0.0, "failed", 0
     viol: dict[str, float] = {}
     result: Motion | None = None
