@@ -229,6 +229,10 @@ class SecondStage(BaseModel):
     solve_time: float | None = _f("Ipopt wall time over every solve, s", default=None)
     build_time: float | None = _f("solver build time, 0 when already built, s", default=None)
     rounds: int | None = _f("solves (separating lines re-chosen between them)", default=None)
+    kinematic_first: bool | None = _f(
+        "the first solve left out the ZMP and torque rows (the chain's motion overstretched a leg)",
+        default=None,
+    )
     chain_refusal: str | None = _f("what the chain's own plan broke", default=None)
 
 

@@ -130,10 +130,11 @@ class Plan:
         return plan_document(self)
 
 
-# s: the second stages of one request end within this: a solve starts only with its own
-# wall-time limit (ExecOptions.max_wall_time) left (the service's default time budget is
-# 30 s; the chain and the checks take well under a second). A refusal that tried both
-# straddles took 33-42 s before, past the budget: a 504 instead of the 422 and its reason.
+# s: the second stages of one request end within this, shared evenly between the straddles
+# whose chain plan they reshape; a solve starts only with ExecOptions.min_solve_time left
+# and Ipopt is stopped at the deadline (the service's default time budget is 30 s; the
+# chain and the checks take well under a second). A refusal that tried both straddles
+# took 33-42 s before any deadline: a 504 instead of the 422 and its reason.
 SECOND_STAGE_BUDGET_S = 25.0
 EXTRA_LOOPS = 5  # repetitions of (second loop, re-run) at most
 EXTRA_LOOP_ABOVE = 0.004  # m, ZMP error above which they are tried
@@ -183,9 +184,11 @@ def run(problem: Problem, request: PlanRequest) -> Plan:
                 chain_error = chain_error or exc
     else:
         deadline = time.perf_counter() + SECOND_STAGE_BUDGET_S
-        for q, finish in pending:
+        for i, (q, finish) in enumerate(pending):
+            # Each straddle's second stage gets an even share of the time left.
+            now = time.perf_counter()
             try:
-                plan = finish(deadline)
+                plan = finish(now + (deadline - now) / (len(pending) - i))
                 tries.remove(round(math.degrees(q), 1))
                 break
             except ProblemError as exc:
@@ -396,6 +399,7 @@ def second_stage(
         "solve_time": out.solve_time,
         "build_time": out.build_time,
         "rounds": out.rounds,
+        "kinematic_first": out.kinematic_first,
         "chain_refusal": chain_refusal.detail,
     }
     why = chain_refusal.detail

@@ -56,6 +56,7 @@ def test_the_paper_case_is_executable(executable_document) -> None:
     assert doc["diagnostics"]["stage"] == "optimised"
     s = doc["second_stage"]
     assert s["status"] == "solved" and 5 <= s["iterations"] <= 150
+    assert s["kinematic_first"] is False  # its chain reaches every foothold
     assert "left hip would leave its range" in s["chain_refusal"]
     assert_executable(doc, PAPER_REQUEST)
     tr = doc["trajectory"]
@@ -158,10 +159,13 @@ def _same_motion(a: dict, b: dict) -> bool:
 def test_a_plan_depends_on_its_request_only(executable_document) -> None:
     # One built solver serves every request of a worker: the paper's case after another
     # optimised obstacle (another window in time, two rounds) comes back bit for bit.
+    # The rounds after the first start warm (the previous solve's multipliers, a second
+    # solver): 0.02 x 0.30 m twice gives the same bits too.
     other = planner.plan(_request(0.02, 0.30))
-    assert other.diagnostics["stage"] == "optimised"
+    assert other.diagnostics["stage"] == "optimised" and other.second["rounds"] >= 2
     again = planner.plan(PAPER_REQUEST).document()
     assert _same_motion(again, executable_document)
+    assert _same_motion(planner.plan(_request(0.02, 0.30)).document(), other.document())
 
 
 def test_the_second_stage_works_on_the_requests_own_window() -> None:
@@ -191,9 +195,11 @@ def test_the_second_stage_works_on_the_requests_own_window() -> None:
 # The 7 x 5 grid (heights x widths 0.02-0.30 m, 1.0 m away, 3 cm margins): obstacles the
 # chain alone does not make executable, each made so by the second stage (the paper's
 # case is tested above): 0.15 x 0.10 m needs two rounds (bounds tightened between nodes),
-# 0.02 x 0.30 m starts from a chain that stopped on an overstretched ankle. Not here, as
-# they are not met: 0.25 x 0.05 and 0.30 x 0.02 m (docs/performance.md).
-GRID_OPTIMISED = [(0.15, 0.10), (0.05, 0.20), (0.02, 0.30)]
+# and three start from a chain whose motion overstretches a leg, so with a kinematic
+# solve: 0.02 x 0.30 m (the chain stopped on an overstretched ankle), and the two
+# hard cases 0.25 x 0.05 and 0.30 x 0.02 m (four rounds, about 15 s each).
+KINEMATIC_FIRST = {(0.02, 0.30), (0.25, 0.05), (0.30, 0.02)}
+GRID_OPTIMISED = [(0.15, 0.10), (0.05, 0.20), *sorted(KINEMATIC_FIRST)]
 
 
 @pytest.mark.parametrize(("height", "width"), GRID_OPTIMISED)
@@ -202,6 +208,7 @@ def test_grid_obstacles_are_made_executable(height: float, width: float) -> None
     doc = planner.plan(req).document()
     assert doc["diagnostics"]["stage"] == "optimised"
     assert doc["second_stage"]["status"] in ("solved", "max_iter", "max_time")
+    assert doc["second_stage"]["kinematic_first"] is ((height, width) in KINEMATIC_FIRST)
     assert_executable(doc, req)
 
 
@@ -238,6 +245,30 @@ def test_neighbour_nodes_of_a_breach() -> None:
     assert _neighbours(nodes, np.array([], dtype=int)).size == 0
 
 
+def test_clearance_extras_reach_a_standing_legs_thigh_and_shank_not_its_foot() -> None:
+    import planner.api as api
+    from planner.executable.nlp import Formulation
+    from planner.executable.rows import N_POINTS
+    from planner.executable.solve import _Watch
+    from planner.pipeline import check_feasibility, gait_for
+
+    problem = api._problem(api.parse_request(PAPER_REQUEST))
+    window = window_for(gait_for(problem, check_feasibility(problem)), GridOptions())
+    form = Formulation.__new__(Formulation)  # only window, T and the nodes are read
+    form.window, form.T = window, 0.005
+    form.nodes = nodes_for(window, 0.005, ExecOptions())
+    kc = form.nodes.clear
+    ph = window.phases[2]  # the first crossing swing: leg 0 swings, leg 1 stands
+    i = int(np.flatnonzero(np.abs(kc * 0.005 - 0.5 * (ph.start + ph.end)) < 0.011)[0])
+    watch = _Watch.__new__(_Watch)
+    watch.form, watch.clear_extra = form, np.zeros(kc.size)
+    watch.clear_extra[i] = 0.003
+    rows = watch.clear_rows().reshape(kc.size, N_POINTS)
+    # per leg: thigh (1 point), shank (2), foot (2)
+    assert rows[i].tolist() == [0.003] * 5 + [0.003] * 3 + [0.0, 0.0]
+    assert not np.delete(rows, i, axis=0).any()
+
+
 def test_smoothing_keeps_the_swing_ends_and_removes_a_kink() -> None:
     import planner.api as api
     from planner.executable.nlp import Formulation
@@ -265,15 +296,17 @@ def test_smoothing_keeps_the_swing_ends_and_removes_a_kink() -> None:
 
 
 def test_rounds_stop_at_the_deadline(monkeypatch) -> None:
-    # 0.15 x 0.10 m needs a second round (bounds tightened between nodes). A solve starts
-    # only with its wall-time limit left before the deadline: with just that left, the
-    # second stage stops after its first solve; with less, it does not solve at all.
+    # 0.25 x 0.05 m's first solve (kinematic, the chain overstretches a leg) takes 60+
+    # iterations (~6 s). A solve starts only with min_solve_time left before the deadline,
+    # and Ipopt's iteration callback stops it there: with 2.5 s left, one solve that ends
+    # by the deadline (plus the iteration that would have passed it); with less than
+    # min_solve_time, no solve at all.
     import time
 
     import planner.executable as ex
 
     real, seen = ex.make_executable, []
-    left = [ExecOptions().max_wall_time + 0.5, 1.0]
+    left = [2.5, 0.5 * ExecOptions().min_solve_time]
 
     def spy(problem, gait, motion, opts=None, deadline=None):
         seen.append(real(problem, gait, motion, opts, deadline=time.perf_counter() + left[0]))
@@ -281,11 +314,12 @@ def test_rounds_stop_at_the_deadline(monkeypatch) -> None:
 
     monkeypatch.setattr(ex, "make_executable", spy)
     with pytest.raises(planner.errors.Problem):
-        planner.plan(_request(0.15, 0.10))
-    assert seen and all(o.rounds == 1 for o in seen)
+        planner.plan(_request(0.25, 0.05))
+    assert seen and all(o.rounds == 1 and o.status == "max_time" for o in seen)
+    assert all(0.5 * left[0] < o.solve_time < left[0] + 0.5 for o in seen)
     seen.clear()
     left.pop(0)
     with pytest.raises(planner.errors.Problem) as err:
-        planner.plan(_request(0.15, 0.10))
+        planner.plan(_request(0.25, 0.05))
     assert seen and all(o.rounds == 0 and o.status == "out_of_time" for o in seen)
     assert err.value.extra["second_stage"]["status"] == "out_of_time"

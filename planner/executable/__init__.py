@@ -8,7 +8,9 @@ crossing is posed again as a nonlinear program (CasADi, Ipopt) whose constraints
 robot's true limits, with the chain's motion as the warm start:
 
 - warm start: the chain's motion, its swings low-pass filtered (the adapter's
-  corrections kink them at single samples, which no smooth correction removes);
+  corrections kink them at single samples, which no smooth correction removes); where
+  it overstretches a leg, a first solve without the ZMP and torque rows makes it
+  kinematically valid;
 - motion: the chain's nine coordinates y = (hip x, hip z, trunk pitch, and per leg ankle
   x, ankle z, foot angle) *plus a correction* δ(t), a quartic B-spline per coordinate
   over the window of :func:`planner.refine.grid.window_for` (the step before the
@@ -36,7 +38,8 @@ cached, and called again for every request),
 After each solve the rows are evaluated at every 5 ms sample of the window, not only at
 the nodes; where one breaks between nodes (or a leg outline touches the boundary), the
 bounds of the nodes around are tightened, the separating lines chosen again, and it is
-solved again (rounds, see :mod:`~planner.executable.solve`). The motion is then checked by
+solved again from the previous solution, its multipliers included (rounds, see
+:mod:`~planner.executable.solve`). The motion is then checked by
 the same checks as every plan (:mod:`planner.checks`).
 """
 

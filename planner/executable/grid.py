@@ -60,6 +60,10 @@ class ExecOptions:
     # s per solve (Ipopt stops; the checks then decide). A solve starts only with this much
     # left of the caller's deadline, so that a request's second stages end within it.
     max_wall_time: float = 12.0
+    # s: a solve starts only with this much left before the caller's deadline, and
+    # stops there (Ipopt's iteration callback, planner.executable.nlp.Deadline)
+    min_solve_time: float = 2.0
+    kinematic_first: bool = True  # see planner.executable.solve.make_executable
 
 
 @dataclass(frozen=True)

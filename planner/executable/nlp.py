@@ -7,9 +7,11 @@ linear equality rows V = L c. A node block then reads only its own samples' vari
 
 One SX graph: the node blocks of :mod:`planner.executable.rows` called on every node
 (inlined), Ipopt with CasADi's exact Hessian and MUMPS. Building it takes 9-14 s (most of
-it CasADi's derivative graphs), once per worker and phase structure; the built solver is
-then called for every request (the same request gives the same bits whatever came
-before: docs/decisions.md); the paper's case takes 11 iterations of about 0.09 s.
+it CasADi's derivative graphs), once per worker and phase structure; a second solver for
+warm-started rounds shares the first's derivative functions (1.6 s more). The built
+solvers are then called for every request (the same request gives the same bits
+whatever came before: docs/decisions.md); the paper's case takes 11 iterations of about
+0.09 s. Both stop at the request's deadline through an iteration callback.
 Tried and not kept: the blocks' Jacobians and Hessians taken once per block and
 scattered into the global matrices (build 0.7 s, derivatives checked against CasADi's own
 to 1e-11), given to Ipopt as jac_g / hess_lag / grad_f: the same request then gave
@@ -22,7 +24,7 @@ from __future__ import annotations
 import threading
 import time
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
@@ -46,6 +48,7 @@ from planner.executable.rows import (
     limit_block,
 )
 from planner.footholds import Gait
+from planner.ipopt_callback import IterationCallback
 from planner.refine.grid import GridOptions, Window, window_for
 from planner.robot import RobotModel
 
@@ -67,6 +70,27 @@ IPOPT: dict[str, Any] = {
     "ipopt.print_level": 5 if __import__("os").environ.get("EXEC_DEBUG") else 0,
     "ipopt.sb": "yes",
     "print_time": False,
+}
+
+
+class Deadline(IterationCallback):
+    """Ipopt's iteration callback: stops a solve when the next iteration would end past
+    the deadline armed before it (:meth:`IterationCallback.arm`)."""
+
+    def __init__(self, n_x: int, n_g: int) -> None:
+        IterationCallback.__init__(self, n_x, n_g)
+        self.construct("executable_deadline", {})
+
+    def eval(self, arg: Any) -> Any:
+        return [1 if self.out_of_time() else 0]
+
+
+# Ipopt's warm start (the rounds after the first): the previous solution's multipliers,
+# and the iterate pushed off its bounds as little as its slacks need.
+WARM_START: dict[str, Any] = {
+    "warm_start_init_point": "yes",
+    "warm_start_bound_push": 1e-6,
+    "warm_start_mult_bound_push": 1e-6,
 }
 
 
@@ -109,7 +133,12 @@ class Formulation:
     lbg: np.ndarray
     ubg: np.ndarray
     solver: ca.Function  # Ipopt, called again for every request (see make_executable)
+    warm_solver: ca.Function  # the same, started from given multipliers (later rounds)
     build_time: float  # s
+    deadline: Deadline  # the solver's iteration callback (armed before each solve)
+    # One solve at a time: the callback's deadline is the formulation's (the service's
+    # workers are processes; threads share a worker's cache in the tests).
+    lock: threading.Lock = field(default_factory=threading.Lock)
 
     def block(self, name: str) -> Block:
         return next(b for b in self.blocks if b.name == name)
@@ -246,8 +275,21 @@ def build(robot: RobotModel, window: Window, T: float, opts: ExecOptions) -> For
     f = cost + opts.w_pull * ca.sumsqr(X[:n_c])
     ipopt = dict(IPOPT)
     ipopt.update({"ipopt.max_iter": opts.max_iter, "ipopt.max_wall_time": opts.max_wall_time})
+    stop = Deadline(n_x, n_g)
+    ipopt["iteration_callback"] = stop
     nlp = {"x": X, "p": P, "f": f, "g": ca.vertcat(*g_parts)}
     solver = ca.nlpsol("executable", "ipopt", nlp, ipopt)
+    # The rounds after a solve start from its primal and dual solution. Ipopt's warm start
+    # is an option of the solver, so a second one, given the first's derivative functions
+    # (1.6 s instead of 10 to build): a round after tightened bounds took 100-120
+    # iterations from a cold start (0.30 x 0.02 m), 21 from the duals. The first solve
+    # stays cold: a warm start from zero multipliers took 9 -> 30 iterations on
+    # 0.02 x 0.20 m and lost two grid obstacles.
+    warm = dict(ipopt)
+    warm.update({f"ipopt.{k}": v for k, v in WARM_START.items()})
+    shared = {"hess_lag": "nlp_hess_l", "jac_g": "nlp_jac_g", "grad_f": "nlp_grad_f"}
+    warm.update({option: solver.get_function(name) for option, name in shared.items()})
+    warm_solver = ca.nlpsol("executable_warm", "ipopt", nlp, warm)
     return Formulation(
         robot,
         window,
@@ -265,7 +307,9 @@ def build(robot: RobotModel, window: Window, T: float, opts: ExecOptions) -> For
         np.concatenate(lb_parts),
         np.concatenate(ub_parts),
         solver,
+        warm_solver,
         time.perf_counter() - t0,
+        stop,
     )
 
 

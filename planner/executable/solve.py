@@ -23,9 +23,11 @@ get worse there (their lower bounds per request).
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
@@ -57,6 +59,7 @@ class Outcome:
     rounds: int  # solves
     violations: dict[str, float]  # largest row violation per kind, last solve
     size: tuple[int, int]  # variables, constraints
+    kinematic_first: bool = False  # the first solve left out the ZMP and torque rows
 
 
 def coordinates(m: Motion, first: Side) -> np.ndarray:
@@ -143,6 +146,10 @@ def _floor_bounds(form: Formulation, y: np.ndarray, robot: RobotModel) -> np.nda
     return out.reshape(-1)
 
 
+log = logging.getLogger(__name__)
+# The limit rows left out of a first, kinematic solve (see make_executable).
+RELAXED = ("zmp", "joint torque")
+
 # How much a row's bound is tightened at the nodes on either side of a sample (between
 # nodes) where the plan breaks the true limit, beyond the excess itself: per row kind.
 BUMPS = {
@@ -208,21 +215,29 @@ class _Watch:
         )
 
     def clear_rows(self) -> np.ndarray:
-        """The clearance rows' extra margins, node-major: only a swinging leg's (a standing
-        foot cannot move away from the boundary)."""
+        """The clearance rows' extra margins, node-major: a swinging leg's, and a standing
+        leg's thigh and shank (the hip moves them), not a standing foot's (it cannot move
+        away from the boundary: extras there made the problem infeasible)."""
         sw = swing_mask(self.form, self.form.nodes.clear)  # (2, nodes)
-        per_leg = N_POINTS // 2
-        rows = np.repeat(sw.T, per_leg, axis=1) * self.clear_extra[:, None]
-        return rows.reshape(-1)
+        # per leg: the thigh's and the shank's points, then the foot's
+        n_leg = POINTS_PER_PART[0] + POINTS_PER_PART[1]
+        is_leg = np.arange(N_POINTS // 2) < n_leg
+        rows = (sw.T[:, :, None] | is_leg[None, None, :]).reshape(sw.shape[1], -1)
+        return (rows * self.clear_extra[:, None]).reshape(-1)
+
+    def excess(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, samples) how far the window's motion y is below / above the checks'
+        bounds of each limit row at every sample (negative: inside)."""
+        ks, blk = self.samples, self.form.block("limit")
+        z = np.hstack([y[ks - 1], y[ks], y[ks + 1]]).T
+        rows = np.asarray(blk.fun.map(ks.size)(z, self.p)[0])
+        return self.true_lo[:, None] - rows, rows - self.true_hi[:, None]
 
     def tighten(self, y: np.ndarray) -> bool:
         """True when the window's motion y keeps every limit row and the floor at every
         sample; else the bounds around each breach are tightened."""
         ks, blk = self.samples, self.form.block("limit")
-        z = np.hstack([y[ks - 1], y[ks], y[ks + 1]]).T
-        rows = np.asarray(blk.fun.map(ks.size)(z, self.p)[0])
-        under = self.true_lo[:, None] - rows
-        over = rows - self.true_hi[:, None]
+        under, over = self.excess(y)
         ok = True
         kl = self.form.nodes.limit
         spacing = np.diff(kl).max(initial=1)  # a breach tightens the nodes this close
@@ -280,10 +295,11 @@ def make_executable(
 ) -> Outcome:
     """The chain's ``motion`` made to keep every limit (see :mod:`planner.executable`).
     Rounds stop at ``opts.rounds``, at ``opts.max_iterations`` Ipopt iterations in all
-    (both deterministic), or when less than ``opts.max_wall_time`` is left before
-    ``deadline`` (``time.perf_counter()``; the one limit that depends on the machine, so
-    that a request ends within the service's time budget): no solve at all then
-    (status ``out_of_time``, no motion)."""
+    (both deterministic), or at ``deadline`` (``time.perf_counter()``; the one limit that
+    depends on the machine, so that a request ends within the service's time budget): a
+    solve starts only with ``opts.min_solve_time`` left and is stopped at the deadline
+    (no solve at all: status ``out_of_time``, no motion). The first solve starts cold;
+    the later ones from the previous solve's multipliers (``form.warm_solver``)."""
     opts = opts or ExecOptions()
     robot, T, first = problem.robot, problem.sample_time, problem.first_leg
     form, built = formulation_for(robot, gait, T, opts)
@@ -306,12 +322,21 @@ def make_executable(
     iters, solve_time, status, rounds = 0, 0.0, "failed", 0
     viol: dict[str, float] = {}
     result: Motion | None = None
+    # A warm start that overstretches a leg (reach rows broken: the chain stopped on an
+    # unreachable ankle, or its swing passes at full stretch) is first made kinematically
+    # valid, without the ZMP and torque rows: started from it whole, Ipopt went into
+    # restoration at once and ended infeasible on 0.25 x 0.05 m. Elsewhere not: a first
+    # kinematic solve took the paper's case from 11 to 66 iterations and lost 0.15 x 0.10.
+    _, over = watch.excess(y_plan[k0 : k0 + n_win])
+    labels = np.asarray(form.block("limit").labels)
+    kinematic_first = opts.kinematic_first and bool((over[labels == "reach"] > 0.0).any())
+    lam: dict[str, Any] = {}  # the last full solve's multipliers (the next round's start)
     for rounds in range(1, opts.rounds + 1):
-        late = deadline is not None and time.perf_counter() > deadline - opts.max_wall_time
-        if late and rounds == 1:
+        left = math.inf if deadline is None else deadline - time.perf_counter()
+        if left < opts.min_solve_time and rounds == 1:
             status, rounds = "out_of_time", 0
             break
-        if rounds > 1 and (iters >= opts.max_iterations or late):
+        if rounds > 1 and (iters >= opts.max_iterations or left < opts.min_solve_time):
             rounds -= 1
             break
         y_now = y_plan[k0 : k0 + n_win] + form.correction(x, t_win)
@@ -328,20 +353,34 @@ def make_executable(
         )
         lbg[form.rows("limit")] += watch.lo_extra.reshape(-1, order="F")
         ubg[form.rows("limit")] -= watch.hi_extra.reshape(-1, order="F")
+        relax = rounds == 1 and kinematic_first
+        if relax:
+            blk = form.block("limit")
+            mask = np.tile(np.isin(blk.labels, RELAXED), blk.n_nodes)
+            sl = form.rows("limit")
+            lbg[sl] = np.where(mask, -np.inf, lbg[sl])
+            ubg[sl] = np.where(mask, np.inf, ubg[sl])
         p = np.concatenate([a.reshape(-1, order="F") for a in (p_plan, p_limit, p_clear)])
         t1 = time.perf_counter()
-        sol = form.solver(x0=x, p=p, lbg=lbg, ubg=ubg)
-        stats = form.solver.stats()
+        with form.lock:
+            form.deadline.arm(deadline)
+            solver = form.warm_solver if lam else form.solver
+            sol = solver(x0=x, p=p, lbg=lbg, ubg=ubg, **lam)
+            stats = solver.stats()
         solve_time += time.perf_counter() - t1
         iters += int(stats.get("iter_count", 0))
         status = _status(str(stats.get("return_status", "")))
         x = np.asarray(sol["x"]).reshape(-1)
         x[form.n_c :] = form.lift @ x[: form.n_c]  # exact ties for the next warm start
         viol = form.violations(np.asarray(sol["g"]).reshape(-1), lbg, ubg)
+        log.debug("round %d: %s, %d iterations, %s", rounds, status, stats.get("iter_count"), viol)
         y = y_plan[k0 : k0 + n_win] + form.correction(x, t_win)
         result = with_coordinates(motion, first, k0, y)
         if max(viol.values(), default=0.0) > 1e-4:
             break  # the problem itself is not met: another round would not help
+        if relax:
+            continue  # the kinematic solve: now the whole problem, from a cold start
+        lam = {"lam_g0": sol["lam_g"], "lam_x0": sol["lam_x"]}
         if watch.tighten(y) & _clear(problem, result, k0, n_win, watch):
             break  # (both run: each tightens its own rows for the next round)
     return Outcome(
@@ -353,6 +392,7 @@ def make_executable(
         rounds,
         {k: round(v, 6) for k, v in viol.items()},
         (form.n_x, form.n_g),
+        kinematic_first,
     )
 
 

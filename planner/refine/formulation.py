@@ -48,6 +48,7 @@ import casadi as ca
 import numpy as np
 from scipy.sparse import csc_matrix
 
+from planner.ipopt_callback import IterationCallback
 from planner.refine import costs
 from planner.refine.constraints import (
     Rows,
@@ -133,12 +134,11 @@ class ParamLayout:
         return out
 
 
-class BestIterate(ca.Callback):
+class BestIterate(IterationCallback):
     """Ipopt iteration callback keeping the least-violating iterate (then lowest cost)."""
 
     def __init__(self, nx: int, ng: int, lbg: np.ndarray, ubg: np.ndarray) -> None:
-        ca.Callback.__init__(self)
-        self.nx, self.ng = nx, ng
+        IterationCallback.__init__(self, nx, ng)
         self.lbg, self.ubg = lbg, ubg
         self.reset()
         self.construct("best_iterate", {})
@@ -147,31 +147,8 @@ class BestIterate(ca.Callback):
         self.best_x: np.ndarray | None = None
         self.best_key = (math.inf, math.inf)
         self.iterations = 0
-        self.deadline = deadline  # time.perf_counter() value; past it Ipopt is stopped
+        self.arm(deadline)
         self.timed_out = False
-        self.last: float | None = None  # time of the previous callback
-
-    def get_n_in(self) -> int:
-        return ca.nlpsol_n_out()
-
-    def get_n_out(self) -> int:
-        return 1
-
-    def get_name_in(self, i: int) -> str:
-        return ca.nlpsol_out(i)
-
-    def get_name_out(self, i: int) -> str:
-        return "ret"
-
-    def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        name = ca.nlpsol_out(i)
-        if name == "f":
-            return ca.Sparsity.scalar()
-        if name in ("x", "lam_x"):
-            return ca.Sparsity.dense(self.nx)
-        if name in ("g", "lam_g"):
-            return ca.Sparsity.dense(self.ng)
-        return ca.Sparsity(0, 0)
 
     def eval(self, arg: Any) -> Any:
         self.iterations += 1
@@ -181,12 +158,7 @@ class BestIterate(ca.Callback):
         if key < self.best_key:
             self.best_key = key
             self.best_x = np.asarray(arg[0]).reshape(-1).copy()
-        now = time.perf_counter()
-        # Stop when the next iteration, as long as the last one, would end past the
-        # deadline: the budget is then kept instead of overrun by one iteration.
-        step = now - self.last if self.last is not None else 0.0
-        self.last = now
-        if now + step > self.deadline:
+        if self.out_of_time():
             self.timed_out = True
             return [1]  # non-zero: Ipopt stops (User_Requested_Stop)
         return [0]
