@@ -234,6 +234,10 @@ class SecondStage(BaseModel):
         default=None,
     )
     chain_refusal: str | None = _f("what the chain's own plan broke", default=None)
+    fallback: bool | None = _f(
+        "the motion returned is an earlier round's (the last solve's motion failed a check)",
+        default=None,
+    )
 
 
 class RobotDocument(RobotModelIn):

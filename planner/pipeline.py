@@ -378,6 +378,18 @@ def _rest_of_chain(
     return r2.motion, pose, mb2, r2, extra
 
 
+# Units of the second stage's row violations (planner.executable.nlp.Formulation.violations).
+VIOLATION_UNITS = {
+    "zmp": "m",
+    "joint range": "rad",
+    "joint speed": "of the limit",
+    "joint torque": "of the limit",
+    "reach": "m² of hip-ankle distance²",
+    "clearance": "m",
+    "floor": "m",
+}
+
+
 def second_stage(
     problem: Problem,
     gait: Gait,
@@ -403,18 +415,39 @@ def second_stage(
         "chain_refusal": chain_refusal.detail,
     }
     why = chain_refusal.detail
-    if out.motion is not None:
+    # The last solve's motion first; else the last round that met all its rows at the
+    # nodes (a solve that then diverged or ran out of time leaves a last iterate whose
+    # refusal says little: "the ZMP would leave the support region by 597 m").
+    for i, m in enumerate(x for x in (out.motion, out.fallback) if x is not None):
         try:
-            pose = legs(problem.robot, out.motion)
+            pose = legs(problem.robot, m)
             mb = multibody(problem.robot, pose, problem.sample_time)
-            diag = verify(problem, out.motion, pose, mb1, mb, zref)
-            return out.motion, pose, mb, diag, info
+            diag = verify(problem, m, pose, mb1, mb, zref)
+            return m, pose, mb, diag, {**info, "fallback": i > 0}
         except KinematicsError as exc:
             why = f"a leg cannot follow the optimised motion: {exc}"
         except ProblemError as exc:
             if exc.slug != "obstacle-infeasible":
                 raise
             why = exc.detail
+    if out.kinematic_first and out.rounds == 1 and out.motion is not None:
+        # Only the kinematic first solve ran, and it did not meet its rows: its iterate,
+        # whose ZMP and torques were left free, is no motion to judge (0.30 x 0.10 m: "the
+        # ZMP would leave the support region by 597 m"). What stops the plan is then what
+        # the chain's plan broke, and the rows the optimisation could not meet.
+        rows = {k: v for k, v in out.violations.items() if k != "lift" and v > 1e-4}
+        kind = max(rows, key=lambda k: rows[k], default=None)
+        what = (
+            f"its {kind} rows violated by up to {rows[kind]:.3g} {VIOLATION_UNITS[kind]}"
+            if kind
+            else "no motion within the joint ranges, speeds, reach, clearance and floor"
+        )
+        raise infeasible(
+            f"{chain_refusal.detail} (the executable-motion optimisation's kinematic first "
+            f"solve ended {out.status} after {out.iterations} iterations: {what})",
+            **{k: v for k, v in chain_refusal.extra.items() if k != "reason"},
+            second_stage=info,
+        )
     raise infeasible(
         f"{why} (the paper's chain gave a plan that breaks a check — {chain_refusal.detail} — "
         f"and the executable-motion optimisation ended {out.status} after "

@@ -235,6 +235,58 @@ def test_when_the_second_stage_fails_the_refusal_names_the_limit(monkeypatch) ->
     assert "left hip would leave its range" in info["chain_refusal"]
 
 
+def test_a_diverged_last_solve_falls_back_to_the_last_round_that_met_its_rows(
+    monkeypatch,
+) -> None:
+    # A last solve that diverged (here: the hip 0.5 m up, no leg reaches the floor) is
+    # checked first, then the earlier round's motion (here: the chain's own), whose
+    # refusal is the one that says something.
+    from dataclasses import replace
+
+    import planner.executable as ex
+    from planner.errors import Problem as ProblemError
+
+    fallback = [True]
+
+    def diverged(problem, gait, motion, opts=None, deadline=None):
+        junk = replace(motion, hip_z=motion.hip_z + 0.5)
+        earlier = motion if fallback[0] else None
+        return ex.Outcome(junk, "max_time", 300, 1.0, 0.0, 3, {}, (10, 10), False, earlier)
+
+    monkeypatch.setattr(ex, "make_executable", diverged)
+    with pytest.raises(ProblemError) as err:
+        planner.plan(PAPER_REQUEST)
+    assert err.value.detail.startswith("the left hip would leave its range [-125, 42] deg")
+    fallback[0] = False
+    with pytest.raises(ProblemError) as err:
+        planner.plan(PAPER_REQUEST)
+    assert err.value.detail.startswith("a leg cannot follow the optimised motion")
+
+
+def test_a_failed_kinematic_solve_is_refused_with_the_chains_reason(monkeypatch) -> None:
+    # Only the kinematic first solve ran and it did not meet its rows: its iterate (ZMP
+    # and torques left free) is not judged; the refusal is the chain's, with the rows the
+    # optimisation could not meet.
+    from dataclasses import replace
+
+    import planner.executable as ex
+    from planner.errors import Problem as ProblemError
+
+    def stuck(problem, gait, motion, opts=None, deadline=None):
+        junk = replace(motion, hip_z=motion.hip_z + 0.5)
+        viol = {"reach": 0.0042, "zmp": 0.0, "lift": 0.01}
+        return ex.Outcome(junk, "infeasible", 39, 1.0, 0.0, 1, viol, (10, 10), True, None)
+
+    monkeypatch.setattr(ex, "make_executable", stuck)
+    with pytest.raises(ProblemError) as err:
+        planner.plan(PAPER_REQUEST)
+    d = err.value.detail
+    assert d.startswith("the left hip would leave its range [-125, 42] deg")
+    assert "kinematic first solve ended infeasible after 39 iterations" in d
+    assert "its reach rows violated by up to 0.0042 m²" in d
+    assert err.value.extra["second_stage"]["kinematic_first"] is True
+
+
 def test_neighbour_nodes_of_a_breach() -> None:
     from planner.executable.solve import _neighbours
 

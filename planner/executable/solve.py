@@ -60,6 +60,9 @@ class Outcome:
     violations: dict[str, float]  # largest row violation per kind, last solve
     size: tuple[int, int]  # variables, constraints
     kinematic_first: bool = False  # the first solve left out the ZMP and torque rows
+    # The last round's motion whose solve met every row at the nodes, where the last
+    # solve did not (it diverged, or ran out of time): checked after ``motion``.
+    fallback: Motion | None = None
 
 
 def coordinates(m: Motion, first: Side) -> np.ndarray:
@@ -331,6 +334,7 @@ def make_executable(
     labels = np.asarray(form.block("limit").labels)
     kinematic_first = opts.kinematic_first and bool((over[labels == "reach"] > 0.0).any())
     lam: dict[str, Any] = {}  # the last full solve's multipliers (the next round's start)
+    met: Motion | None = None  # the latest full round's motion that met every row
     for rounds in range(1, opts.rounds + 1):
         left = math.inf if deadline is None else deadline - time.perf_counter()
         if left < opts.min_solve_time and rounds == 1:
@@ -380,6 +384,7 @@ def make_executable(
             break  # the problem itself is not met: another round would not help
         if relax:
             continue  # the kinematic solve: now the whole problem, from a cold start
+        met = result
         lam = {"lam_g0": sol["lam_g"], "lam_x0": sol["lam_x"]}
         if watch.tighten(y) & _clear(problem, result, k0, n_win, watch):
             break  # (both run: each tightens its own rows for the next round)
@@ -393,6 +398,7 @@ def make_executable(
         {k: round(v, 6) for k, v in viol.items()},
         (form.n_x, form.n_g),
         kinematic_first,
+        met if met is not result else None,
     )
 
 
