@@ -127,11 +127,24 @@ def compute(kind: Kind, request: Any, opts: Options) -> Outcome:
         return Outcome.of_problem(internal_error())
 
 
+# s: kept back from a request's time left for rendering its answer (a picture takes up to
+# 2.6 s for a worker's first one, docs/viewer.md) when the planner is given the rest.
+RENDER_RESERVE_S = 3.0
+
+
+def second_stage_budget(opts: Options) -> float | None:
+    """The seconds the planner's second stage may take: the request's time left, less the
+    rendering reserve (None without a deadline: the planner's own default)."""
+    left = opts.deadline - time.monotonic()
+    return None if left == float("inf") else max(0.0, left - RENDER_RESERVE_S)
+
+
 def _compute(kind: Kind, request: Any, opts: Options) -> Outcome:
     # Looked up at call time so tests can substitute the planner functions.
     import planner.api as api
 
-    result = api.plan(request) if kind == "plan" else api.feasibility(request)
+    fn = api.plan if kind == "plan" else api.feasibility
+    result = fn(request, second_stage_budget_s=second_stage_budget(opts))
     doc = result.document()
     bad = render.first_non_finite(doc)
     if bad is not None:

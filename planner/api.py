@@ -40,20 +40,24 @@ def _problem(req: PlanRequest):
         raise invalid_robot(exc.loc, exc.msg) from None
 
 
-def plan(request: RequestLike):
-    """The plan document for a request (see ``planner.pipeline.Plan.document``)."""
+def plan(request: RequestLike, second_stage_budget_s: float | None = None):
+    """The plan document for a request (see ``planner.pipeline.Plan.document``).
+    ``second_stage_budget_s``: the seconds the second stage may take (default
+    ``planner.pipeline.SECOND_STAGE_BUDGET_S``; the service passes what its time budget
+    leaves)."""
     from planner.pipeline import run
 
     req = parse_request(request)
-    return run(_problem(req), req)
+    return run(_problem(req), req, second_stage_budget_s)
 
 
-def feasibility(request: RequestLike):
-    """The double-support feasibility answer (fast; no trajectory)."""
+def feasibility(request: RequestLike, second_stage_budget_s: float | None = None):
+    """The feasibility answer: the straddle, then the whole plan (see
+    ``planner.pipeline.feasibility_report``; ``second_stage_budget_s`` as for :func:`plan`)."""
     from planner.pipeline import feasibility_report
 
     req = parse_request(request)
-    return feasibility_report(_problem(req), req)
+    return feasibility_report(_problem(req), req, second_stage_budget_s)
 
 
 def warmup(refine: bool = False) -> None:

@@ -130,11 +130,12 @@ class Plan:
         return plan_document(self)
 
 
-# s: the second stages of one request end within this, shared evenly between the straddles
-# whose chain plan they reshape; a solve starts only with ExecOptions.min_solve_time left
-# and Ipopt is stopped at the deadline (the service's default time budget is 30 s; the
-# chain and the checks take well under a second). A refusal that tried both straddles
-# took 33-42 s before any deadline: a 504 instead of the 422 and its reason.
+# s: by default (the library, the CLI) the second stages of one request end within this;
+# the service passes what its own time budget leaves (app.worker). Shared evenly between
+# the straddles whose chain plan they reshape; a solve starts only with
+# ExecOptions.min_solve_time left and Ipopt is stopped at the deadline (the chain and the
+# checks take well under a second). A refusal that tried both straddles took 33-42 s
+# before any deadline: a 504 from the service instead of the 422 and its reason.
 SECOND_STAGE_BUDGET_S = 25.0
 EXTRA_LOOPS = 5  # repetitions of (second loop, re-run) at most
 EXTRA_LOOP_ABOVE = 0.004  # m, ZMP error above which they are tried
@@ -148,7 +149,7 @@ HIP_NOTE = (
 )
 
 
-def run(problem: Problem, request: PlanRequest) -> Plan:
+def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -> Plan:
     """The plan (Fig. 8, then the second stage); raises an ``obstacle-infeasible``
     Problem when refused.
 
@@ -158,7 +159,8 @@ def run(problem: Problem, request: PlanRequest) -> Plan:
     gives one (and the limits are enforced) does the second stage reshape the chain's
     plans, straddle by straddle, the first that passes every check returned: the chain
     alone is the paper's method and a fraction of the optimisation's cost. Else the
-    first refusal."""
+    first refusal. The second stages end within ``budget_s`` (default
+    SECOND_STAGE_BUDGET_S)."""
     chain_error: ProblemError | None = None
     straddle_error: ProblemError | None = None
     t0 = time.perf_counter()
@@ -183,7 +185,8 @@ def run(problem: Problem, request: PlanRequest) -> Plan:
             else:
                 chain_error = chain_error or exc
     else:
-        deadline = time.perf_counter() + SECOND_STAGE_BUDGET_S
+        budget = SECOND_STAGE_BUDGET_S if budget_s is None else budget_s
+        deadline = time.perf_counter() + budget
         for i, (q, finish) in enumerate(pending):
             # Each straddle's second stage gets an even share of the time left.
             now = time.perf_counter()
@@ -584,7 +587,9 @@ class FeasibilityReport:
         }
 
 
-def feasibility_report(problem: Problem, request: PlanRequest) -> FeasibilityReport:
+def feasibility_report(
+    problem: Problem, request: PlanRequest, budget_s: float | None = None
+) -> FeasibilityReport:
     """Can it be stepped over? The straddle (§IV.A) decides most refusals in a few ms,
     but the crossing swings can still fail their checks, so "feasible" here means the
     whole analytic chain produced a plan that passes every check: the same answer
@@ -593,7 +598,7 @@ def feasibility_report(problem: Problem, request: PlanRequest) -> FeasibilityRep
     f = check_feasibility(problem)
     if f.feasible:
         try:
-            f = run(problem, request).feasibility
+            f = run(problem, request, budget_s).feasibility
         except ProblemError as exc:
             if exc.slug != "obstacle-infeasible":
                 raise

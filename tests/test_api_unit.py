@@ -117,7 +117,7 @@ def fake_document(req: PlanRequest, n: int = 7) -> dict[str, Any]:
     }
 
 
-def fake_plan(request: Any) -> _Result:
+def fake_plan(request: Any, second_stage_budget_s: float | None = None) -> _Result:
     req = planner.api.parse_request(request)
     if req.obstacle.height > 0.5:
         raise infeasible("the obstacle is taller than the fake allows", height=req.obstacle.height)
@@ -126,7 +126,7 @@ def fake_plan(request: Any) -> _Result:
     return _Result(fake_document(req))
 
 
-def fake_feasibility(request: Any) -> _Result:
+def fake_feasibility(request: Any, second_stage_budget_s: float | None = None) -> _Result:
     req = planner.api.parse_request(request)
     if req.obstacle.height > 0.5:
         return _Result({"feasible": False, "reason": "too tall for the fake"})
@@ -223,7 +223,7 @@ def test_pictures_of_a_plan(
 ) -> None:
     """?format=png|svg: the `stepover plot` figure; ?format=gif: the animated crossing. The
     real paper plan stands in for the fake one here: the pictures need a whole document."""
-    monkeypatch.setattr(planner.api, "plan", lambda request: _Result(paper_document))
+    monkeypatch.setattr(planner.api, "plan", lambda request, **_: _Result(paper_document))
     png = client.post("/v1/plan", params={"format": "png"}, json=PAPER)
     assert png.status_code == 200
     assert png.headers["content-type"] == "image/png"
@@ -438,6 +438,30 @@ def test_batch_items_past_the_budget_become_504_items() -> None:
         out = c.post("/v1/plans", json=[PAPER, PAPER, PAPER]).json()
         assert out[0]["feasible"] is True
         assert [d.get("status") for d in out[1:]] == [504, 504]
+
+
+def test_the_planner_gets_what_the_time_budget_leaves(monkeypatch: pytest.MonkeyPatch) -> None:
+    # The second stage may take the request's time left less the rendering reserve; the
+    # library's own default applies without a deadline.
+    import time
+
+    from app import worker
+
+    opts = worker.Options(deadline=time.monotonic() + 20.0)
+    assert 20.0 - worker.RENDER_RESERVE_S - 1.0 < worker.second_stage_budget(opts) <= 17.0
+    assert worker.second_stage_budget(worker.Options()) is None
+    assert worker.second_stage_budget(worker.Options(deadline=time.monotonic() - 1)) == 0.0
+    seen: list[float | None] = []
+
+    def spy(request: Any, second_stage_budget_s: float | None = None) -> _Result:
+        seen.append(second_stage_budget_s)
+        return fake_plan(request)
+
+    monkeypatch.setattr(planner.api, "plan", spy)
+    with running(make_app(workers=1, time_budget_s=12.0)) as c:
+        assert c.post("/v1/plan", json=PAPER).status_code == 200
+    assert len(seen) == 1 and seen[0] is not None
+    assert 12.0 - worker.RENDER_RESERVE_S - 2.0 < seen[0] <= 12.0 - worker.RENDER_RESERVE_S
 
 
 # Auth, CORS, health, metrics ---------------------------------------------------------------------

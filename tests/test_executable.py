@@ -347,6 +347,13 @@ def test_smoothing_keeps_the_swing_ends_and_removes_a_kink() -> None:
     assert np.abs(out[a : a + 20, 4] - y[a : a + 20, 4]).max() < 1e-3  # blended in
 
 
+def test_the_callers_budget_bounds_the_second_stage() -> None:
+    # Less than min_solve_time for the second stage: no solve, and the refusal says so.
+    with pytest.raises(planner.errors.Problem) as err:
+        planner.plan(PAPER_REQUEST, second_stage_budget_s=0.5 * ExecOptions().min_solve_time)
+    assert err.value.extra["second_stage"]["status"] == "out_of_time"
+
+
 def test_rounds_stop_at_the_deadline(monkeypatch) -> None:
     # 0.25 x 0.05 m's first solve (kinematic, the chain overstretches a leg) takes 60+
     # iterations (~6 s). A solve starts only with min_solve_time left before the deadline,
