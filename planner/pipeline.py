@@ -434,17 +434,19 @@ def second_stage(
                 raise
             why = exc.detail
     if out.kinematic_first and out.rounds == 1 and out.motion is not None:
-        # Only the kinematic first solve ran, and it did not meet its rows: its iterate,
-        # whose ZMP and torques were left free, is no motion to judge (0.30 x 0.10 m: "the
-        # ZMP would leave the support region by 597 m"). What stops the plan is then what
-        # the chain's plan broke, and the rows the optimisation could not meet.
+        # Only the kinematic first solve ran (it did not meet its rows, or no time was
+        # left for the whole problem): its iterate, whose ZMP and torques were left free,
+        # is no motion to judge (0.30 x 0.10 m: "the ZMP would leave the support region by
+        # 597 m"). What stops the plan is then what the chain's plan broke, and the rows
+        # the optimisation could not meet.
         rows = {k: v for k, v in out.violations.items() if k != "lift" and v > 1e-4}
         kind = max(rows, key=lambda k: rows[k], default=None)
-        what = (
-            f"its {kind} rows violated by up to {rows[kind]:.3g} {VIOLATION_UNITS[kind]}"
-            if kind
-            else "no motion within the joint ranges, speeds, reach, clearance and floor"
-        )
+        if kind:
+            what = f"its {kind} rows violated by up to {rows[kind]:.3g} {VIOLATION_UNITS[kind]}"
+        elif out.status == "solved":
+            what = "no time or iterations were left for the whole problem after it"
+        else:
+            what = "no motion within the joint ranges, speeds, reach, clearance and floor"
         raise infeasible(
             f"{chain_refusal.detail} (the executable-motion optimisation's kinematic first "
             f"solve ended {out.status} after {out.iterations} iterations: {what})",

@@ -286,6 +286,16 @@ def test_a_failed_kinematic_solve_is_refused_with_the_chains_reason(monkeypatch)
     assert "its reach rows violated by up to 0.0042 m²" in d
     assert err.value.extra["second_stage"]["kinematic_first"] is True
 
+    def out_of_time(problem, gait, motion, opts=None, deadline=None):
+        junk = replace(motion, hip_z=motion.hip_z + 0.5)  # ZMP left free: not judged
+        return ex.Outcome(junk, "solved", 60, 1.0, 0.0, 1, {"zmp": 0.0}, (10, 10), True, None)
+
+    monkeypatch.setattr(ex, "make_executable", out_of_time)
+    with pytest.raises(ProblemError) as err:
+        planner.plan(PAPER_REQUEST)
+    assert err.value.detail.startswith("the left hip would leave its range")
+    assert "no time or iterations were left for the whole problem" in err.value.detail
+
 
 def test_neighbour_nodes_of_a_breach() -> None:
     from planner.executable.solve import _neighbours
