@@ -405,7 +405,7 @@ def second_stage(
     """The chain's plan broke a check (a limit, most often): the optimisation of
     :mod:`planner.executable` reshapes it; its result passes the same checks or the plan
     is refused with what stopped it."""
-    from planner.executable import make_executable  # CasADi is loaded only when needed
+    from planner.executable import ROW_TOL, make_executable  # CasADi only when needed
 
     out = make_executable(problem, gait, motion, deadline=deadline)
     info: dict[str, Any] = {
@@ -433,13 +433,16 @@ def second_stage(
             if exc.slug != "obstacle-infeasible":
                 raise
             why = exc.detail
+    # The refusal's fields: the chain's (its reason is the detail's) and this stage's.
+    extra = {k: v for k, v in chain_refusal.extra.items() if k != "reason"}
+    extra["second_stage"] = info
     if out.kinematic_first and out.rounds == 1 and out.motion is not None:
         # Only the kinematic first solve ran (it did not meet its rows, or no time was
         # left for the whole problem): its iterate, whose ZMP and torques were left free,
         # is no motion to judge (0.30 x 0.10 m: "the ZMP would leave the support region by
         # 597 m"). What stops the plan is then what the chain's plan broke, and the rows
         # the optimisation could not meet.
-        rows = {k: v for k, v in out.violations.items() if k != "lift" and v > 1e-4}
+        rows = {k: v for k, v in out.violations.items() if k != "lift" and v > ROW_TOL}
         kind = max(rows, key=lambda k: rows[k], default=None)
         if kind:
             what = f"its {kind} rows violated by up to {rows[kind]:.3g} {VIOLATION_UNITS[kind]}"
@@ -450,15 +453,13 @@ def second_stage(
         raise infeasible(
             f"{chain_refusal.detail} (the executable-motion optimisation's kinematic first "
             f"solve ended {out.status} after {out.iterations} iterations: {what})",
-            **{k: v for k, v in chain_refusal.extra.items() if k != "reason"},
-            second_stage=info,
+            **extra,
         )
     raise infeasible(
         f"{why} (the paper's chain gave a plan that breaks a check — {chain_refusal.detail} — "
         f"and the executable-motion optimisation ended {out.status} after "
         f"{out.iterations} iterations without a motion that keeps every limit)",
-        **{k: v for k, v in chain_refusal.extra.items() if k != "reason"},
-        second_stage=info,
+        **extra,
     )
 
 

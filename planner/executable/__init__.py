@@ -45,6 +45,6 @@ the same checks as every plan (:mod:`planner.checks`).
 
 from planner.executable.grid import ExecOptions
 from planner.executable.nlp import formulation_for
-from planner.executable.solve import Outcome, make_executable
+from planner.executable.solve import ROW_TOL, Outcome, make_executable
 
-__all__ = ["ExecOptions", "Outcome", "formulation_for", "make_executable"]
+__all__ = ["ROW_TOL", "ExecOptions", "Outcome", "formulation_for", "make_executable"]

@@ -57,8 +57,8 @@ class ExecOptions:
     rounds: int = 6  # solves at most (bounds tightened, separating lines re-chosen between)
     max_iter: int = 200  # Ipopt iterations per solve
     max_iterations: int = 300  # over all rounds: no new round past it
-    # s per solve (Ipopt stops; the checks then decide). A solve starts only with this much
-    # left of the caller's deadline, so that a request's second stages end within it.
+    # s per solve (Ipopt stops; the checks then decide): a safety net under the caller's
+    # deadline, which stops a solve through the iteration callback (min_solve_time)
     max_wall_time: float = 12.0
     # s: a solve starts only with this much left before the caller's deadline, and
     # stops there (Ipopt's iteration callback, planner.executable.nlp.Deadline)

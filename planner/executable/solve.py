@@ -150,6 +150,9 @@ def _floor_bounds(form: Formulation, y: np.ndarray, robot: RobotModel) -> np.nda
 
 
 log = logging.getLogger(__name__)
+# A solve whose rows (at its nodes, its own bounds) are all met within this (m, rad, share
+# of a limit): above it the problem itself was not met.
+ROW_TOL = 1e-4
 # The limit rows left out of a first, kinematic solve (see make_executable).
 RELAXED = ("zmp", "joint torque")
 
@@ -181,7 +184,6 @@ class _Watch:
     either side get a tighter bound for the next round (by the excess and a bump)."""
 
     form: Formulation
-    robot: RobotModel
     samples: np.ndarray  # window samples with limit rows possible (all but the ends)
     p: np.ndarray  # (6, len(samples)): the limit block's parameters there
     true_lo: np.ndarray  # (rows,) the checks' bounds
@@ -205,7 +207,6 @@ class _Watch:
         shape = (len(labels), form.nodes.limit.size)
         return cls(
             form,
-            robot,
             ks,
             p,
             t_lo,
@@ -256,7 +257,7 @@ class _Watch:
         kf = self.form.nodes.floor
         for leg in (0, 1):
             c = 3 + 3 * leg
-            low = sole_height(self.robot, y[ks, c], y[ks, c + 1], y[ks, c + 2])
+            low = sole_height(self.form.robot, y[ks, c], y[ks, c + 1], y[ks, c + 2])
             bad = np.flatnonzero(self.swing[leg] & (low < -FLOOR_TOL))
             if bad.size:
                 ok = False
@@ -380,7 +381,7 @@ def make_executable(
         log.debug("round %d: %s, %d iterations, %s", rounds, status, stats.get("iter_count"), viol)
         y = y_plan[k0 : k0 + n_win] + form.correction(x, t_win)
         result = with_coordinates(motion, first, k0, y)
-        if max(viol.values(), default=0.0) > 1e-4:
+        if max(viol.values(), default=0.0) > ROW_TOL:
             break  # the problem itself is not met: another round would not help
         if relax:
             continue  # the kinematic solve: now the whole problem, from a cold start
