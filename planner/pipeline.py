@@ -142,6 +142,14 @@ EXTRA_LOOP_ABOVE = 0.004  # m, ZMP error above which they are tried
 # rad: the straddle knee bends tried in order: 45 deg, then 25 deg for wide obstacles
 # (35 and 55 deg were tried too and never rescued a refused case)
 STRADDLE_KNEES = (0.7854, 0.4363)
+# m: the hip tolerance of the short straddles, tried for the second stage after the
+# request's own (see run)
+SHORT_TOLERANCE = 0.0
+# The first second stages (of this many straddles) share the budget evenly; later ones
+# run only in the time those leave (see run). Before the short straddles, the two knee
+# bends shared it: the 25 deg straddle's second stage never made a grid obstacle
+# executable that the 45 deg one had not.
+SHARED_ATTEMPTS = 2
 # Appended to a chain refusal under enforce_hip_range: the refusal may be due to it.
 HIP_NOTE = (
     " (planned with the hip kept within its range, as enforce_hip_range asks; without it a "
@@ -149,71 +157,129 @@ HIP_NOTE = (
 )
 
 
+@dataclass(frozen=True)
+class Attempt:
+    """One straddle the plan may use: a knee bend and the hip tolerance it is sized for."""
+
+    knee: float  # rad, the straddle's q_min (GaitOptions.straddle_knee_min)
+    tolerance: float  # m, the double-support hip x it must tolerate (GaitOptions.hip_tolerance)
+
+    def label(self) -> dict[str, float]:
+        return {"knee_min_deg": round(math.degrees(self.knee), 1), "hip_tolerance": self.tolerance}
+
+
+def attempts(problem: Problem) -> list[Attempt]:
+    """The straddles in the order their second stages run: the request's tolerance at 45
+    deg, the short straddle at 45 deg, then both at 25 deg.
+
+    The hip tolerance sizes the straddle for a hip that the preview loops place only
+    approximately (§IV.A, δ_DS); a second stage's motion is checked at every sample
+    instead, so a straddle sized for the exact hip (shorter: the rear foot nearer the
+    obstacle) is as safe there. On the grid it made 0.15 x 0.05 and 0.25 x 0.02 m
+    executable, whose second stage failed on the request's straddle; tried first, it
+    took the paper's case from 11 to 216 iterations and lost 0.15 x 0.10 and
+    0.30 x 0.02 m (docs/decisions.md)."""
+    tol = problem.gait.hip_tolerance
+    out: list[Attempt] = []
+    for q in STRADDLE_KNEES:
+        out.append(Attempt(q, tol))
+        if problem.limits == "enforce" and tol > SHORT_TOLERANCE:
+            out.append(Attempt(q, SHORT_TOLERANCE))
+    return out
+
+
 def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -> Plan:
     """The plan (Fig. 8, then the second stage); raises an ``obstacle-infeasible``
     Problem when refused.
 
     The chain is heuristic: when its result fails a check, the straddle is planned again
-    with another knee bend (a longer, lower or a shorter, higher straddle) and the chain
-    rerun; the first plan that passes every check is returned. Only when no straddle
-    gives one (and the limits are enforced) does the second stage reshape the chain's
-    plans, straddle by straddle, the first that passes every check returned: the chain
-    alone is the paper's method and a fraction of the optimisation's cost. Else the
-    first refusal. The second stages end within ``budget_s`` (default
-    SECOND_STAGE_BUDGET_S)."""
+    with another knee bend (a longer, lower or a shorter, higher straddle) or hip
+    tolerance (:func:`attempts`) and the chain rerun; the first plan that passes every
+    check is returned, the request's own tolerance first. Only when no straddle gives one
+    (and the limits are enforced) does the second stage reshape the chain's plans,
+    straddle by straddle in the order of :func:`attempts`, the first that passes every
+    check returned: the chain alone is the paper's method and a fraction of the
+    optimisation's cost. Else the first refusal. The second stages end within
+    ``budget_s`` (default SECOND_STAGE_BUDGET_S): the first SHARED_ATTEMPTS share it
+    evenly, the others use what those leave."""
     chain_error: ProblemError | None = None
     straddle_error: ProblemError | None = None
+    second_error: ProblemError | None = None
     t0 = time.perf_counter()
-    tries: list[float] = []
-    pending: list[tuple[float, Callable[[float], Plan]]] = []  # (knee, its second stage)
-    plan: Plan | None = None
-    for q in STRADDLE_KNEES:
-        variant = replace(problem, gait=replace(problem.gait, straddle_knee_min=q))
+    own = problem.gait.hip_tolerance
+    refused: list[Attempt] = []
+    pending: dict[Attempt, Callable[[float], Plan]] = {}  # attempt -> its second stage
 
-        def defer(finish: Callable[[float], Plan], q: float = q) -> None:
-            pending.append((q, finish))
+    def chain(att: Attempt) -> Plan | None:
+        """The chain's plan on this straddle, or None (its second stage, if any, pending)."""
+        nonlocal chain_error, straddle_error
+        gait = replace(problem.gait, straddle_knee_min=att.knee, hip_tolerance=att.tolerance)
+
+        def defer(finish: Callable[[float], Plan]) -> None:
+            pending[att] = finish
 
         try:
-            plan = _run_once(variant, request, defer)
-            break
+            return _run_once(replace(problem, gait=gait), request, defer)
         except ProblemError as exc:
             if exc.slug != "obstacle-infeasible":
                 raise
-            tries.append(round(math.degrees(q), 1))
-            if exc.extra.get("stage") == "straddle":
-                straddle_error = exc  # the last, most permissive bend's reason
-            else:
-                chain_error = chain_error or exc
+            refused.append(att)
+            if att.tolerance == own:  # a short straddle's refusal is not the request's
+                if exc.extra.get("stage") == "straddle":
+                    straddle_error = exc  # the last, most permissive bend's reason
+                else:
+                    chain_error = chain_error or exc
+            return None
+
+    order = attempts(problem)
+    plan: Plan | None = None
+    used: Attempt | None = None
+    for att in order:
+        if att.tolerance == own and (plan := chain(att)) is not None:
+            used = att
+            break
     else:
+        # The second stages; a short straddle's chain runs only when its turn comes (it
+        # costs 0.2 s; its own plan may pass every check).
         budget = SECOND_STAGE_BUDGET_S if budget_s is None else budget_s
         deadline = time.perf_counter() + budget
-        for i, (q, finish) in enumerate(pending):
-            # Each straddle's second stage gets an even share of the time left.
+        n_run = 0  # second stages run so far
+        for i, att in enumerate(order):
+            if att.tolerance != own and (plan := chain(att)) is not None:
+                used = att
+                break
+            if att not in pending:
+                continue
             now = time.perf_counter()
+            later = i + 1 < len(order)
+            share = SHARED_ATTEMPTS - n_run if later and n_run < SHARED_ATTEMPTS else 1
+            n_run += 1
             try:
-                plan = finish(now + (deadline - now) / (len(pending) - i))
-                tries.remove(round(math.degrees(q), 1))
+                plan, used = pending[att](now + (deadline - now) / share), att
+                refused.remove(att)
                 break
             except ProblemError as exc:
                 if exc.slug != "obstacle-infeasible":
                     raise
-                if chain_error is None or "second_stage" not in chain_error.extra:
-                    chain_error = exc  # the first second stage's refusal says the most
-    if plan is not None:
+                second_error = second_error or exc  # the first one's says the most
+    if plan is not None and used is not None:
         if problem.refine.enabled:
             from planner.refine import refine_plan  # CasADi is loaded only when asked for
 
             plan = refine_plan(plan, problem.refine.max_wall_time)
-        plan.diagnostics["straddle_knee_min_deg"] = round(math.degrees(q), 1)
-        plan.diagnostics["straddles_refused_deg"] = tries
-        plan.diagnostics["timings_ms"]["total_with_retries"] = round(
-            (time.perf_counter() - t0) * 1000, 3
-        )
+        d = plan.diagnostics
+        d["straddle_knee_min_deg"] = round(math.degrees(used.knee), 1)
+        d["straddle_hip_tolerance"] = used.tolerance
+        d["straddles_refused_deg"] = [
+            a.label()["knee_min_deg"] for a in refused if a.tolerance == problem.gait.hip_tolerance
+        ]
+        d["straddles_refused"] = [a.label() for a in refused]
+        d["timings_ms"]["total_with_retries"] = round((time.perf_counter() - t0) * 1000, 3)
         return plan
-    error = chain_error or straddle_error
+    error = second_error or chain_error or straddle_error
     assert error is not None
     if (
-        error is chain_error
+        error is not straddle_error
         and problem.enforce_hip_range
         and "enforce_hip_range" not in error.detail
     ):

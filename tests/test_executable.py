@@ -10,6 +10,8 @@ own checks.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from conftest import PAPER_REQUEST
@@ -197,9 +199,11 @@ def test_the_second_stage_works_on_the_requests_own_window() -> None:
 # case is tested above): 0.15 x 0.10 m needs two rounds (bounds tightened between nodes),
 # and three start from a chain whose motion overstretches a leg, so with a kinematic
 # solve: 0.02 x 0.30 m (the chain stopped on an overstretched ankle), and the issue's two
-# hard cases 0.25 x 0.05 and 0.30 x 0.02 m (four rounds, about 15 s each).
+# hard cases 0.25 x 0.05 and 0.30 x 0.02 m (four rounds, about 15 s each). Two only on
+# the short straddle (planned for the exact hip), after the request's own failed.
 KINEMATIC_FIRST = {(0.02, 0.30), (0.25, 0.05), (0.30, 0.02)}
-GRID_OPTIMISED = [(0.15, 0.10), (0.05, 0.20), *sorted(KINEMATIC_FIRST)]
+SHORT = {(0.15, 0.05), (0.25, 0.02)}
+GRID_OPTIMISED = [(0.15, 0.10), (0.05, 0.20), *sorted(KINEMATIC_FIRST), *sorted(SHORT)]
 
 
 @pytest.mark.parametrize(("height", "width"), GRID_OPTIMISED)
@@ -209,6 +213,11 @@ def test_grid_obstacles_are_made_executable(height: float, width: float) -> None
     assert doc["diagnostics"]["stage"] == "optimised"
     assert doc["second_stage"]["status"] in ("solved", "max_iter", "max_time")
     assert doc["second_stage"]["kinematic_first"] is ((height, width) in KINEMATIC_FIRST)
+    short = (height, width) in SHORT
+    assert doc["diagnostics"]["straddle_hip_tolerance"] == (0.0 if short else 0.02)
+    assert {"knee_min_deg": 45.0, "hip_tolerance": 0.02} in doc["diagnostics"][
+        "straddles_refused"
+    ] or not short
     assert_executable(doc, req)
 
 
@@ -331,6 +340,38 @@ def test_clearance_extras_reach_a_standing_legs_thigh_and_shank_not_its_foot() -
     assert not np.delete(rows, i, axis=0).any()
 
 
+def test_tightening_never_crosses_a_rows_bounds() -> None:
+    # A joint 2.2x its speed limit between nodes once tightened the nodes' upper bound
+    # below their lower one, and Ipopt raised on the ill-posed problem (a 500, not a
+    # refusal). Whatever the excess, each bound moves at most CROSS_CAP of the row's width.
+    import planner.api as api
+    from planner.executable.nlp import formulation_for, limit_bounds
+    from planner.executable.solve import CROSS_CAP, _Watch
+    from planner.pipeline import check_feasibility, gait_for
+
+    problem = api._problem(api.parse_request(PAPER_REQUEST))
+    gait = gait_for(problem, check_feasibility(problem))
+    form, _ = formulation_for(problem.robot, gait, 0.005, ExecOptions())
+    labels = form.block("limit").labels
+    kl = form.nodes.limit
+    watch = _Watch.__new__(_Watch)
+    watch.form, watch.samples = form, np.arange(2, kl.max() + 2)
+    watch.lo_extra = np.zeros((len(labels), kl.size))
+    watch.hi_extra = np.zeros((len(labels), kl.size))
+    watch.floor_extra = np.zeros(form.nodes.floor.size)
+    watch.swing = np.zeros((2, watch.samples.size), dtype=bool)
+    speed = np.asarray(labels) == "joint speed"
+    over = np.where(speed[:, None], 1.3, -1.0) * np.ones((1, watch.samples.size))
+    watch.excess = lambda y: (-np.ones_like(over), over)  # type: ignore[method-assign]
+    assert not watch.tighten(np.zeros((watch.samples.max() + 2, 9)))
+    lo, hi = limit_bounds(problem.robot, form.opts, labels)
+    new_hi = hi[:, None] - watch.hi_extra
+    assert (new_hi[speed] > lo[speed, None]).all()
+    cap = CROSS_CAP * (hi - lo)[speed, None]
+    np.testing.assert_allclose(watch.hi_extra[speed], np.broadcast_to(cap, (cap.size, kl.size)))
+    assert not watch.hi_extra[~speed].any() and not watch.lo_extra.any()
+
+
 def test_smoothing_keeps_the_swing_ends_and_removes_a_kink() -> None:
     import planner.api as api
     from planner.executable.nlp import Formulation
@@ -362,6 +403,54 @@ def test_the_callers_budget_bounds_the_second_stage() -> None:
     with pytest.raises(planner.errors.Problem) as err:
         planner.plan(PAPER_REQUEST, second_stage_budget_s=0.5 * ExecOptions().min_solve_time)
     assert err.value.extra["second_stage"]["status"] == "out_of_time"
+
+
+def test_second_stages_run_straddle_by_straddle_the_first_two_sharing_the_budget(
+    monkeypatch,
+) -> None:
+    # Every second stage refuses at once (recorded): they run in the order of
+    # pipeline.attempts, the request's straddle at 45 deg with half the budget, then the
+    # short straddle (hip tolerance 0) with all that is left.
+    import time
+    from dataclasses import replace
+
+    import planner.pipeline as pl
+
+    calls = []
+
+    def refuse(problem, gait, motion, mb1, zref, refusal, deadline):
+        g = problem.gait
+        calls.append((round(math.degrees(g.straddle_knee_min)), g.hip_tolerance, deadline))
+        raise replace(refusal, extra={**refusal.extra, "second_stage": {"call": len(calls)}})
+
+    monkeypatch.setattr(pl, "second_stage", refuse)
+    t0 = time.perf_counter()
+    with pytest.raises(planner.errors.Problem) as err:
+        planner.plan(PAPER_REQUEST, second_stage_budget_s=20.0)
+    # (the paper's 25 deg straddles have no second stage: their chain stops before one)
+    assert [c[:2] for c in calls] == [(45, 0.02), (45, 0.0)]
+    left = [c[2] - t0 for c in calls]  # the budget starts after the chains (< 1.5 s)
+    assert 20.0 < left[1] < 21.5
+    assert left[1] - left[0] == pytest.approx(10.0, abs=0.3)
+    # The refusal is the first second stage's: the request's own straddle.
+    assert err.value.extra["second_stage"] == {"call": 1}
+
+
+@pytest.mark.parametrize(
+    ("extra", "expected"),
+    [
+        ({}, [(45, 0.02), (45, 0.0), (25, 0.02), (25, 0.0)]),
+        ({"gait": {"hip_tolerance": 0.0}}, [(45, 0.0), (25, 0.0)]),
+        ({"limits": "report"}, [(45, 0.02), (25, 0.02)]),
+    ],
+)
+def test_short_straddles_only_where_they_can_help(extra: dict, expected: list) -> None:
+    import planner.api as api
+    from planner.pipeline import attempts
+
+    problem = api._problem(api.parse_request(_request(0.05, 0.20, **extra)))
+    got = [(round(math.degrees(a.knee)), a.tolerance) for a in attempts(problem)]
+    assert got == expected
 
 
 def test_rounds_stop_at_the_deadline(monkeypatch) -> None:

@@ -165,6 +165,7 @@ BUMPS = {
     "joint torque": 0.03,
     "reach": 1e-4,  # m²
 }
+CROSS_CAP = 0.45  # of a limit row's width: the most its bound is tightened (see tighten)
 FLOOR_BUMP = 0.0005  # m
 CLEAR_BUMP = 0.003  # m
 
@@ -245,6 +246,11 @@ class _Watch:
         ok = True
         kl = self.form.nodes.limit
         spacing = np.diff(kl).max(initial=1)  # a breach tightens the nodes this close
+        lo, hi = limit_bounds(self.form.robot, self.form.opts, blk.labels)
+        # A bound is never moved past CROSS_CAP of its row's width: a joint speed 2.2x its
+        # limit between nodes (0.15 x 0.10 m on a shorter straddle) tightened its upper
+        # bound below the lower one, and Ipopt refused the ill-posed problem (an error).
+        cap = CROSS_CAP * (hi - lo)
         for j, name in enumerate(blk.labels):
             for excess, extra in ((under[j], self.lo_extra), (over[j], self.hi_extra)):
                 bad = np.flatnonzero(excess > 1e-7)
@@ -253,7 +259,7 @@ class _Watch:
                     for i in _neighbours(kl, ks[bad]):
                         near = np.abs(ks[bad] - kl[i]) <= spacing
                         worst = float(excess[bad][near].max(initial=0.0))
-                        extra[j, i] = max(extra[j, i], worst + BUMPS[name])
+                        extra[j, i] = min(max(extra[j, i], worst + BUMPS[name]), cap[j])
         kf = self.form.nodes.floor
         for leg in (0, 1):
             c = 3 + 3 * leg
