@@ -131,8 +131,8 @@ class Plan:
 
 
 # s: by default (the library, the CLI) the second stages of one request end within this;
-# the service passes what its own time budget leaves (app.worker). Shared evenly between
-# the straddles whose chain plan they reshape; a solve starts only with
+# the service passes what its own time budget leaves (app.worker). Shared between the
+# straddles whose chain plan they reshape (see run); a solve starts only with
 # ExecOptions.min_solve_time left and Ipopt is stopped at the deadline (the chain and the
 # checks take well under a second). A refusal that tried both straddles took 33-42 s
 # before any deadline: a 504 from the service instead of the 422 and its reason.
