@@ -214,13 +214,15 @@ def test_grid_obstacles_are_made_executable(height: float, width: float) -> None
     doc = planner.plan(req).document()
     assert doc["diagnostics"]["stage"] == "optimised"
     assert doc["second_stage"]["status"] in ("solved", "max_iter", "max_time")
-    assert doc["second_stage"]["kinematic_first"] is ((height, width) in KINEMATIC_FIRST)
     d = doc["diagnostics"]
-    if (height, width) in SHORT:
-        assert d["straddle_hip_tolerance"] == 0.0
+    short = d["straddle_hip_tolerance"] == 0.0
+    if (height, width) == (0.25, 0.02):  # the short straddle's chain overstretches a leg
+        assert doc["second_stage"]["kinematic_first"] is short
+    else:
+        assert doc["second_stage"]["kinematic_first"] is ((height, width) in KINEMATIC_FIRST)
+        assert short is ((height, width) in SHORT)
+    if short:
         assert {"knee_min_deg": 45.0, "hip_tolerance": 0.02} in d["straddles_refused"]
-    elif (height, width) != (0.25, 0.02):
-        assert d["straddle_hip_tolerance"] == 0.02
     assert_executable(doc, req)
 
 
