@@ -16,7 +16,7 @@ import numpy as np
 from planner.adapter import adapt
 from planner.errors import infeasible
 from planner.feasibility import knee_reach
-from planner.footholds import Gait, other
+from planner.footholds import Gait, Step, other
 from planner.kinematics import leg_ik
 from planner.motion import Motion
 from planner.points import HipPath, Role
@@ -55,28 +55,16 @@ def plan_crossings(
     swings, offsets, ankles, total, peak = [], [], [], 0, 0.0
     crossing = [s for s in gait.steps if s.kind in ("first_over", "second_over")]
     tracks = {"left": m.left, "right": m.right}
-    for i, step in enumerate(crossing):
+    # P1/P2 of both swings before any adapter: a swing's points do not depend on the
+    # other's adaptation (it changes only that foot's samples; the hip height changes
+    # only in the trailing swing's own samples, below), and a straddle without points is
+    # then refused before the leading leg's adapter runs (0.17 s of a 0.19 s refusal).
+    planned = [_swing(problem, step, m, hip_z, previous, i) for i, step in enumerate(crossing)]
+    for i, (step, sw) in enumerate(zip(crossing, planned, strict=True)):
         role: Role = "leading" if step.kind == "first_over" else "trailing"
         prev = previous.swings[i] if previous else None
         n0, n3 = round(step.t_lift / T), round(step.t_land / T)
         sl = slice(n0, n3 + 1)
-        hp = HipPath(t, m.hip_x, hip_z)
-        kept = (
-            previous is not None
-            and prev is not None
-            and _still_fits(problem, previous.ankles[i], prev, t[sl], m.hip_x[sl], hip_z[sl])
-        )
-        sw = (
-            prev
-            if kept
-            else plan_swing(robot, b, step, role, hp, problem.gait.apex_clearance, prev, hip_range)
-        )
-        if sw is None:
-            raise infeasible(
-                f"no collision-free intermediate posture (P1/P2, §IV.B) for the {role} "
-                f"{step.foot} leg: the obstacle is too high or too wide for the swing leg "
-                "at this hip height"
-            )
         ts = t[sl]
         lift = np.zeros(ts.shape)
         if role == "trailing":
@@ -117,6 +105,40 @@ def plan_crossings(
         swings.append(sw)
     out = replace(m, hip_z=hip_z, left=tracks["left"], right=tracks["right"])
     return CrossingResult(out, tuple(swings), total, peak, tuple(offsets), tuple(ankles))
+
+
+def _swing(
+    problem: Problem,
+    step: Step,
+    m: Motion,
+    hip_z: np.ndarray,
+    previous: CrossingResult | None,
+    i: int,
+) -> Swing:
+    """The ``i``-th crossing swing's P1/P2 and polynomials (B2), or the refusal."""
+    robot, b, T = problem.robot, problem.boundary, problem.sample_time
+    role: Role = "leading" if step.kind == "first_over" else "trailing"
+    prev = previous.swings[i] if previous else None
+    sl = slice(round(step.t_lift / T), round(step.t_land / T) + 1)
+    kept = (
+        previous is not None
+        and prev is not None
+        and _still_fits(problem, previous.ankles[i], prev, m.t[sl], m.hip_x[sl], hip_z[sl])
+    )
+    hp = HipPath(m.t, m.hip_x, hip_z)
+    hip_range = problem.enforce_hip_range  # also planned for, not only checked
+    sw = (
+        prev
+        if kept
+        else plan_swing(robot, b, step, role, hp, problem.gait.apex_clearance, prev, hip_range)
+    )
+    if sw is None:
+        raise infeasible(
+            f"no collision-free intermediate posture (P1/P2, §IV.B) for the {role} "
+            f"{step.foot} leg: the obstacle is too high or too wide for the swing leg "
+            "at this hip height"
+        )
+    return sw
 
 
 def _still_fits(
