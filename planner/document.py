@@ -222,8 +222,11 @@ class SecondStage(BaseModel):
     """The executable-motion optimisation (planner.executable) after the paper's chain."""
 
     model_config = _OPEN
-    status: Literal["not_needed", "solved", "max_iter", "max_time", "infeasible", "failed"] = _f(
-        "not_needed (the chain's plan kept every limit), or the Ipopt outcome"
+    status: Literal[
+        "not_needed", "solved", "max_iter", "max_time", "stalled", "infeasible", "failed"
+    ] = _f(
+        "not_needed (the chain's plan kept every limit), or the Ipopt outcome (stalled: stopped "
+        "far from its rows, which it no longer approached)"
     )
     iterations: int | None = _f("Ipopt iterations over every solve (count)", default=None)
     solve_time: float | None = _f("Ipopt wall time over every solve, s", default=None)

@@ -145,11 +145,13 @@ STRADDLE_KNEES = (0.7854, 0.4363)
 # m: the hip tolerance of the short straddles, tried for the second stage after the
 # request's own (see run)
 SHORT_TOLERANCE = 0.0
-# The first second stages (of this many straddles) share the budget evenly; later ones
-# run only in the time those leave (see run). Before the short straddles, the two knee
-# bends shared it: the 25 deg straddle's second stage never made a grid obstacle
-# executable that the 45 deg one had not.
-SHARED_ATTEMPTS = 2
+# The first second stage gets this share of the budget when other straddles wait; the
+# later ones use all that is left in turn. 0.30 x 0.02 and 0.25 x 0.05 m (two of the
+# issue's four named cases) need 12-13 s on the first straddle: half of 25 s was too
+# close (0.30 x 0.02 m was refused with the solver's log printing); at 60 % the short
+# straddle's 9 s on 0.25 x 0.02 m ended 0.4 s before the deadline. The 25 deg straddles'
+# second stages never made a grid obstacle executable that the 45 deg one had not.
+FIRST_SHARE = 0.55
 # Appended to a chain refusal under enforce_hip_range: the refusal may be due to it.
 HIP_NOTE = (
     " (planned with the hip kept within its range, as enforce_hip_range asks; without it a "
@@ -200,8 +202,8 @@ def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -
     straddle by straddle in the order of :func:`attempts`, the first that passes every
     check returned: the chain alone is the paper's method and a fraction of the
     optimisation's cost. Else the first refusal. The second stages end within
-    ``budget_s`` (default SECOND_STAGE_BUDGET_S): the first SHARED_ATTEMPTS share it
-    evenly, the others use what those leave."""
+    ``budget_s`` (default SECOND_STAGE_BUDGET_S): the first gets FIRST_SHARE of it, the
+    others what it leaves, in turn."""
     chain_error: ProblemError | None = None
     straddle_error: ProblemError | None = None
     second_error: ProblemError | None = None
@@ -243,7 +245,7 @@ def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -
         # costs 0.2 s; its own plan may pass every check).
         budget = SECOND_STAGE_BUDGET_S if budget_s is None else budget_s
         deadline = time.perf_counter() + budget
-        n_run = 0  # second stages run so far
+        first = True  # no second stage has run yet
         for i, att in enumerate(order):
             if att.tolerance != own and (plan := chain(att)) is not None:
                 used = att
@@ -251,11 +253,10 @@ def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -
             if att not in pending:
                 continue
             now = time.perf_counter()
-            later = i + 1 < len(order)
-            share = SHARED_ATTEMPTS - n_run if later and n_run < SHARED_ATTEMPTS else 1
-            n_run += 1
+            share = FIRST_SHARE if first and i + 1 < len(order) else 1.0
+            first = False
             try:
-                plan, used = pending[att](now + (deadline - now) / share), att
+                plan, used = pending[att](now + (deadline - now) * share), att
                 refused.remove(att)
                 break
             except ProblemError as exc:

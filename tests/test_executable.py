@@ -410,12 +410,12 @@ def test_the_callers_budget_bounds_the_second_stage() -> None:
     assert err.value.extra["second_stage"]["status"] == "out_of_time"
 
 
-def test_second_stages_run_straddle_by_straddle_the_first_two_sharing_the_budget(
+def test_second_stages_run_straddle_by_straddle_the_first_with_most_of_the_budget(
     monkeypatch,
 ) -> None:
     # Every second stage refuses at once (recorded): they run in the order of
-    # pipeline.attempts, the request's straddle at 45 deg with half the budget, then the
-    # short straddle (hip tolerance 0) with all that is left.
+    # pipeline.attempts, the request's straddle at 45 deg with FIRST_SHARE of the budget,
+    # then the short straddle (hip tolerance 0) with all that is left.
     import time
     from dataclasses import replace
 
@@ -436,7 +436,7 @@ def test_second_stages_run_straddle_by_straddle_the_first_two_sharing_the_budget
     assert [c[:2] for c in calls] == [(45, 0.02), (45, 0.0)]
     left = [c[2] - t0 for c in calls]  # the budget starts after the chains (< 1.5 s)
     assert 20.0 < left[1] < 21.5
-    assert left[1] - left[0] == pytest.approx(10.0, abs=0.3)
+    assert left[1] - left[0] == pytest.approx((1 - pl.FIRST_SHARE) * 20.0, abs=0.3)
     # The refusal is the first second stage's: the request's own straddle.
     assert err.value.extra["second_stage"] == {"call": 1}
 
@@ -456,6 +456,36 @@ def test_short_straddles_only_where_they_can_help(extra: dict, expected: list) -
     problem = api._problem(api.parse_request(_request(0.05, 0.20, **extra)))
     got = [(round(math.degrees(a.knee)), a.tolerance) for a in attempts(problem)]
     assert got == expected
+
+
+def test_a_solve_is_stalled_on_a_plateau_not_while_it_converges() -> None:
+    from planner.executable.nlp import STALL_AFTER, STALL_FLOOR, STALL_WINDOW, is_stalled
+
+    # Shapes of the largest row violation per iteration seen on the grid: the refused
+    # 0.30 x 0.05 m straddle's plateau at 0.30; 0.25 x 0.05 m's kinematic solve (1.7 at 20
+    # iterations, 0.03 at 40, met by 60); a solve still out but within STALL_FLOOR.
+    plateau = [0.32 - 0.0005 * i for i in range(200)]
+    converging = list(np.geomspace(1.7, 0.03, 40)) + list(np.geomspace(0.03, 1e-9, 40))
+    close = [max(0.5 * STALL_FLOOR, 1.0 - 0.1 * i) for i in range(200)]
+    first = next(n for n in range(1, 201) if is_stalled(plateau[:n]))
+    assert first == STALL_AFTER + 1
+    assert not any(is_stalled(converging[:n]) for n in range(1, len(converging) + 1))
+    assert not any(is_stalled(close[:n]) for n in range(1, 201))
+    # Rising again after a low: stalled once the low is a window old.
+    dip = [1.0] * 30 + [2 * STALL_FLOOR] + [0.2] * 100
+    assert is_stalled(dip[: 31 + STALL_WINDOW]) and not is_stalled(dip[: 30 + STALL_WINDOW])
+
+
+def test_a_stalled_solve_is_reported_and_its_motion_judged(monkeypatch) -> None:
+    # A stall test that stops every solve after three iterations: the round's status says
+    # stalled, and the paper's case is refused with what that motion breaks.
+    import planner.executable.nlp as nlp
+
+    monkeypatch.setattr(nlp, "is_stalled", lambda history: len(history) > 3)
+    with pytest.raises(planner.errors.Problem) as err:
+        planner.plan(PAPER_REQUEST)
+    info = err.value.extra["second_stage"]
+    assert info["status"] == "stalled" and info["iterations"] <= 4
 
 
 def test_rounds_stop_at_the_deadline(monkeypatch) -> None:

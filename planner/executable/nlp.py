@@ -73,16 +73,56 @@ IPOPT: dict[str, Any] = {
 }
 
 
+# A solve is stopped as stalled when, past STALL_AFTER iterations, its rows are still
+# broken by more than STALL_FLOOR (their own units: m, rad, shares, m²) and its last
+# STALL_WINDOW iterations did not halve the least violation of those before. On the grid
+# every solve that ended executable met its rows by its 70th iteration (0.25 x 0.05 m's
+# kinematic solve: 1.7 at 20, 0.03 at 40, met at 60); the refused straddles' solves sat
+# on a plateau (0.30 x 0.05 m's first: 0.32 at 20 iterations, 0.30 at 40 and 60) or
+# rose again (0.05 x 0.30 m: 0.008 at 60, 0.15 at 91) until the deadline, and the next
+# straddle had only what they left. A window of 30 after 40 iterations also stopped
+# 0.30 x 0.05 m's short straddle, which then converged given 40 after 50.
+STALL_AFTER = 50
+STALL_WINDOW = 40
+STALL_FLOOR = 1e-2
+G_OUT = list(ca.nlpsol_out()).index("g")
+
+
 class Deadline(IterationCallback):
     """Ipopt's iteration callback: stops a solve when the next iteration would end past
-    the deadline armed before it (:meth:`IterationCallback.arm`)."""
+    the deadline armed before it (:meth:`IterationCallback.arm`), or when it stalls far
+    from its rows (:meth:`watch`; ``stalled`` says so afterwards)."""
 
     def __init__(self, n_x: int, n_g: int) -> None:
         IterationCallback.__init__(self, n_x, n_g)
+        self.bounds: tuple[np.ndarray, np.ndarray] | None = None
+        self.history: list[float] = []  # the largest row violation after each iteration
+        self.stalled = False
         self.construct("executable_deadline", {})
 
+    def watch(self, lbg: np.ndarray | None, ubg: np.ndarray | None) -> None:
+        """Before a solve (after :meth:`arm`): its row bounds, for the stall test (None:
+        no stall test)."""
+        self.bounds = None if lbg is None or ubg is None else (lbg, ubg)
+        self.history, self.stalled = [], False
+
     def eval(self, arg: Any) -> Any:
-        return [1 if self.out_of_time() else 0]
+        if self.out_of_time():
+            return [1]
+        if self.bounds is not None:
+            g = np.asarray(arg[G_OUT]).reshape(-1)
+            lo, hi = self.bounds
+            self.history.append(float(np.max(np.maximum(lo - g, g - hi), initial=0.0)))
+            self.stalled = is_stalled(self.history)
+        return [1 if self.stalled else 0]
+
+
+def is_stalled(history: list[float]) -> bool:
+    """The stall test on the largest row violation after each iteration (see STALL_AFTER)."""
+    n = len(history)
+    if n <= STALL_AFTER or history[-1] <= STALL_FLOOR:
+        return False
+    return min(history[n - STALL_WINDOW :]) > 0.5 * min(history[: n - STALL_WINDOW])
 
 
 # Ipopt's warm start (the rounds after the first): the previous solution's multipliers,

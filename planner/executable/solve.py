@@ -52,7 +52,9 @@ class Outcome:
     """The second stage's result: the motion (None when Ipopt gave nothing usable)."""
 
     motion: Motion | None
-    status: str  # solved, max_iter, max_time, infeasible, failed (the last solve), out_of_time
+    status: (
+        str  # solved, max_iter, max_time, stalled, infeasible, failed (the last solve), out_of_time
+    )
     iterations: int  # over every solve
     solve_time: float  # s, over every solve
     build_time: float  # s, 0 when the solver was already built
@@ -375,12 +377,17 @@ def make_executable(
         t1 = time.perf_counter()
         with form.lock:
             form.deadline.arm(deadline)
+            form.deadline.watch(lbg, ubg)
             solver = form.warm_solver if lam else form.solver
             sol = solver(x0=x, p=p, lbg=lbg, ubg=ubg, **lam)
             stats = solver.stats()
         solve_time += time.perf_counter() - t1
         iters += int(stats.get("iter_count", 0))
         status = _status(str(stats.get("return_status", "")))
+        if form.deadline.stalled:
+            status = "stalled"
+        h = form.deadline.history
+        log.debug("violations at 20/40/60/last: %s", [h[i] for i in (19, 39, 59, -1) if len(h) > i])
         x = np.asarray(sol["x"]).reshape(-1)
         x[form.n_c :] = form.lift @ x[: form.n_c]  # exact ties for the next warm start
         viol = form.violations(np.asarray(sol["g"]).reshape(-1), lbg, ubg)
