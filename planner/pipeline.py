@@ -38,6 +38,7 @@ from planner.preview import PreviewGains, preview, preview_gains
 from planner.problem import Problem
 from planner.robot import RobotModel, robot_to_dict
 from planner.schemas import PlanRequest, filled_request
+from planner.straddles import FIRST_SHARE, Attempt, attempts
 
 
 def gains_for(problem: Problem) -> PreviewGains:
@@ -139,55 +140,11 @@ class Plan:
 SECOND_STAGE_BUDGET_S = 25.0
 EXTRA_LOOPS = 5  # repetitions of (second loop, re-run) at most
 EXTRA_LOOP_ABOVE = 0.004  # m, ZMP error above which they are tried
-# rad: the straddle knee bends tried in order: 45 deg, then 25 deg for wide obstacles
-# (35 and 55 deg were tried too and never rescued a refused case)
-STRADDLE_KNEES = (0.7854, 0.4363)
-# m: the hip tolerance of the short straddles, tried for the second stage after the
-# request's own (see run)
-SHORT_TOLERANCE = 0.0
-# The first second stage gets this share of the budget when other straddles wait; the
-# later ones use all that is left in turn. 0.30 x 0.02 and 0.25 x 0.05 m (two of the
-# issue's four named cases) need 12-13 s on the first straddle: half of 25 s was too
-# close (0.30 x 0.02 m was refused with the solver's log printing); at 60 % the short
-# straddle's 9 s on 0.25 x 0.02 m ended 0.4 s before the deadline. The 25 deg straddles'
-# second stages never made a grid obstacle executable that the 45 deg one had not.
-FIRST_SHARE = 0.55
 # Appended to a chain refusal under enforce_hip_range: the refusal may be due to it.
 HIP_NOTE = (
     " (planned with the hip kept within its range, as enforce_hip_range asks; without it a "
     "plan may exist, with the hip's excess reported)"
 )
-
-
-@dataclass(frozen=True)
-class Attempt:
-    """One straddle the plan may use: a knee bend and the hip tolerance it is sized for."""
-
-    knee: float  # rad, the straddle's q_min (GaitOptions.straddle_knee_min)
-    tolerance: float  # m, the double-support hip x it must tolerate (GaitOptions.hip_tolerance)
-
-    def label(self) -> dict[str, float]:
-        return {"knee_min_deg": round(math.degrees(self.knee), 1), "hip_tolerance": self.tolerance}
-
-
-def attempts(problem: Problem) -> list[Attempt]:
-    """The straddles in the order their second stages run: the request's tolerance at 45
-    deg, the short straddle at 45 deg, then both at 25 deg.
-
-    The hip tolerance sizes the straddle for a hip that the preview loops place only
-    approximately (§IV.A, δ_DS); a second stage's motion is checked at every sample
-    instead, so a straddle sized for the exact hip (shorter: the rear foot nearer the
-    obstacle) is as safe there. On the grid it made 0.15 x 0.05 and 0.25 x 0.02 m
-    executable, whose second stage failed on the request's straddle; tried first, it
-    took the paper's case from 11 to 216 iterations and lost 0.15 x 0.10 and
-    0.30 x 0.02 m (docs/decisions.md)."""
-    tol = problem.gait.hip_tolerance
-    out: list[Attempt] = []
-    for q in STRADDLE_KNEES:
-        out.append(Attempt(q, tol))
-        if problem.limits == "enforce" and tol > SHORT_TOLERANCE:
-            out.append(Attempt(q, SHORT_TOLERANCE))
-    return out
 
 
 def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -> Plan:

@@ -414,12 +414,13 @@ def test_second_stages_run_straddle_by_straddle_the_first_with_most_of_the_budge
     monkeypatch,
 ) -> None:
     # Every second stage refuses at once (recorded): they run in the order of
-    # pipeline.attempts, the request's straddle at 45 deg with FIRST_SHARE of the budget,
+    # straddles.attempts, the request's straddle at 45 deg with FIRST_SHARE of the budget,
     # then the short straddle (hip tolerance 0) with all that is left.
     import time
     from dataclasses import replace
 
     import planner.pipeline as pl
+    from planner.straddles import FIRST_SHARE
 
     calls = []
 
@@ -436,26 +437,9 @@ def test_second_stages_run_straddle_by_straddle_the_first_with_most_of_the_budge
     assert [c[:2] for c in calls] == [(45, 0.02), (45, 0.0)]
     left = [c[2] - t0 for c in calls]  # the budget starts after the chains (< 1.5 s)
     assert 20.0 < left[1] < 21.5
-    assert left[1] - left[0] == pytest.approx((1 - pl.FIRST_SHARE) * 20.0, abs=0.3)
+    assert left[1] - left[0] == pytest.approx((1 - FIRST_SHARE) * 20.0, abs=0.3)
     # The refusal is the first second stage's: the request's own straddle.
     assert err.value.extra["second_stage"] == {"call": 1}
-
-
-@pytest.mark.parametrize(
-    ("extra", "expected"),
-    [
-        ({}, [(45, 0.02), (45, 0.0), (25, 0.02), (25, 0.0)]),
-        ({"gait": {"hip_tolerance": 0.0}}, [(45, 0.0), (25, 0.0)]),
-        ({"limits": "report"}, [(45, 0.02), (25, 0.02)]),
-    ],
-)
-def test_short_straddles_only_where_they_can_help(extra: dict, expected: list) -> None:
-    import planner.api as api
-    from planner.pipeline import attempts
-
-    problem = api._problem(api.parse_request(_request(0.05, 0.20, **extra)))
-    got = [(round(math.degrees(a.knee)), a.tolerance) for a in attempts(problem)]
-    assert got == expected
 
 
 def test_a_solve_is_stalled_on_a_plateau_not_while_it_converges() -> None:

@@ -1,0 +1,61 @@
+"""The straddles a plan may use, in order, and the second stages' shares of the budget.
+
+A straddle (§IV.A, :mod:`planner.feasibility`) is sized by two of the gait's options:
+the knee bend it keeps (``straddle_knee_min``) and the hip tolerance it allows for
+(``hip_tolerance``: the preview loops place the double-support hip only approximately).
+The chain (:func:`planner.pipeline.run`) tries the request's tolerance at each knee bend;
+where none gives a plan that passes every check, the second stages run straddle by
+straddle in the order of :func:`attempts`, the *short* straddles among them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from planner.problem import Problem
+
+# rad: the straddle knee bends tried in order: 45 deg, then 25 deg for wide obstacles
+# (35 and 55 deg were tried too and never rescued a refused case)
+STRADDLE_KNEES = (0.7854, 0.4363)
+# m: the hip tolerance of the short straddles, tried for the second stage after the
+# request's own (see planner.pipeline.run)
+SHORT_TOLERANCE = 0.0
+# The first second stage gets this share of the budget when other straddles wait; the
+# later ones use all that is left in turn. 0.30 x 0.02 and 0.25 x 0.05 m (two of the
+# issue's four named cases) need 12-13 s on the first straddle: half of 25 s was too
+# close (0.30 x 0.02 m was refused with the solver's log printing); at 60 % the short
+# straddle's 9 s on 0.25 x 0.02 m ended 0.4 s before the deadline. The 25 deg straddles'
+# second stages never made a grid obstacle executable that the 45 deg one had not.
+FIRST_SHARE = 0.55
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """One straddle the plan may use: a knee bend and the hip tolerance it is sized for."""
+
+    knee: float  # rad, the straddle's q_min (GaitOptions.straddle_knee_min)
+    tolerance: float  # m, the double-support hip x it must tolerate (GaitOptions.hip_tolerance)
+
+    def label(self) -> dict[str, float]:
+        return {"knee_min_deg": round(math.degrees(self.knee), 1), "hip_tolerance": self.tolerance}
+
+
+def attempts(problem: Problem) -> list[Attempt]:
+    """The straddles in the order their second stages run: the request's tolerance at 45
+    deg, the short straddle at 45 deg, then both at 25 deg.
+
+    The hip tolerance sizes the straddle for a hip that the preview loops place only
+    approximately (§IV.A, δ_DS); a second stage's motion is checked at every sample
+    instead, so a straddle sized for the exact hip (shorter: the rear foot nearer the
+    obstacle) is as safe there. On the grid it made 0.15 x 0.05 and 0.25 x 0.02 m
+    executable, whose second stage failed on the request's straddle; tried first, it
+    took the paper's case from 11 to 216 iterations and lost 0.15 x 0.10 and
+    0.30 x 0.02 m (docs/decisions.md)."""
+    tol = problem.gait.hip_tolerance
+    out: list[Attempt] = []
+    for q in STRADDLE_KNEES:
+        out.append(Attempt(q, tol))
+        if problem.limits == "enforce" and tol > SHORT_TOLERANCE:
+            out.append(Attempt(q, SHORT_TOLERANCE))
+    return out
