@@ -131,13 +131,15 @@ class Plan:
         return plan_document(self)
 
 
-# s: by default (the library, the CLI) the second stages of one request end within this;
-# the service passes what its own time budget leaves (app.worker). Shared between the
-# straddles whose chain plan they reshape (see run); a solve starts only with
-# ExecOptions.min_solve_time left and Ipopt is stopped at the deadline (the chain and the
-# checks take well under a second). A refusal that tried both straddles took 33-42 s
-# before any deadline: a 504 from the service instead of the 422 and its reason.
-SECOND_STAGE_BUDGET_S = 25.0
+# s: by default (the library, the CLI) the second stages of one request end within this,
+# what the service gives them by default (its 30 s budget less 3 s for the document,
+# app.worker): a request gets the same time either way. (At 25 s, 0.25 x 0.05 m's first
+# straddle ended 0.85 s before its share.) The service passes what its own budget leaves.
+# Shared between the straddles whose chain plan they reshape (see run); a solve starts
+# only with ExecOptions.min_solve_time left and Ipopt is stopped at the deadline (the
+# chain and the checks take well under a second). A refusal that tried both straddles
+# took 33-42 s before any deadline: a 504 from the service instead of the 422.
+SECOND_STAGE_BUDGET_S = 27.0
 EXTRA_LOOPS = 5  # repetitions of (second loop, re-run) at most
 EXTRA_LOOP_ABOVE = 0.004  # m, ZMP error above which they are tried
 # Appended to a chain refusal under enforce_hip_range: the refusal may be due to it.

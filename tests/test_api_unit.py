@@ -464,6 +464,16 @@ def test_the_planner_gets_what_the_time_budget_leaves(monkeypatch: pytest.Monkey
     assert 12.0 - worker.RENDER_RESERVE_S - 2.0 < seen[0] <= 12.0 - worker.RENDER_RESERVE_S
 
 
+def test_the_library_default_budget_is_the_services() -> None:
+    # A request gets the same second-stage time from the CLI or the library as from the
+    # service with its default budget (the deadline-bound grid obstacles then agree).
+    from app import worker
+    from planner.pipeline import SECOND_STAGE_BUDGET_S
+
+    default = Settings.model_fields["time_budget_s"].default
+    assert default - worker.RENDER_RESERVE_S == SECOND_STAGE_BUDGET_S == 27.0
+
+
 # Auth, CORS, health, metrics ---------------------------------------------------------------------
 def test_api_key_guards_v1_only() -> None:
     with running(make_app(api_key="s3cret")) as c:
