@@ -61,7 +61,7 @@ def plan_crossings(
     # then refused before the leading leg's adapter runs (0.17 s of a 0.19 s refusal).
     planned = [_swing(problem, step, m, hip_z, previous, i) for i, step in enumerate(crossing)]
     for i, (step, sw) in enumerate(zip(crossing, planned, strict=True)):
-        role: Role = "leading" if step.kind == "first_over" else "trailing"
+        role = _role(step)
         prev = previous.swings[i] if previous else None
         n0, n3 = round(step.t_lift / T), round(step.t_land / T)
         sl = slice(n0, n3 + 1)
@@ -107,6 +107,10 @@ def plan_crossings(
     return CrossingResult(out, tuple(swings), total, peak, tuple(offsets), tuple(ankles))
 
 
+def _role(step: Step) -> Role:
+    return "leading" if step.kind == "first_over" else "trailing"
+
+
 def _swing(
     problem: Problem,
     step: Step,
@@ -117,7 +121,7 @@ def _swing(
 ) -> Swing:
     """The ``i``-th crossing swing's P1/P2 and polynomials (B2), or the refusal."""
     robot, b, T = problem.robot, problem.boundary, problem.sample_time
-    role: Role = "leading" if step.kind == "first_over" else "trailing"
+    role = _role(step)
     prev = previous.swings[i] if previous else None
     sl = slice(round(step.t_lift / T), round(step.t_land / T) + 1)
     kept = (

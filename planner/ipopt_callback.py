@@ -15,6 +15,9 @@ import time
 from typing import Any
 
 import casadi as ca
+import numpy as np
+
+G_OUT = list(ca.nlpsol_out()).index("g")  # the constraints' values among the inputs
 
 
 class IterationCallback(ca.Callback):  # type: ignore[misc]
@@ -39,6 +42,12 @@ class IterationCallback(ca.Callback):  # type: ignore[misc]
         step = now - self.last if self.last is not None else 0.0
         self.last = now
         return now + step > self.deadline
+
+    @staticmethod
+    def violation(arg: Any, lbg: np.ndarray, ubg: np.ndarray) -> float:
+        """The iterate's largest row violation (0 when every row is met)."""
+        g = np.asarray(arg[G_OUT]).reshape(-1)
+        return float(np.max(np.maximum(lbg - g, g - ubg), initial=0.0))
 
     def get_n_in(self) -> int:
         return int(ca.nlpsol_n_out())

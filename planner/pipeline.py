@@ -231,7 +231,7 @@ def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -
         d["straddle_knee_min_deg"] = round(math.degrees(used.knee), 1)
         d["straddle_hip_tolerance"] = used.tolerance
         d["straddles_refused_deg"] = [
-            a.label()["knee_min_deg"] for a in refused if a.tolerance == problem.gait.hip_tolerance
+            a.label()["knee_min_deg"] for a in refused if a.tolerance == own
         ]
         d["straddles_refused"] = [a.label() for a in refused]
         d["timings_ms"]["total_with_retries"] = round((time.perf_counter() - t0) * 1000, 3)

@@ -85,7 +85,6 @@ IPOPT: dict[str, Any] = {
 STALL_AFTER = 50
 STALL_WINDOW = 40
 STALL_FLOOR = 1e-2
-G_OUT = list(ca.nlpsol_out()).index("g")
 
 
 class Deadline(IterationCallback):
@@ -110,9 +109,7 @@ class Deadline(IterationCallback):
         if self.out_of_time():
             return [1]
         if self.bounds is not None:
-            g = np.asarray(arg[G_OUT]).reshape(-1)
-            lo, hi = self.bounds
-            self.history.append(float(np.max(np.maximum(lo - g, g - hi), initial=0.0)))
+            self.history.append(self.violation(arg, *self.bounds))
             self.stalled = is_stalled(self.history)
         return [1 if self.stalled else 0]
 

@@ -386,12 +386,18 @@ def make_executable(
         status = _status(str(stats.get("return_status", "")))
         if form.deadline.stalled:
             status = "stalled"
-        h = form.deadline.history
-        log.debug("violations at 20/40/60/last: %s", [h[i] for i in (19, 39, 59, -1) if len(h) > i])
         x = np.asarray(sol["x"]).reshape(-1)
         x[form.n_c :] = form.lift @ x[: form.n_c]  # exact ties for the next warm start
         viol = form.violations(np.asarray(sol["g"]).reshape(-1), lbg, ubg)
-        log.debug("round %d: %s, %d iterations, %s", rounds, status, stats.get("iter_count"), viol)
+        h = form.deadline.history  # the largest violation after iterations 20, 40, 60, last
+        log.debug(
+            "round %d: %s, %d iterations, %s, path %s",
+            rounds,
+            status,
+            stats.get("iter_count"),
+            viol,
+            [h[i] for i in (19, 39, 59, -1) if len(h) > i],
+        )
         y = y_plan[k0 : k0 + n_win] + form.correction(x, t_win)
         result = with_coordinates(motion, first, k0, y)
         if max(viol.values(), default=0.0) > ROW_TOL:

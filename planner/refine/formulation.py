@@ -152,9 +152,7 @@ class BestIterate(IterationCallback):
 
     def eval(self, arg: Any) -> Any:
         self.iterations += 1
-        g = np.asarray(arg[2]).reshape(-1)
-        viol = float(np.max(np.maximum(np.maximum(self.lbg - g, g - self.ubg), 0.0), initial=0))
-        key = (round(viol, 9), float(arg[1]))
+        key = (round(self.violation(arg, self.lbg, self.ubg), 9), float(arg[1]))
         if key < self.best_key:
             self.best_key = key
             self.best_x = np.asarray(arg[0]).reshape(-1).copy()
