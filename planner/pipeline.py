@@ -38,7 +38,7 @@ from planner.preview import PreviewGains, preview, preview_gains
 from planner.problem import Problem
 from planner.robot import RobotModel, robot_to_dict
 from planner.schemas import PlanRequest, filled_request
-from planner.straddles import FIRST_SHARE, Attempt, attempts
+from planner.straddles import FIRST_ITERATIONS, Attempt, attempts
 
 
 def gains_for(problem: Problem) -> PreviewGains:
@@ -161,7 +161,8 @@ def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -
     straddle by straddle in the order of :func:`attempts`, the first that passes every
     check returned: the chain alone is the paper's method and a fraction of the
     optimisation's cost. Else the first refusal. The second stages end within
-    ``budget_s`` (default SECOND_STAGE_BUDGET_S): the first gets FIRST_SHARE of it, the
+    ``budget_s`` (default SECOND_STAGE_BUDGET_S): the first may take FIRST_ITERATIONS
+    Ipopt iterations (not a share of the time, which would depend on the machine), the
     others what it leaves, in turn."""
     chain_error: ProblemError | None = None
     straddle_error: ProblemError | None = None
@@ -169,14 +170,15 @@ def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -
     t0 = time.perf_counter()
     own = problem.gait.hip_tolerance
     refused: list[Attempt] = []
-    pending: dict[Attempt, Callable[[float], Plan]] = {}  # attempt -> its second stage
+    # attempt -> its second stage, given a deadline and an iteration cap (None: none)
+    pending: dict[Attempt, Callable[[float, int | None], Plan]] = {}
 
     def chain(att: Attempt) -> Plan | None:
         """The chain's plan on this straddle, or None (its second stage, if any, pending)."""
         nonlocal chain_error, straddle_error
         gait = replace(problem.gait, straddle_knee_min=att.knee, hip_tolerance=att.tolerance)
 
-        def defer(finish: Callable[[float], Plan]) -> None:
+        def defer(finish: Callable[[float, int | None], Plan]) -> None:
             pending[att] = finish
 
         try:
@@ -211,11 +213,10 @@ def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -
                 break
             if att not in pending:
                 continue
-            now = time.perf_counter()
-            share = FIRST_SHARE if first and i + 1 < len(order) else 1.0
+            cap = FIRST_ITERATIONS if first and i + 1 < len(order) else None
             first = False
             try:
-                plan, used = pending[att](now + (deadline - now) * share), att
+                plan, used = pending[att](deadline, cap), att
                 refused.remove(att)
                 break
             except ProblemError as exc:
@@ -250,7 +251,9 @@ def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -
 
 
 def _run_once(
-    problem: Problem, request: PlanRequest, defer: Callable[[Callable[[float], Plan]], None]
+    problem: Problem,
+    request: PlanRequest,
+    defer: Callable[[Callable[[float, int | None], Plan]], None],
 ) -> Plan:
     """The chain for one straddle. Where its plan breaks a check and the limits are
     enforced, its second stage is handed to ``defer`` (run later by :func:`run`) and the
@@ -355,10 +358,10 @@ def _run_once(
         return assemble(final, pose, mb1, mb2, diag, {"status": "not_needed"})
     motion, mb1_, refusal_ = warm
 
-    def finish(deadline: float) -> Plan:
+    def finish(deadline: float, iterations: int | None) -> Plan:
         nonlocal clock
         clock = time.perf_counter()
-        out = second_stage(problem, gait, motion, mb1_, zref, refusal_, deadline)
+        out = second_stage(problem, gait, motion, mb1_, zref, refusal_, deadline, iterations)
         return assemble(out[0], out[1], mb1_, out[2], out[3], out[4])
 
     defer(finish)
@@ -427,13 +430,14 @@ def second_stage(
     zref: np.ndarray,
     chain_refusal: ProblemError,
     deadline: float | None = None,
+    iterations: int | None = None,
 ) -> tuple[Motion, Pose, MultibodyMotion, dict[str, Any], dict[str, Any]]:
     """The chain's plan broke a check (a limit, most often): the optimisation of
     :mod:`planner.executable` reshapes it; its result passes the same checks or the plan
     is refused with what stopped it."""
     from planner.executable import ROW_TOL, make_executable  # CasADi only when needed
 
-    out = make_executable(problem, gait, motion, deadline=deadline)
+    out = make_executable(problem, gait, motion, deadline=deadline, iterations=iterations)
     info: dict[str, Any] = {
         "status": out.status,
         "iterations": out.iterations,

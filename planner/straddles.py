@@ -1,4 +1,4 @@
-"""The straddles a plan may use, in order, and the second stages' shares of the budget.
+"""The straddles a plan may use, in order, and the first second stage's share of the work.
 
 A straddle (§IV.A, :mod:`planner.feasibility`) is sized by two of the gait's options:
 the knee bend it keeps (``straddle_knee_min``) and the hip tolerance it allows for
@@ -21,13 +21,15 @@ STRADDLE_KNEES = (0.7854, 0.4363)
 # m: the hip tolerance of the short straddles, tried for the second stage after the
 # request's own (see planner.pipeline.run)
 SHORT_TOLERANCE = 0.0
-# The first second stage gets this share of the budget when other straddles wait; the
-# later ones use all that is left in turn. 0.30 x 0.02 and 0.25 x 0.05 m (two of the
-# issue's four named cases) need 12-13 s on the first straddle: half of 25 s was too
-# close (0.30 x 0.02 m was refused with the solver's log printing); at 60 % the short
-# straddle's 9 s on 0.25 x 0.02 m ended 0.4 s before the deadline. The 25 deg straddles'
+# Ipopt iterations the first second stage may take when other straddles wait; the later
+# ones use all the time that is left in turn. A count, not a share of the budget: the
+# issue's named cases 0.30 x 0.02 and 0.25 x 0.05 m need 155 and 145 iterations on the
+# first straddle, which took 12.7-13.3 s (55 % of 27 s was 14.85) on an idle machine and
+# were lost on the same machine under load (iterations of 130 ms instead of 85). The
+# time of 165 iterations on the idle machine is about that 55 %, so that the short
+# straddles keep their time there (0.25 x 0.02 m's needs 9 s). The 25 deg straddles'
 # second stages never made a grid obstacle executable that the 45 deg one had not.
-FIRST_SHARE = 0.55
+FIRST_ITERATIONS = 165
 
 
 @dataclass(frozen=True)

@@ -233,7 +233,7 @@ def test_when_the_second_stage_fails_the_refusal_names_the_limit(monkeypatch) ->
     import planner.executable as ex
     from planner.errors import Problem as ProblemError
 
-    def no_progress(problem, gait, motion, opts=None, deadline=None):
+    def no_progress(problem, gait, motion, opts=None, deadline=None, iterations=None):
         return ex.Outcome(motion, "max_iter", 200, 1.0, 0.0, 1, {}, (10, 10))
 
     monkeypatch.setattr(ex, "make_executable", no_progress)
@@ -262,7 +262,7 @@ def test_a_diverged_last_solve_falls_back_to_the_last_round_that_met_its_rows(
 
     fallback = [True]
 
-    def diverged(problem, gait, motion, opts=None, deadline=None):
+    def diverged(problem, gait, motion, opts=None, deadline=None, iterations=None):
         junk = replace(motion, hip_z=motion.hip_z + 0.5)
         earlier = motion if fallback[0] else None
         return ex.Outcome(junk, "max_time", 300, 1.0, 0.0, 3, {}, (10, 10), False, earlier)
@@ -286,7 +286,7 @@ def test_a_failed_kinematic_solve_is_refused_with_the_chains_reason(monkeypatch)
     import planner.executable as ex
     from planner.errors import Problem as ProblemError
 
-    def stuck(problem, gait, motion, opts=None, deadline=None):
+    def stuck(problem, gait, motion, opts=None, deadline=None, iterations=None):
         junk = replace(motion, hip_z=motion.hip_z + 0.5)
         viol = {"reach": 0.0042, "zmp": 0.0, "lift": 0.01}
         return ex.Outcome(junk, "infeasible", 39, 1.0, 0.0, 1, viol, (10, 10), True, None)
@@ -300,7 +300,7 @@ def test_a_failed_kinematic_solve_is_refused_with_the_chains_reason(monkeypatch)
     assert "its reach rows violated by up to 0.0042 m²" in d
     assert err.value.extra["second_stage"]["kinematic_first"] is True
 
-    def out_of_time(problem, gait, motion, opts=None, deadline=None):
+    def out_of_time(problem, gait, motion, opts=None, deadline=None, iterations=None):
         junk = replace(motion, hip_z=motion.hip_z + 0.5)  # ZMP left free: not judged
         return ex.Outcome(junk, "solved", 60, 1.0, 0.0, 1, {"zmp": 0.0}, (10, 10), True, None)
 
@@ -410,23 +410,26 @@ def test_the_callers_budget_bounds_the_second_stage() -> None:
     assert err.value.extra["second_stage"]["status"] == "out_of_time"
 
 
-def test_second_stages_run_straddle_by_straddle_the_first_with_most_of_the_budget(
+def test_second_stages_run_straddle_by_straddle_the_first_with_an_iteration_share(
     monkeypatch,
 ) -> None:
     # Every second stage refuses at once (recorded): they run in the order of
-    # straddles.attempts, the request's straddle at 45 deg with FIRST_SHARE of the budget,
-    # then the short straddle (hip tolerance 0) with all that is left.
+    # straddles.attempts, the request's straddle at 45 deg first, capped at
+    # FIRST_ITERATIONS Ipopt iterations (a share of the work that does not depend on the
+    # machine's speed), then the short straddle (hip tolerance 0) with no cap; both within
+    # the whole budget.
     import time
     from dataclasses import replace
 
     import planner.pipeline as pl
-    from planner.straddles import FIRST_SHARE
+    from planner.straddles import FIRST_ITERATIONS
 
     calls = []
 
-    def refuse(problem, gait, motion, mb1, zref, refusal, deadline):
+    def refuse(problem, gait, motion, mb1, zref, refusal, deadline, iterations):
         g = problem.gait
-        calls.append((round(math.degrees(g.straddle_knee_min)), g.hip_tolerance, deadline))
+        knee = round(math.degrees(g.straddle_knee_min))
+        calls.append((knee, g.hip_tolerance, deadline, iterations))
         raise replace(refusal, extra={**refusal.extra, "second_stage": {"call": len(calls)}})
 
     monkeypatch.setattr(pl, "second_stage", refuse)
@@ -435,11 +438,23 @@ def test_second_stages_run_straddle_by_straddle_the_first_with_most_of_the_budge
         planner.plan(PAPER_REQUEST, second_stage_budget_s=20.0)
     # (the paper's 25 deg straddles have no second stage: their chain stops before one)
     assert [c[:2] for c in calls] == [(45, 0.02), (45, 0.0)]
+    assert [c[3] for c in calls] == [FIRST_ITERATIONS, None]
     left = [c[2] - t0 for c in calls]  # the budget starts after the chains (< 1.5 s)
-    assert 20.0 < left[1] < 21.5
-    assert left[1] - left[0] == pytest.approx((1 - FIRST_SHARE) * 20.0, abs=0.3)
+    assert 20.0 < left[0] < 21.5 and left[1] == left[0]
     # The refusal is the first second stage's: the request's own straddle.
     assert err.value.extra["second_stage"] == {"call": 1}
+
+
+def test_a_solve_stops_at_its_iteration_cap(paper_plan) -> None:
+    # The paper's case solves in 11 iterations from the chain's plan; capped at 5 over
+    # all rounds, its one solve is stopped there by the iteration callback (max_iter).
+    from planner.executable import make_executable
+
+    p = paper_plan  # the chain's plan (limits: report), the second stage's warm start
+    out = make_executable(p.problem, p.gait, p.final, iterations=5)
+    assert (out.status, out.iterations, out.rounds) == ("max_iter", 5, 1)
+    full = make_executable(p.problem, p.gait, p.final)
+    assert full.status == "solved" and full.iterations > 5
 
 
 def test_a_solve_is_stalled_on_a_plateau_not_while_it_converges() -> None:
@@ -485,7 +500,7 @@ def test_rounds_stop_at_the_deadline(monkeypatch) -> None:
     real, seen = ex.make_executable, []
     left = [2.5, 0.5 * ExecOptions().min_solve_time]
 
-    def spy(problem, gait, motion, opts=None, deadline=None):
+    def spy(problem, gait, motion, opts=None, deadline=None, iterations=None):
         seen.append(real(problem, gait, motion, opts, deadline=time.perf_counter() + left[0]))
         return seen[-1]
 

@@ -8,7 +8,8 @@ import math
 import pytest
 
 import planner.api as api
-from planner.straddles import FIRST_SHARE, SHORT_TOLERANCE, attempts
+from planner.executable.grid import ExecOptions
+from planner.straddles import FIRST_ITERATIONS, SHORT_TOLERANCE, attempts
 
 
 def _request(height: float, width: float, **extra) -> dict:
@@ -48,4 +49,5 @@ def test_short_straddles_are_shorter_and_first_share_leaves_time() -> None:
     )
     assert own.feasible and short.feasible
     assert short.step_length < own.step_length - 1e-3
-    assert 0.5 <= FIRST_SHARE < 1.0
+    # the named cases' first straddles need 145 and 155 iterations (tests/test_executable.py)
+    assert 155 < FIRST_ITERATIONS <= ExecOptions().max_iterations

@@ -21,6 +21,7 @@ wall-time limit), which the SX graph never did; the cause was not found.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections import OrderedDict
@@ -89,24 +90,36 @@ STALL_FLOOR = 1e-2
 
 class Deadline(IterationCallback):
     """Ipopt's iteration callback: stops a solve when the next iteration would end past
-    the deadline armed before it (:meth:`IterationCallback.arm`), or when it stalls far
-    from its rows (:meth:`watch`; ``stalled`` says so afterwards)."""
+    the deadline armed before it (:meth:`IterationCallback.arm`), after the iterations
+    it may take (:meth:`watch`; ``capped`` says so afterwards), or when it stalls far from
+    its rows (``stalled``)."""
 
     def __init__(self, n_x: int, n_g: int) -> None:
         IterationCallback.__init__(self, n_x, n_g)
         self.bounds: tuple[np.ndarray, np.ndarray] | None = None
         self.history: list[float] = []  # the largest row violation after each iteration
         self.stalled = False
+        self.iterations = 0  # callbacks in this solve (iteration 0 included)
+        self.limit = math.inf  # iterations this solve may take
+        self.capped = False
         self.construct("executable_deadline", {})
 
-    def watch(self, lbg: np.ndarray | None, ubg: np.ndarray | None) -> None:
+    def watch(
+        self, lbg: np.ndarray | None, ubg: np.ndarray | None, limit: float = math.inf
+    ) -> None:
         """Before a solve (after :meth:`arm`): its row bounds, for the stall test (None:
-        no stall test)."""
+        no stall test), and the iterations it may take."""
         self.bounds = None if lbg is None or ubg is None else (lbg, ubg)
         self.history, self.stalled = [], False
+        self.iterations, self.limit, self.capped = 0, limit, False
 
     def eval(self, arg: Any) -> Any:
         if self.out_of_time():
+            return [1]
+        # Ipopt calls back after its iteration 0 (the start) and after every iteration.
+        self.capped = self.iterations >= self.limit
+        self.iterations += 1
+        if self.capped:
             return [1]
         if self.bounds is not None:
             self.history.append(self.violation(arg, *self.bounds))

@@ -304,14 +304,18 @@ def make_executable(
     motion: Motion,
     opts: ExecOptions | None = None,
     deadline: float | None = None,
+    iterations: int | None = None,
 ) -> Outcome:
     """The chain's ``motion`` made to keep every limit (see :mod:`planner.executable`).
     Rounds stop at ``opts.rounds``, at ``opts.max_iterations`` Ipopt iterations in all
     (both deterministic), or at ``deadline`` (``time.perf_counter()``; the one limit that
     depends on the machine, so that a request ends within the service's time budget): a
     solve starts only with ``opts.min_solve_time`` left and is stopped at the deadline
-    (no solve at all: status ``out_of_time``, no motion). The first solve starts cold;
-    the later ones from the previous solve's multipliers (``form.warm_solver``)."""
+    (no solve at all: status ``out_of_time``, no motion). ``iterations`` caps the Ipopt
+    iterations over all rounds, within a solve too (status ``max_iter``): a share of the
+    work that does not depend on the machine's speed (planner.straddles). The first solve
+    starts cold; the later ones from the previous solve's multipliers
+    (``form.warm_solver``)."""
     opts = opts or ExecOptions()
     robot, T, first = problem.robot, problem.sample_time, problem.first_leg
     form, built = formulation_for(robot, gait, T, opts)
@@ -342,6 +346,7 @@ def make_executable(
     _, over = watch.excess(y_plan[k0 : k0 + n_win])
     labels = np.asarray(form.block("limit").labels)
     kinematic_first = opts.kinematic_first and bool((over[labels == "reach"] > 0.0).any())
+    cap = math.inf if iterations is None else iterations
     lam: dict[str, Any] = {}  # the last full solve's multipliers (the next round's start)
     met: Motion | None = None  # the latest full round's motion that met every row
     for rounds in range(1, opts.rounds + 1):
@@ -349,7 +354,7 @@ def make_executable(
         if left < opts.min_solve_time and rounds == 1:
             status, rounds = "out_of_time", 0
             break
-        if rounds > 1 and (iters >= opts.max_iterations or left < opts.min_solve_time):
+        if rounds > 1 and (iters >= min(opts.max_iterations, cap) or left < opts.min_solve_time):
             rounds -= 1
             break
         y_now = y_plan[k0 : k0 + n_win] + form.correction(x, t_win)
@@ -377,7 +382,7 @@ def make_executable(
         t1 = time.perf_counter()
         with form.lock:
             form.deadline.arm(deadline)
-            form.deadline.watch(lbg, ubg)
+            form.deadline.watch(lbg, ubg, cap - iters)
             solver = form.warm_solver if lam else form.solver
             sol = solver(x0=x, p=p, lbg=lbg, ubg=ubg, **lam)
             stats = solver.stats()
@@ -386,6 +391,8 @@ def make_executable(
         status = _status(str(stats.get("return_status", "")))
         if form.deadline.stalled:
             status = "stalled"
+        elif form.deadline.capped:
+            status = "max_iter"
         x = np.asarray(sol["x"]).reshape(-1)
         x[form.n_c :] = form.lift @ x[: form.n_c]  # exact ties for the next warm start
         viol = form.violations(np.asarray(sol["g"]).reshape(-1), lbg, ubg)
@@ -396,7 +403,7 @@ def make_executable(
             status,
             stats.get("iter_count"),
             viol,
-            [h[i] for i in (19, 39, 59, -1) if len(h) > i],
+            [h[i] for i in (19, 39, 59, -1) if len(h) > max(i, 0)],
         )
         y = y_plan[k0 : k0 + n_win] + form.correction(x, t_win)
         result = with_coordinates(motion, first, k0, y)
