@@ -199,28 +199,33 @@ def test_the_second_stage_works_on_the_requests_own_window() -> None:
 # case is tested above): 0.15 x 0.10 m needs two rounds (bounds tightened between nodes),
 # and three start from a chain whose motion overstretches a leg, so with a kinematic
 # solve: 0.02 x 0.30 m (the chain stopped on an overstretched ankle), and the two
-# hard cases 0.25 x 0.05 and 0.30 x 0.02 m (four rounds, about 15 s each). 0.15 x 0.05 m
-# only on the short straddle (planned for the exact hip), after the request's own failed;
-# 0.25 x 0.02 m on either: the request's straddle's second stage ends at its deadline
-# (half the budget), its motion there passing or not depending on the machine's speed.
+# hard cases 0.25 x 0.05 and 0.30 x 0.02 m (four rounds, 145 and 155 iterations, within
+# the first straddle's 165). 0.15 x 0.05 and 0.25 x 0.02 m only on the short straddle
+# (planned for the exact hip), after the request's own failed; 0.25 x 0.02 m's request
+# straddle stops at its 165 iterations, and its short straddle then needs 106 more: about
+# 24 s in all on an idle build machine, over the default 27 s on a loaded one. It is
+# tested with a budget that lets the iteration counts decide (docs/service.md: the one
+# grid obstacle whose result depends on the machine's speed at the default budget); every
+# other one at the default budget.
 KINEMATIC_FIRST = {(0.02, 0.30), (0.25, 0.05), (0.30, 0.02)}
-SHORT = {(0.15, 0.05)}
-GRID_OPTIMISED = [(0.15, 0.10), (0.05, 0.20), (0.25, 0.02), *sorted(KINEMATIC_FIRST), *SHORT]
+SHORT = {(0.15, 0.05), (0.25, 0.02)}
+BUDGET_S = {(0.25, 0.02): 60.0}  # s, see above; elsewhere the default
+GRID_OPTIMISED = [(0.15, 0.10), (0.05, 0.20), *sorted(KINEMATIC_FIRST), *sorted(SHORT)]
 
 
 @pytest.mark.parametrize(("height", "width"), GRID_OPTIMISED)
 def test_grid_obstacles_are_made_executable(height: float, width: float) -> None:
     req = _request(height, width)
-    doc = planner.plan(req).document()
+    doc = planner.plan(req, second_stage_budget_s=BUDGET_S.get((height, width))).document()
     assert doc["diagnostics"]["stage"] == "optimised"
     assert doc["second_stage"]["status"] in ("solved", "max_iter", "max_time")
     d = doc["diagnostics"]
     short = d["straddle_hip_tolerance"] == 0.0
+    assert short is ((height, width) in SHORT)
     if (height, width) == (0.25, 0.02):  # the short straddle's chain overstretches a leg
-        assert doc["second_stage"]["kinematic_first"] is short
+        assert doc["second_stage"]["kinematic_first"] is True
     else:
         assert doc["second_stage"]["kinematic_first"] is ((height, width) in KINEMATIC_FIRST)
-        assert short is ((height, width) in SHORT)
     if short:
         assert {"knee_min_deg": 45.0, "hip_tolerance": 0.02} in d["straddles_refused"]
     assert_executable(doc, req)
