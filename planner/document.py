@@ -134,6 +134,16 @@ class StepOver(BaseModel):
     delta_ds: float | None = _f(
         "admissible hip x range in the straddle (Δ_ds of the paper), m", default=None
     )
+    hip_tolerance: float | None = _f(
+        "the hip x uncertainty the straddle was sized for, m: the request's "
+        "gait.hip_tolerance, or 0 for a short straddle (planned for the exact hip where the "
+        "second stage checks every sample; the request echo keeps the caller's value)",
+        default=None,
+    )
+    knee_min: float | None = _f(
+        "the knee bend the straddle keeps (q_min of §IV.A: 45 deg, else 25 deg), rad",
+        default=None,
+    )
 
 
 class Foothold(BaseModel):

@@ -566,6 +566,9 @@ def plan_document(p: Plan) -> dict[str, Any]:
             "hip_x_double_support": round(fz.hip_x, 6),
             "delta_ds": round(fz.delta_ds, 6),
             "standard_hip_height": fz.standard_height,
+            # the straddle's own sizing (a short straddle's is not the request's)
+            "hip_tolerance": p.problem.gait.hip_tolerance,
+            "knee_min": round(p.problem.gait.straddle_knee_min, 6),
         },
         "footholds": [_foothold(s) for s in p.gait.steps],
         "trajectory": traj,

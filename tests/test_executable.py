@@ -222,6 +222,9 @@ def test_grid_obstacles_are_made_executable(height: float, width: float) -> None
     d = doc["diagnostics"]
     short = d["straddle_hip_tolerance"] == 0.0
     assert short is ((height, width) in SHORT)
+    # the document's straddle says how it was sized (the request echo keeps the caller's)
+    assert doc["step_over"]["hip_tolerance"] == d["straddle_hip_tolerance"]
+    assert doc["request"]["gait"]["hip_tolerance"] == 0.02
     if (height, width) == (0.25, 0.02):  # the short straddle's chain overstretches a leg
         assert doc["second_stage"]["kinematic_first"] is True
     else:

@@ -498,7 +498,11 @@ def test_the_robot_ends_standing_past_the_obstacle(paper_document) -> None:
 def test_straddle_and_first_leg(paper_document) -> None:
     check_straddle(paper_document)
     check_first_leg_crosses_first(paper_document)
-    assert paper_document["step_over"]["first_leg"] == "right"
+    so = paper_document["step_over"]
+    assert so["first_leg"] == "right"
+    # the straddle's own sizing: the request's tolerance and the first knee bend
+    assert so["hip_tolerance"] == 0.02 == paper_document["diagnostics"]["straddle_hip_tolerance"]
+    assert so["knee_min"] == pytest.approx(math.radians(45.0), abs=1e-4)
 
 
 def test_hip_raised_for_the_second_leg(paper_document) -> None:
