@@ -453,7 +453,7 @@ def test_second_stages_run_straddle_by_straddle_the_first_with_an_iteration_shar
     assert err.value.extra["second_stage"] == {"call": 1}
 
 
-def test_a_solve_stops_at_its_iteration_cap(paper_plan) -> None:
+def test_a_solve_stops_at_its_iteration_cap(paper_plan, executable_document) -> None:
     # The paper's case solves in 11 iterations from the chain's plan; capped at 5 over
     # all rounds, its one solve is stopped there by the iteration callback (max_iter).
     from planner.executable import make_executable
@@ -461,8 +461,8 @@ def test_a_solve_stops_at_its_iteration_cap(paper_plan) -> None:
     p = paper_plan  # the chain's plan (limits: report), the second stage's warm start
     out = make_executable(p.problem, p.gait, p.final, iterations=5)
     assert (out.status, out.iterations, out.rounds) == ("max_iter", 5, 1)
-    full = make_executable(p.problem, p.gait, p.final)
-    assert full.status == "solved" and full.iterations > 5
+    full = executable_document["second_stage"]  # the same solve, uncapped
+    assert full["status"] == "solved" and full["iterations"] > 5
 
 
 def test_a_solve_is_stalled_on_a_plateau_not_while_it_converges() -> None:

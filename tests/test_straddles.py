@@ -36,7 +36,7 @@ def test_short_straddles_only_where_they_can_help(extra: dict, expected: list) -
     assert got == expected
 
 
-def test_short_straddles_are_shorter_and_first_share_leaves_time() -> None:
+def test_short_straddles_are_shorter() -> None:
     # The short straddle is sized for the exact hip: never longer than the request's.
     from dataclasses import replace
 
@@ -49,5 +49,8 @@ def test_short_straddles_are_shorter_and_first_share_leaves_time() -> None:
     )
     assert own.feasible and short.feasible
     assert short.step_length < own.step_length - 1e-3
+
+
+def test_the_first_straddles_iterations_fit_the_named_cases() -> None:
     # the named cases' first straddles need 145 and 155 iterations (tests/test_executable.py)
     assert 155 < FIRST_ITERATIONS <= ExecOptions().max_iterations
