@@ -133,9 +133,9 @@ class Plan:
 
 # s: by default (the library, the CLI) the second stages of one request end within this,
 # what the service gives them by default (its 30 s budget less 3 s for the document,
-# app.worker): a request gets the same time either way. (At 25 s, 0.25 x 0.05 m's first
-# straddle ended 0.85 s before its share.) The service passes what its own budget leaves.
-# Shared between the straddles whose chain plan they reshape (see run); a solve starts
+# app.worker): a request gets the same time either way. The service passes what its own
+# budget leaves. Shared between the straddles whose chain plan they reshape (see run:
+# the first capped at FIRST_ITERATIONS, the later ones the time left); a solve starts
 # only with ExecOptions.min_solve_time left and Ipopt is stopped at the deadline (the
 # chain and the checks take well under a second). A refusal that tried both straddles
 # took 33-42 s before any deadline: a 504 from the service instead of the 422.
