@@ -88,7 +88,10 @@ def multibody(robot: RobotModel, pose: Pose, T: float, g: float = G) -> Multibod
     m = robot.total_mass
     cx = sum(ls.link.mass * c[0] for ls, c in zip(links, coms, strict=True)) / m
     cz = sum(ls.link.mass * c[1] for ls, c in zip(links, coms, strict=True)) / m
-    return MultibodyMotion(cog_x=cx, cog_z=cz, zmp=num / den, fz=den)
+    # (a sum over links is typed as possibly a float; it is an array of the samples)
+    return MultibodyMotion(
+        cog_x=np.asarray(cx, float), cog_z=np.asarray(cz, float), zmp=num / den, fz=den
+    )
 
 
 def second_loop(gains: PreviewGains, zmp_ref: np.ndarray, zmp_mb: np.ndarray) -> np.ndarray:
