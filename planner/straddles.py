@@ -23,12 +23,14 @@ STRADDLE_KNEES = (0.7854, 0.4363)
 SHORT_TOLERANCE = 0.0
 # Ipopt iterations the first second stage may take when other straddles wait; the later
 # ones use all the time that is left in turn. A count, not a share of the budget: the
-# issue's named cases 0.30 x 0.02 and 0.25 x 0.05 m need 155 and 145 iterations on the
-# first straddle, which took 12.7-13.3 s (55 % of 27 s was 14.85) on an idle machine and
-# were lost on the same machine under load (iterations of 130 ms instead of 85). The
-# time of 165 iterations on the idle machine is about that 55 %, so that the short
-# straddles keep their time there (0.25 x 0.02 m's needs 9 s). The 25 deg straddles'
-# second stages never made a grid obstacle executable that the 45 deg one had not.
+# issue's named cases 0.30 x 0.02 and 0.25 x 0.05 m needed 155 and 145 iterations on the
+# first straddle (141 and 147 since the outer swings are the chain's, session 9), which
+# took 12.7-13.3 s (55 % of 27 s was 14.85) on an idle machine and were lost on the same
+# machine under load (iterations of 130 ms instead of 85). The time of 165 iterations on
+# the idle machine is about that 55 %, so that the short straddles keep their time there.
+# The most any grid obstacle needs on its first straddle is 0.02 x 0.30 m's 163. The 25
+# deg straddles' second stages never made a grid obstacle executable that the 45 deg one
+# had not.
 FIRST_ITERATIONS = 165
 
 

@@ -70,6 +70,29 @@ def test_the_paper_case_is_executable(executable_document) -> None:
         assert np.abs(ax - x).max() < 1e-6
 
 
+def test_the_steps_before_and_after_keep_the_chains_swings(
+    executable_document, paper_document
+) -> None:
+    # Only the crossing swings are reshaped. When the outer ones were free too, the
+    # paper's 0.19 m step before the obstacle swung its ankle 0.52 m back and up to
+    # 0.56 m, and the step after 0.51 m forward: counterweights, within every limit.
+    ex, ch = executable_document["trajectory"], paper_document["trajectory"]
+    np.testing.assert_array_equal(ex["t"], ch["t"])
+    t = np.asarray(ex["t"])
+    outer = [f for f in executable_document["footholds"] if f["kind"] in ("before", "after")]
+    assert len(outer) == 2
+    for f in outer:
+        m = (t >= f["lift_off"]) & (t <= f["touch_down"])
+        for c in ("x", "z"):
+            a = np.asarray(ex[f["foot"]]["ankle"][c])[m]
+            b = np.asarray(ch[f["foot"]]["ankle"][c])[m]
+            # the same swing, up to the warm start's 20 ms low-pass filter
+            assert np.abs(a - b).max() < 1e-3, (f["kind"], c)
+        ax = np.asarray(ex[f["foot"]]["ankle"]["x"])[m]
+        assert f["from_x"] - 1e-3 <= ax.min() and ax.max() <= f["x"] + 1e-3
+        assert np.asarray(ex[f["foot"]]["ankle"]["z"])[m].max() < 0.16
+
+
 def test_the_published_torques_are_the_inverse_dynamics_of_the_published_motion(
     executable_plan, executable_document
 ) -> None:
@@ -195,42 +218,30 @@ def test_the_second_stage_works_on_the_requests_own_window() -> None:
 
 
 # The 7 x 5 grid (heights x widths 0.02-0.30 m, 1.0 m away, 3 cm margins): obstacles the
-# chain alone does not make executable, each made so by the second stage (the paper's
-# case is tested above): 0.15 x 0.10 m needs two rounds (bounds tightened between nodes),
-# and three start from a chain whose motion overstretches a leg, so with a kinematic
-# solve: 0.02 x 0.30 m (the chain stopped on an overstretched ankle), and the two
-# hard cases 0.25 x 0.05 and 0.30 x 0.02 m (four rounds, 145 and 155 iterations, within
-# the first straddle's 165). 0.15 x 0.05 and 0.25 x 0.02 m only on the short straddle
-# (planned for the exact hip), after the request's own failed; 0.25 x 0.02 m's request
-# straddle stops at its 165 iterations, and its short straddle then needs 106 more: about
-# 24 s in all on an idle build machine, over the default 27 s on a loaded one. It is
-# tested with a budget that lets the iteration counts decide (docs/service.md: the one
-# grid obstacle whose result depends on the machine's speed at the default budget); every
-# other one at the default budget.
-KINEMATIC_FIRST = {(0.02, 0.30), (0.25, 0.05), (0.30, 0.02)}
-SHORT = {(0.15, 0.05), (0.25, 0.02)}
-BUDGET_S = {(0.25, 0.02): 60.0}  # s, see above; elsewhere the default
-GRID_OPTIMISED = [(0.15, 0.10), (0.05, 0.20), *sorted(KINEMATIC_FIRST), *sorted(SHORT)]
+# chain alone does not make executable, each made so by the second stage on the request's
+# own straddle (the paper's case is tested above): 0.15 x 0.10, 0.05 x 0.20, 0.15 x 0.05
+# and 0.25 x 0.02 m need two rounds (bounds tightened between nodes), and four start from
+# a chain whose motion overstretches a leg, so with a kinematic solve: 0.02 x 0.30 m
+# (163 iterations in five rounds, one a warm round that diverged and was solved again
+# cold), 0.25 x 0.10 m and the two hard cases 0.25 x 0.05 and 0.30 x 0.02 m (147
+# and 141 iterations), all within the first straddle's 165. Iteration counts decide
+# them all, not the machine's speed, at the default budget.
+KINEMATIC_FIRST = {(0.02, 0.30), (0.25, 0.05), (0.25, 0.10), (0.30, 0.02)}
+GRID_OPTIMISED = [(0.15, 0.10), (0.05, 0.20), (0.15, 0.05), (0.25, 0.02), *sorted(KINEMATIC_FIRST)]
 
 
 @pytest.mark.parametrize(("height", "width"), GRID_OPTIMISED)
 def test_grid_obstacles_are_made_executable(height: float, width: float) -> None:
     req = _request(height, width)
-    doc = planner.plan(req, second_stage_budget_s=BUDGET_S.get((height, width))).document()
+    doc = planner.plan(req).document()
     assert doc["diagnostics"]["stage"] == "optimised"
     assert doc["second_stage"]["status"] in ("solved", "max_iter", "max_time")
     d = doc["diagnostics"]
-    short = d["straddle_hip_tolerance"] == 0.0
-    assert short is ((height, width) in SHORT)
+    assert d["straddle_hip_tolerance"] == 0.02  # the request's own straddle
     # the document's straddle says how it was sized (the request echo keeps the caller's)
     assert doc["step_over"]["hip_tolerance"] == d["straddle_hip_tolerance"]
     assert doc["request"]["gait"]["hip_tolerance"] == 0.02
-    if (height, width) == (0.25, 0.02):  # the short straddle's chain overstretches a leg
-        assert doc["second_stage"]["kinematic_first"] is True
-    else:
-        assert doc["second_stage"]["kinematic_first"] is ((height, width) in KINEMATIC_FIRST)
-    if short:
-        assert {"knee_min_deg": 45.0, "hip_tolerance": 0.02} in d["straddles_refused"]
+    assert doc["second_stage"]["kinematic_first"] is ((height, width) in KINEMATIC_FIRST)
     assert_executable(doc, req)
 
 
@@ -283,6 +294,36 @@ def test_a_diverged_last_solve_falls_back_to_the_last_round_that_met_its_rows(
     with pytest.raises(ProblemError) as err:
         planner.plan(PAPER_REQUEST)
     assert err.value.detail.startswith("a leg cannot follow the optimised motion")
+
+
+def test_a_diverged_warm_round_is_solved_again_cold(monkeypatch) -> None:
+    # 0.15 x 0.10 m takes two rounds, the second warm (the first's multipliers). Made to
+    # diverge, that round is solved once more from the same start, cold, and the motion
+    # meets every row. (On 0.02 x 0.30 m a warm fourth round stalled 0.64 m out after a
+    # floor bound was tightened between nodes; cold from the same start it met them.)
+    from planner.executable import ROW_TOL, make_executable
+    from planner.executable.nlp import formulation_for
+
+    p = planner.plan(_request(0.15, 0.10, limits="report"))
+    form, _ = formulation_for(p.problem.robot, p.gait, p.problem.sample_time, ExecOptions())
+    real, calls = form.warm_solver, []
+
+    class DivergedOnce:
+        def __call__(self, **kw):
+            calls.append(kw)
+            if len(calls) > 1:
+                return real(**kw)
+            x = np.asarray(kw["x0"]).reshape(-1)
+            return {"x": x + 0.3, "g": np.full(form.n_g, 1e3), "lam_g": 0, "lam_x": 0}
+
+        def stats(self):
+            return real.stats() if len(calls) > 1 else {"iter_count": 7, "return_status": "x"}
+
+    monkeypatch.setattr(form, "warm_solver", DivergedOnce())
+    out = make_executable(p.problem, p.gait, p.final)
+    assert "lam_g0" in calls[0]  # the warm round that diverged
+    assert out.status == "solved" and out.rounds >= 3
+    assert max(out.violations.values()) <= ROW_TOL
 
 
 def test_a_failed_kinematic_solve_is_refused_with_the_chains_reason(monkeypatch) -> None:

@@ -52,5 +52,6 @@ def test_short_straddles_are_shorter() -> None:
 
 
 def test_the_first_straddles_iterations_fit_the_named_cases() -> None:
-    # the named cases' first straddles need 145 and 155 iterations (tests/test_executable.py)
-    assert 155 < FIRST_ITERATIONS <= ExecOptions().max_iterations
+    # the named cases' first straddles need 147 and 141 iterations, 0.02 x 0.30 m 163
+    # (tests/test_executable.py)
+    assert 163 < FIRST_ITERATIONS <= ExecOptions().max_iterations

@@ -16,8 +16,9 @@ robot's true limits, with the chain's motion as the warm start:
   over the window of :func:`planner.refine.grid.window_for` (the step before the
   obstacle to the step after it). Hip and trunk corrections are free inside the window
   (zero with three derivatives at its ends: the motion joins the chain's plan up to the
-  jerk); an ankle's only where the basis lies inside that leg's swing, so a stance foot
-  stays exactly on its foothold, flat, and a swing lands where the chain lands it;
+  jerk); an ankle's only where the basis lies inside that leg's swing over the obstacle,
+  so a stance foot stays exactly on its foothold, flat, a swing lands where the chain
+  lands it, and the steps before and after keep the chain's swings;
 - rows at 5 ms samples of the window ("nodes"), each evaluated from the samples before,
   at and after it by the same second differences the checks use, so that a row at a
   node *is* the check at that sample: the multibody ZMP inside the support region less

@@ -8,9 +8,11 @@ Correction: a quartic B-spline per coordinate (C³: a breakpoint does not kick t
 second-difference ZMP), ``intervals_crossing`` intervals per crossing single support and
 ``intervals_outer`` per outer one, one per double support. Its DEGREE outermost control
 points are 0, so the motion joins the chain's plan up to the jerk at both ends; an
-ankle's control points are free only where their whole support lies in that leg's swing,
-so a stance foot stays exactly on its foothold, flat, and a swing lands where the chain
-lands it.
+ankle's control points are free only where their whole support lies in that leg's swing
+over the obstacle (a crossing step, :data:`CROSSING`), so a stance foot stays exactly on
+its foothold, flat, and a swing lands where the chain lands it. The swings of the steps
+before and after are the chain's: free, Ipopt used them as counterweights and an
+ordinary 0.19 m step swung its foot 0.5 m back and 0.45 m up (docs/decisions.md).
 
 Nodes: 5 ms samples of the window with rows. Limit nodes (ZMP, joint ranges, speeds,
 torques, reach; the floor where a leg swings) every ``zmp_spacing`` in single support and
@@ -32,6 +34,7 @@ from planner.refine.variables import swinging  # legs numbered first / second, a
 
 DEGREE = 4
 TOL = 1e-9  # s, time comparisons
+CROSSING = (2, 4)  # the window's phases that step over the obstacle (see the docstring)
 
 
 @dataclass(frozen=True)
@@ -84,7 +87,7 @@ class Spline:
 def spline_for(window: Window, opts: ExecOptions) -> Spline:
     breaks = [0.0]
     for i, p in enumerate(window.phases):
-        crossing = p.swing is not None and i in (2, 4)
+        crossing = p.swing is not None and i in CROSSING
         n = (
             1
             if p.swing is None
@@ -108,8 +111,8 @@ def free_points(window: Window, spl: Spline) -> list[np.ndarray]:
     out = [inner, inner, inner]
     for leg in (0, 1):
         ok = np.zeros(n, dtype=bool)
-        for p in window.phases:
-            if p.swing == leg:
+        for i, p in enumerate(window.phases):
+            if p.swing == leg and i in CROSSING:
                 ok |= (a >= p.start - TOL) & (b <= p.end + TOL)
         out += [inner[ok[inner]]] * 3
     return out

@@ -349,6 +349,7 @@ def make_executable(
     cap = math.inf if iterations is None else iterations
     lam: dict[str, Any] = {}  # the last full solve's multipliers (the next round's start)
     met: Motion | None = None  # the latest full round's motion that met every row
+    retried = False  # a diverged warm round was solved again cold
     for rounds in range(1, opts.rounds + 1):
         left = math.inf if deadline is None else deadline - time.perf_counter()
         if left < opts.min_solve_time and rounds == 1:
@@ -379,6 +380,7 @@ def make_executable(
             lbg[sl] = np.where(mask, -np.inf, lbg[sl])
             ubg[sl] = np.where(mask, np.inf, ubg[sl])
         p = np.concatenate([a.reshape(-1, order="F") for a in (p_plan, p_limit, p_clear)])
+        x_start = x
         t1 = time.perf_counter()
         with form.lock:
             form.deadline.arm(deadline)
@@ -408,6 +410,10 @@ def make_executable(
         y = y_plan[k0 : k0 + n_win] + form.correction(x, t_win)
         result = with_coordinates(motion, first, k0, y)
         if max(viol.values(), default=0.0) > ROW_TOL:
+            if lam and not retried and status in ("stalled", "failed", "infeasible"):
+                # A warm round that diverged: once more from the same start, cold.
+                retried, lam, x = True, {}, x_start
+                continue
             break  # the problem itself is not met: another round would not help
         if relax:
             continue  # the kinematic solve: now the whole problem, from a cold start
