@@ -61,8 +61,10 @@ class ExecOptions:
     max_iter: int = 200  # Ipopt iterations per solve
     max_iterations: int = 300  # over all rounds: no new round past it
     # s per solve (Ipopt stops; the checks then decide): a safety net under the caller's
-    # deadline, which stops a solve through the iteration callback (min_solve_time)
-    max_wall_time: float = 12.0
+    # deadline, which stops a solve through the iteration callback (min_solve_time). Not
+    # lower: 0.25 x 0.10 m's kinematic solve takes 103 iterations (10.3 s on an idle
+    # build machine), and 12 s cut it on a loaded one, which refused the obstacle.
+    max_wall_time: float = 25.0
     # s: a solve starts only with this much left before the caller's deadline, and
     # stops there (Ipopt's iteration callback, planner.executable.nlp.Deadline)
     min_solve_time: float = 2.0
