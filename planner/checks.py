@@ -127,6 +127,7 @@ def verify(
     diag["joint_peaks"] = peaks
     diag["limits"] = limits_summary(robot, problem.limits)
     diag["swing_sole_apex"] = swing_sole_apex(robot, m, b)
+    diag["swing_overshoot"] = swing_overshoot(m, b)
     for side in SIDES:
         f = m.foot(side)  # type: ignore[arg-type]
         low = sole_height(robot, f.x, f.z, f.pitch)
@@ -227,6 +228,25 @@ def swing_sole_apex(robot: RobotModel, m: Motion, b: Boundary) -> dict[str, floa
             continue
         low = sole_height(robot, f.x[over], f.z[over], f.pitch[over])
         out[side] = round(float(low.max()) - b.top, 6)
+    return out
+
+
+def swing_overshoot(m: Motion, b: Boundary) -> dict[str, dict[str, float]]:
+    """Per leg, how far its ankle goes behind its lift-off and ahead of its landing (m)
+    during the swing that crosses the obstacle: room the motion needs along the path
+    besides the obstacle's (a foot swung 0.5 m past its landing and back is within every
+    limit, but it sweeps what stands there)."""
+    out = {}
+    for side in SIDES:
+        f = m.foot(side)  # type: ignore[arg-type]
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], (~f.support).astype(int), [0]])))
+        for a, e in zip(edges[::2], edges[1::2], strict=True):
+            x = f.x[max(a - 1, 0) : e + 1]  # from the last stance sample to the first
+            if x[0] < b.x0 and x[-1] > b.x1:
+                out[side] = {
+                    "behind": round(max(0.0, float(x[0] - x.min())), 6),
+                    "ahead": round(max(0.0, float(x.max() - x[-1])), 6),
+                }
     return out
 
 

@@ -203,6 +203,12 @@ class Diagnostics(BaseModel):
         "swings over the obstacle, m",
         default=None,
     )
+    swing_overshoot: dict[str, dict[str, float]] | None = _f(
+        "per leg, over its swing across the obstacle: how far the ankle goes behind its "
+        "lift-off (behind) and ahead of its landing (ahead), m; room the motion sweeps along "
+        "the path besides the obstacle's",
+        default=None,
+    )
     stage: Literal["analytic", "optimised"] | None = _f(
         "which stage gave the motion: the paper's chain alone (analytic) or the "
         "executable-motion optimisation after it (optimised, see second_stage)",

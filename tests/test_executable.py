@@ -131,6 +131,25 @@ def test_the_swing_soles_apex_is_reported(executable_document) -> None:
         assert 0.0 < apex[side] < 0.6
 
 
+@pytest.mark.parametrize("which", ["executable", "chain"])
+def test_the_swings_overshoot_is_reported(which, executable_document, paper_document) -> None:
+    # From the published ankle x and footholds: how far each crossing swing goes behind its
+    # lift-off and ahead of its landing.
+    doc = executable_document if which == "executable" else paper_document
+    tr, t = doc["trajectory"], np.asarray(doc["trajectory"]["t"])
+    got = doc["diagnostics"]["swing_overshoot"]
+    crossing = [f for f in doc["footholds"] if f["kind"] in ("first_over", "second_over")]
+    assert {f["foot"] for f in crossing} == set(got) == set(SIDES)
+    for f in crossing:
+        ax = np.asarray(tr[f["foot"]]["ankle"]["x"])[(t >= f["lift_off"]) & (t <= f["touch_down"])]
+        assert got[f["foot"]]["behind"] == pytest.approx(max(0.0, f["from_x"] - ax.min()), abs=2e-6)
+        assert got[f["foot"]]["ahead"] == pytest.approx(max(0.0, ax.max() - f["x"]), abs=2e-6)
+    if which == "chain":  # the trailing foot ends a little past its landing (7.7 cm)
+        assert 0.05 < got["left"]["ahead"] < 0.1
+    else:  # the optimised one 0.53 m past it, and back (docs/decisions.md)
+        assert got["left"]["ahead"] > 0.3
+
+
 def test_limits_report_keeps_the_chains_plan(paper_document) -> None:
     assert paper_document["diagnostics"]["stage"] == "analytic"
     assert paper_document["second_stage"] == {"status": "not_needed"}
