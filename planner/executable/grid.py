@@ -12,7 +12,7 @@ ankle's control points are free only where their whole support lies in that leg'
 over the obstacle (a crossing step, :data:`CROSSING`), so a stance foot stays exactly on
 its foothold, flat, and a swing lands where the chain lands it. The swings of the steps
 before and after are the chain's: free, Ipopt used them as counterweights and an
-ordinary 0.19 m step swung its foot 0.5 m back and 0.45 m up (docs/decisions.md).
+ordinary 0.19 m step swung its ankle 0.52 m back and up to 0.56 m (docs/decisions.md).
 
 Nodes: 5 ms samples of the window with rows. Limit nodes (ZMP, joint ranges, speeds,
 torques, reach; the floor where a leg swings) every ``zmp_spacing`` in single support and
