@@ -140,7 +140,8 @@ def _swing(
         raise infeasible(
             f"no collision-free intermediate posture (P1/P2, §IV.B) for the {role} "
             f"{step.foot} leg: the obstacle is too high or too wide for the swing leg "
-            "at this hip height"
+            "at this hip height",
+            stage="points",
         )
     return sw
 

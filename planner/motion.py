@@ -21,6 +21,7 @@ import numpy as np
 from planner.footholds import Gait, Side, support
 from planner.kinematics import KinematicsError, LegAngles, Pose, center_of_mass, leg_ik
 from planner.multibody import MultibodyMotion, multibody, second_loop
+from planner.points import rest_to_rest
 from planner.polynomials import Condition, boundary, fit
 from planner.preview import PreviewGains, preview
 from planner.robot import RobotModel, standing_angles
@@ -108,6 +109,40 @@ def normal_swing_tracks(
             z[span] = pz(t[span])
         out[side] = FootTrack(x, z, np.zeros(t.shape), support(gait, side, t))
     return out
+
+
+# The low crossing swings (low_crossing_swings): the sole's rise above the safety
+# boundary's top, and the share of the swing at each end in which the ankle rises or
+# descends. Measured on the grid (docs/decisions.md): 0.03 and 0.02 m lead to motions
+# whose soles pass 1-3 cm over the boundary; 0.08 m, or a 0.4 share, refused 0.10 x 0.20 m.
+LOW_LIFT = 0.03  # m
+LOW_RISE = 0.3  # of the swing's duration
+
+
+def low_crossing_swings(robot: RobotModel, gait: Gait, m: Motion, top: float) -> Motion:
+    """``m`` with both crossing swings replaced by plain arcs, a warm start for the second
+    stage (planner.executable) that is not the paper's: the ankle x goes rest to rest
+    from lift-off to touch-down, the sole rises (rest to rest, over the first LOW_RISE of
+    the swing) to LOW_LIFT above the boundary's ``top`` (m), stays there and comes down
+    the same way, the foot flat. It ignores the legs (the optimisation makes them
+    reach and clear the boundary): where the chain finds no collision-free intermediate
+    posture (P1/P2) this is the only start, and where the chain's swing is a poor start
+    (it passes 0.3 m above the boundary: Ipopt kept that height, or refused) often a
+    better one."""
+    tracks = {"left": m.left, "right": m.right}
+    for s in gait.steps:
+        if s.kind not in ("first_over", "second_over"):
+            continue
+        span = (m.t >= s.t_lift) & (m.t <= s.t_land)
+        u = (m.t[span] - s.t_lift) / (s.t_land - s.t_lift)
+        up = rest_to_rest(np.clip(np.minimum(u, 1.0 - u) / LOW_RISE, 0.0, 1.0))
+        f = tracks[s.foot]
+        x, z, pitch = f.x.copy(), f.z.copy(), f.pitch.copy()
+        x[span] = s.x_from + (s.x_to - s.x_from) * rest_to_rest(u)
+        z[span] = robot.ankle_height + (top + LOW_LIFT) * up
+        pitch[span] = 0.0
+        tracks[s.foot] = replace(f, x=x, z=z, pitch=pitch)
+    return replace(m, left=tracks["left"], right=tracks["right"])
 
 
 @dataclass(frozen=True)
