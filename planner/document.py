@@ -253,6 +253,11 @@ class SecondStage(BaseModel):
         default=None,
     )
     chain_refusal: str | None = _f("what the chain's own plan broke", default=None)
+    warm_start: Literal["chain", "low"] | None = _f(
+        "where the optimisation started: the chain's motion, or plain low swings over the "
+        "boundary (the chain found no P1/P2, or its motion led nowhere)",
+        default=None,
+    )
     fallback: bool | None = _f(
         "the motion returned is an earlier round's (the last solve's motion failed a check)",
         default=None,

@@ -31,14 +31,21 @@ from planner.errors import infeasible
 from planner.feasibility import Feasibility, solve
 from planner.footholds import Gait, Kind, Side, Step, build_gait, other, sample_times, zmp_reference
 from planner.kinematics import KinematicsError, LegAngles, Pose, joints_from_angles, leg_fk
-from planner.motion import FootTrack, Motion, legs, normal_swing_tracks, standing_cog_offset
+from planner.motion import (
+    FootTrack,
+    Motion,
+    legs,
+    low_crossing_swings,
+    normal_swing_tracks,
+    standing_cog_offset,
+)
 from planner.multibody import MultibodyMotion, multibody, second_derivative, second_loop
 from planner.polynomials import boundary, fit
 from planner.preview import PreviewGains, preview, preview_gains
 from planner.problem import Problem
 from planner.robot import RobotModel, robot_to_dict
 from planner.schemas import PlanRequest, filled_request
-from planner.straddles import FIRST_ITERATIONS, Attempt, attempts
+from planner.straddles import FIRST_ITERATIONS, LOW_FIRST_ITERATIONS, Attempt, attempts
 
 
 def gains_for(problem: Problem) -> PreviewGains:
@@ -182,7 +189,7 @@ def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -
             pending[att] = finish
 
         try:
-            return _run_once(replace(problem, gait=gait), request, defer)
+            return _run_once(replace(problem, gait=gait), request, defer, att.tolerance == own)
         except ProblemError as exc:
             if exc.slug != "obstacle-infeasible":
                 raise
@@ -254,6 +261,7 @@ def _run_once(
     problem: Problem,
     request: PlanRequest,
     defer: Callable[[Callable[[float, int | None], Plan]], None],
+    own_straddle: bool = True,
 ) -> Plan:
     """The chain for one straddle. Where its plan breaks a check and the limits are
     enforced, its second stage is handed to ``defer`` (run later by :func:`run`) and the
@@ -283,43 +291,62 @@ def _run_once(
     cog1 = preview(gains, zref).x
     base = Motion(t, cog1 - c0, hip_z, np.zeros_like(t), tracks["left"], tracks["right"])
     lap("preview")
-    r1 = plan_crossings(problem, gait, base, hip_z, None)
+    low = low_crossing_swings(robot, gait, base, problem.boundary.top)
+    no_points: ProblemError | None = None
+    overstretched = False  # the chain's motion puts an ankle out of a leg's reach
+    try:
+        r1 = plan_crossings(problem, gait, base, hip_z, None)
+    except ProblemError as exc:
+        points = exc.extra.get("stage") == "points"
+        if not (own_straddle and problem.limits == "enforce" and points):
+            raise
+        # No collision-free intermediate posture: the chain has no motion, and the
+        # second stage starts from plain low swings (0.10 x 0.20 m). Not on a short
+        # straddle (a shorter hip tolerance than the request's): on the grid none of
+        # those was rescued, and each took 20 s to refuse an obstacle whose own
+        # straddle is refused at once (0.15-0.25 x 0.20 m).
+        no_points, r1 = exc, CrossingResult(low, (), 0, 0.0, (), ())
     lap("swing_adapter")
     r2: CrossingResult | None = None
     mb1: MultibodyMotion | None = None
     warm: tuple[Motion, MultibodyMotion, ProblemError] | None = None
-    try:
-        mb1 = multibody(robot, legs(robot, r1.motion), problem.sample_time)
-        dx = second_loop(gains, zref, mb1.zmp)
-        lap("multibody_second_loop")
-        m2 = replace(base, hip_x=base.hip_x + dx)
-        r2 = plan_crossings(problem, gait, m2, hip_z, r1)
-        pose = legs(robot, r2.motion)
-        mb2 = multibody(robot, pose, problem.sample_time)
-        lap("second_run")
-    except KinematicsError as exc:
-        refusal = infeasible(f"a leg cannot follow the planned motion: {exc}")
-        if problem.limits != "enforce":
-            raise refusal from None
-        # The chain's swings exist but a leg overstretches (often by a fraction of a
-        # millimetre): its latest motion is the second stage's warm start, whose reach
-        # rows bring the ankles within reach. The first loop's ZMP (a diagnostic) is
-        # then that of the legs solved at their reach.
-        if mb1 is None:
-            mb1 = multibody(robot, legs(robot, r1.motion, clip=True), problem.sample_time)
-        last = r2 or r1
-        warm = (last.motion, mb1, refusal)
-        extra = 0
+    if no_points is not None:
+        mb1 = multibody(robot, legs(robot, low, clip=True), problem.sample_time)
+        warm, last, extra = (low, mb1, no_points), r1, 0
     else:
-        final, pose, mb2, last, extra = _rest_of_chain(
-            problem, gait, gains, base, hip_z, zref, r2, m2, pose, mb2, lap
-        )
         try:
-            diag = verify(problem, final, pose, mb1, mb2, zref)
-        except ProblemError as exc:
-            if problem.limits != "enforce" or exc.slug != "obstacle-infeasible":
-                raise
-            warm = (final, mb1, exc)
+            mb1 = multibody(robot, legs(robot, r1.motion), problem.sample_time)
+            dx = second_loop(gains, zref, mb1.zmp)
+            lap("multibody_second_loop")
+            m2 = replace(base, hip_x=base.hip_x + dx)
+            r2 = plan_crossings(problem, gait, m2, hip_z, r1)
+            pose = legs(robot, r2.motion)
+            mb2 = multibody(robot, pose, problem.sample_time)
+            lap("second_run")
+        except KinematicsError as exc:
+            refusal = infeasible(f"a leg cannot follow the planned motion: {exc}")
+            if problem.limits != "enforce":
+                raise refusal from None
+            # The chain's swings exist but a leg overstretches (often by a fraction of a
+            # millimetre): its latest motion is the second stage's warm start, whose reach
+            # rows bring the ankles within reach. The first loop's ZMP (a diagnostic) is
+            # then that of the legs solved at their reach.
+            if mb1 is None:
+                mb1 = multibody(robot, legs(robot, r1.motion, clip=True), problem.sample_time)
+            last = r2 or r1
+            warm = (last.motion, mb1, refusal)
+            extra = 0
+            overstretched = True
+        else:
+            final, pose, mb2, last, extra = _rest_of_chain(
+                problem, gait, gains, base, hip_z, zref, r2, m2, pose, mb2, lap
+            )
+            try:
+                diag = verify(problem, final, pose, mb1, mb2, zref)
+            except ProblemError as exc:
+                if problem.limits != "enforce" or exc.slug != "obstacle-infeasible":
+                    raise
+                warm = (final, mb1, exc)
 
     def assemble(
         final: Motion,
@@ -359,10 +386,41 @@ def _run_once(
     motion, mb1_, refusal_ = warm
 
     def finish(deadline: float, iterations: int | None) -> Plan:
+        """The second stage from the chain's motion and from the low swings in turn,
+        until one passes every check; else the first refusal. The low swings go first
+        where the chain's motion overstretches a leg (on the grid they then took 28-73
+        iterations where the chain's took 120-163, or failed), or where the request asks
+        for them (``swings: low``), with LOW_FIRST_ITERATIONS of their own; second, they
+        get what the chain's solve left of ``iterations``. Where the chain found no P1/P2
+        they are the only start."""
         nonlocal clock
         clock = time.perf_counter()
-        out = second_stage(problem, gait, motion, mb1_, zref, refusal_, deadline, iterations)
-        return assemble(out[0], out[1], mb1_, out[2], out[3], out[4])
+        low_first = overstretched or problem.swings == "low"
+        if no_points is not None:
+            starts = [("low", low)]
+        elif low_first:
+            starts = [("low", low), ("chain", motion)]
+        else:
+            starts = [("chain", motion), ("low", low)]
+        error: ProblemError | None = None
+        left = iterations
+        for i, (name, start) in enumerate(starts):
+            own_cap = low_first and no_points is None and i == 0
+            cap = LOW_FIRST_ITERATIONS if own_cap else left
+            if cap is not None and cap <= 0:
+                break
+            try:
+                out = second_stage(problem, gait, start, mb1_, zref, refusal_, deadline, cap, name)
+            except ProblemError as exc:
+                if exc.slug != "obstacle-infeasible":
+                    raise
+                error = error or exc
+                if left is not None and not own_cap:
+                    left -= int(exc.extra.get("second_stage", {}).get("iterations", 0))
+                continue
+            return assemble(out[0], out[1], mb1_, out[2], out[3], out[4])
+        assert error is not None
+        raise error
 
     defer(finish)
     raise refusal_
@@ -431,6 +489,7 @@ def second_stage(
     chain_refusal: ProblemError,
     deadline: float | None = None,
     iterations: int | None = None,
+    start: str = "chain",
 ) -> tuple[Motion, Pose, MultibodyMotion, dict[str, Any], dict[str, Any]]:
     """The chain's plan broke a check (a limit, most often): the optimisation of
     :mod:`planner.executable` reshapes it; its result passes the same checks or the plan
@@ -446,6 +505,7 @@ def second_stage(
         "rounds": out.rounds,
         "kinematic_first": out.kinematic_first,
         "chain_refusal": chain_refusal.detail,
+        "warm_start": start,
     }
     why = chain_refusal.detail
     # The last solve's motion first; else the last round that met all its rows at the
@@ -485,8 +545,13 @@ def second_stage(
             f"solve ended {out.status} after {out.iterations} iterations: {what})",
             **extra,
         )
+    chain = (
+        f"the paper's chain found {chain_refusal.detail}"
+        if chain_refusal.extra.get("stage") == "points"
+        else f"the paper's chain gave a plan that breaks a check — {chain_refusal.detail} —"
+    )
     raise infeasible(
-        f"{why} (the paper's chain gave a plan that breaks a check — {chain_refusal.detail} — "
+        f"{why} ({chain} "
         f"and the executable-motion optimisation ended {out.status} after "
         f"{out.iterations} iterations without a motion that keeps every limit)",
         **extra,

@@ -266,6 +266,16 @@ class PlanRequest(BaseModel):
         "(diagnostics.joint_peaks, joint_limit_excess); for research",
         default="enforce",
     )
+    swings: Literal["auto", "low"] = _m(
+        "where the second stage starts its crossing swings. auto (default): from the paper's "
+        "chain (fast: the paper's case in about 10 Ipopt iterations, but the optimised feet "
+        "keep the chain's height, the soles 0.3-0.4 m above the safety boundary), from "
+        "plain low swings first where the chain's motion overstretches a leg or finds no "
+        "P1/P2. low: from the low swings first everywhere (the paper's case: about 30 "
+        "iterations, 3 s, the soles 1-3 cm above the boundary, the trunk within 10 deg of "
+        "upright); the chain's motion second",
+        default="auto",
+    )
     enforce_hip_range: bool = _m(
         "deprecated, kept for compatibility: the hip range is always enforced now "
         "(limits=enforce, the default). true also makes the first stage (the paper's chain) "
@@ -338,6 +348,7 @@ def to_problem(req: PlanRequest) -> Problem:
         ),
         refine=RefineOptions(req.refine.enabled, req.refine.max_wall_time),
         limits=req.limits,
+        swings=req.swings,
         enforce_hip_range=req.enforce_hip_range,
     )
 

@@ -32,6 +32,10 @@ SHORT_TOLERANCE = 0.0
 # deg straddles' second stages never made a grid obstacle executable that the 45 deg one
 # had not.
 FIRST_ITERATIONS = 165
+# Ipopt iterations the second stage from the low swings may take before the chain's
+# motion gets its turn, where the chain's motion overstretches a leg (it then starts
+# from the low swings first: planner.pipeline). On its own, not out of the cap above.
+LOW_FIRST_ITERATIONS = 90
 
 
 @dataclass(frozen=True)

@@ -150,6 +150,33 @@ def test_the_swings_overshoot_is_reported(which, executable_document, paper_docu
         assert got["left"]["ahead"] > 0.3
 
 
+def test_low_swings_on_request_give_a_motion_an_engineer_would_draw(
+    executable_document,
+) -> None:
+    # swings: low starts the second stage from plain low swings: the paper's case then
+    # comes back with the soles 1-3 cm above the safety boundary (the chain's start:
+    # 35 / 41 cm), the ankles below the hip (0.78 m, above it), no foot swung more than
+    # 12 cm past its lift-off or landing (0.53 m) and the trunk within 12 deg of upright
+    # (-31 to +23 deg).
+    req = {**PAPER_REQUEST, "swings": "low"}
+    doc = planner.plan(req).document()
+    assert doc["request"]["swings"] == "low"
+    assert doc["second_stage"]["warm_start"] == "low"
+    assert_executable(doc, req)
+    d, tr = doc["diagnostics"], doc["trajectory"]
+    assert max(d["swing_sole_apex"].values()) < 0.05
+    assert max(max(v.values()) for v in d["swing_overshoot"].values()) < 0.12
+    hip_z = np.asarray(tr["hip"]["z"])
+    for side in SIDES:
+        assert (np.asarray(tr[side]["ankle"]["z"]) < hip_z - 0.2).all()
+    assert np.degrees(np.abs(np.asarray(tr["trunk_pitch"]))).max() < 12.0
+    # and the default, from the chain's motion, is the fast one, with its high feet
+    fast = executable_document
+    assert fast["second_stage"]["warm_start"] == "chain"
+    assert doc["second_stage"]["iterations"] > fast["second_stage"]["iterations"]
+    assert max(fast["diagnostics"]["swing_sole_apex"].values()) > 0.3
+
+
 def test_limits_report_keeps_the_chains_plan(paper_document) -> None:
     assert paper_document["diagnostics"]["stage"] == "analytic"
     assert paper_document["second_stage"] == {"status": "not_needed"}
@@ -204,12 +231,12 @@ def test_a_plan_depends_on_its_request_only(executable_document) -> None:
     # One built solver serves every request of a worker: the paper's case after another
     # optimised obstacle (another window in time, two rounds) comes back bit for bit.
     # The rounds after the first start warm (the previous solve's multipliers, a second
-    # solver): 0.02 x 0.30 m twice gives the same bits too.
-    other = planner.plan(_request(0.02, 0.30))
+    # solver): 0.15 x 0.02 m twice gives the same bits too.
+    other = planner.plan(_request(0.15, 0.02))
     assert other.diagnostics["stage"] == "optimised" and other.second["rounds"] >= 2
     again = planner.plan(PAPER_REQUEST).document()
     assert _same_motion(again, executable_document)
-    assert _same_motion(planner.plan(_request(0.02, 0.30)).document(), other.document())
+    assert _same_motion(planner.plan(_request(0.15, 0.02)).document(), other.document())
 
 
 def test_the_second_stage_works_on_the_requests_own_window() -> None:
@@ -237,19 +264,31 @@ def test_the_second_stage_works_on_the_requests_own_window() -> None:
 
 
 # The 7 x 5 grid (heights x widths 0.02-0.30 m, 1.0 m away, 3 cm margins): obstacles the
-# chain alone does not make executable, each made so by the second stage on the request's
-# own straddle (the paper's case is tested above): 0.15 x 0.10, 0.05 x 0.20, 0.15 x 0.05
-# and 0.25 x 0.02 m need two rounds (bounds tightened between nodes), and four start from
-# a chain whose motion overstretches a leg, so with a kinematic solve: 0.02 x 0.30 m
-# (163 iterations in five rounds, one a warm round that diverged and was solved again
-# cold), 0.25 x 0.10 m and the issue's two hard cases 0.25 x 0.05 and 0.30 x 0.02 m (147
-# and 141 iterations), all within the first straddle's 165. Iteration counts decide
-# them all, not the machine's speed, at the default budget.
-KINEMATIC_FIRST = {(0.02, 0.30), (0.25, 0.05), (0.25, 0.10), (0.30, 0.02)}
-GRID_OPTIMISED = [(0.15, 0.10), (0.05, 0.20), (0.15, 0.05), (0.25, 0.02), *sorted(KINEMATIC_FIRST)]
+# chain alone does not make executable, each made so by the second stage (the paper's
+# case is tested above), with where it started and whether its first solve was a
+# kinematic one. The chain's motion is the start of four; where it overstretches a leg,
+# the low swings go first: they make 0.02 x 0.30, 0.25 x 0.05 and 0.20 x 0.10 m
+# executable (32, 28 and 73 iterations; the chain's motion took 163 and 147 for the
+# first two and failed on the third), and not 0.25 x 0.10 or 0.30 x 0.02 m, which the
+# chain's motion then makes so (120 and 141 iterations, within the first straddle's
+# 165). 0.10 x 0.20 m has no chain motion (no P1/P2) and only the low swings, on the
+# request's 25 deg straddle. Iteration counts decide them all, not the machine's speed,
+# at the default budget.
+GRID_OPTIMISED = {
+    (0.15, 0.10): ("chain", False, 45.0),
+    (0.05, 0.20): ("chain", False, 45.0),
+    (0.15, 0.05): ("chain", False, 45.0),
+    (0.25, 0.02): ("chain", False, 45.0),
+    (0.25, 0.10): ("chain", True, 45.0),
+    (0.30, 0.02): ("chain", True, 45.0),
+    (0.02, 0.30): ("low", False, 45.0),
+    (0.25, 0.05): ("low", False, 45.0),
+    (0.20, 0.10): ("low", True, 45.0),
+    (0.10, 0.20): ("low", True, 25.0),
+}
 
 
-@pytest.mark.parametrize(("height", "width"), GRID_OPTIMISED)
+@pytest.mark.parametrize(("height", "width"), sorted(GRID_OPTIMISED))
 def test_grid_obstacles_are_made_executable(height: float, width: float) -> None:
     req = _request(height, width)
     doc = planner.plan(req).document()
@@ -260,7 +299,12 @@ def test_grid_obstacles_are_made_executable(height: float, width: float) -> None
     # the document's straddle says how it was sized (the request echo keeps the caller's)
     assert doc["step_over"]["hip_tolerance"] == d["straddle_hip_tolerance"]
     assert doc["request"]["gait"]["hip_tolerance"] == 0.02
-    assert doc["second_stage"]["kinematic_first"] is ((height, width) in KINEMATIC_FIRST)
+    start, kinematic, knee = GRID_OPTIMISED[(height, width)]
+    assert doc["second_stage"]["warm_start"] == start
+    assert doc["second_stage"]["kinematic_first"] is kinematic
+    assert d["straddle_knee_min_deg"] == knee
+    if (height, width) == (0.10, 0.20):
+        assert "(P1/P2, §IV.B)" in doc["second_stage"]["chain_refusal"]
     assert_executable(doc, req)
 
 
@@ -478,15 +522,76 @@ def test_the_callers_budget_bounds_the_second_stage() -> None:
     assert err.value.extra["second_stage"]["status"] == "out_of_time"
 
 
+def _refusing_second_stages(monkeypatch) -> list:
+    """Every second stage refuses at once; the calls (knee deg, hip tolerance, start,
+    iteration cap, deadline) are recorded."""
+    from dataclasses import replace
+
+    import planner.pipeline as pl
+
+    calls: list = []
+
+    def refuse(problem, gait, motion, mb1, zref, refusal, deadline, iterations, start="chain"):
+        g = problem.gait
+        knee = round(math.degrees(g.straddle_knee_min))
+        calls.append((knee, g.hip_tolerance, start, iterations, deadline))
+        raise replace(refusal, extra={**refusal.extra, "second_stage": {"call": len(calls)}})
+
+    monkeypatch.setattr(pl, "second_stage", refuse)
+    return calls
+
+
 def test_second_stages_run_straddle_by_straddle_the_first_with_an_iteration_share(
     monkeypatch,
 ) -> None:
-    # Every second stage refuses at once (recorded): they run in the order of
-    # straddles.attempts, the request's straddle at 45 deg first, capped at
-    # FIRST_ITERATIONS Ipopt iterations (a share of the work that does not depend on the
-    # machine's speed), then the short straddle (hip tolerance 0) with no cap; both within
-    # the whole budget.
+    # They run in the order of straddles.attempts, the request's straddle at 45 deg
+    # first, capped at FIRST_ITERATIONS Ipopt iterations (a share of the work that does
+    # not depend on the machine's speed), then the short straddle (hip tolerance 0) with
+    # no cap; on each, from the chain's motion, then from the low swings with what the
+    # first left. The request's 25 deg straddle has no P1/P2 (no chain motion): the low
+    # swings only. All within the whole budget.
     import time
+
+    from planner.straddles import FIRST_ITERATIONS
+
+    calls = _refusing_second_stages(monkeypatch)
+    t0 = time.perf_counter()
+    with pytest.raises(planner.errors.Problem) as err:
+        planner.plan(PAPER_REQUEST, second_stage_budget_s=20.0)
+    assert [c[:4] for c in calls] == [
+        (45, 0.02, "chain", FIRST_ITERATIONS),
+        (45, 0.02, "low", FIRST_ITERATIONS),  # (the refusing mock took none)
+        (45, 0.0, "chain", None),
+        (45, 0.0, "low", None),
+        (25, 0.02, "low", None),
+    ]
+    left = [c[4] - t0 for c in calls]  # the budget starts after the chains (< 1.5 s)
+    assert 20.0 < left[0] < 21.5 and all(x == left[0] for x in left)
+    # The refusal is the first second stage's: the request's own straddle.
+    assert err.value.extra["second_stage"] == {"call": 1}
+
+
+def test_where_the_chain_overstretches_a_leg_the_low_swings_go_first(monkeypatch) -> None:
+    # 0.25 x 0.05 m: the chain's swing puts an ankle out of reach; the low swings are
+    # tried first with LOW_FIRST_ITERATIONS of their own, then the chain's motion with
+    # the straddle's whole share.
+    from planner.straddles import FIRST_ITERATIONS, LOW_FIRST_ITERATIONS
+
+    calls = _refusing_second_stages(monkeypatch)
+    with pytest.raises(planner.errors.Problem) as err:
+        planner.plan(_request(0.25, 0.05), second_stage_budget_s=20.0)
+    assert [c[:4] for c in calls[:2]] == [
+        (45, 0.02, "low", LOW_FIRST_ITERATIONS),
+        (45, 0.02, "chain", FIRST_ITERATIONS),
+    ]
+    assert "out of the leg's reach" in err.value.detail  # the chain's refusal
+
+
+def test_iterations_a_refused_start_used_are_taken_from_the_next_ones_share(
+    monkeypatch,
+) -> None:
+    # The chain's motion first (the paper's case); its second stage refused after 100
+    # iterations leaves the low swings FIRST_ITERATIONS - 100.
     from dataclasses import replace
 
     import planner.pipeline as pl
@@ -494,23 +599,26 @@ def test_second_stages_run_straddle_by_straddle_the_first_with_an_iteration_shar
 
     calls = []
 
-    def refuse(problem, gait, motion, mb1, zref, refusal, deadline, iterations):
-        g = problem.gait
-        knee = round(math.degrees(g.straddle_knee_min))
-        calls.append((knee, g.hip_tolerance, deadline, iterations))
-        raise replace(refusal, extra={**refusal.extra, "second_stage": {"call": len(calls)}})
+    def refuse(problem, gait, motion, mb1, zref, refusal, deadline, iterations, start="chain"):
+        calls.append((start, iterations))
+        raise replace(refusal, extra={**refusal.extra, "second_stage": {"iterations": 100}})
 
     monkeypatch.setattr(pl, "second_stage", refuse)
-    t0 = time.perf_counter()
-    with pytest.raises(planner.errors.Problem) as err:
+    with pytest.raises(planner.errors.Problem):
         planner.plan(PAPER_REQUEST, second_stage_budget_s=20.0)
-    # (the paper's 25 deg straddles have no second stage: their chain stops before one)
-    assert [c[:2] for c in calls] == [(45, 0.02), (45, 0.0)]
-    assert [c[3] for c in calls] == [FIRST_ITERATIONS, None]
-    left = [c[2] - t0 for c in calls]  # the budget starts after the chains (< 1.5 s)
-    assert 20.0 < left[0] < 21.5 and left[1] == left[0]
-    # The refusal is the first second stage's: the request's own straddle.
-    assert err.value.extra["second_stage"] == {"call": 1}
+    assert calls[:2] == [("chain", FIRST_ITERATIONS), ("low", FIRST_ITERATIONS - 100)]
+
+
+def test_without_p1_p2_and_limits_only_reported_the_chains_refusal_stands() -> None:
+    # 0.10 x 0.20 m: the paper's chain finds no collision-free intermediate posture for
+    # the trailing leg on any straddle. With the limits only reported (the chain alone)
+    # that is the refusal; by default the second stage starts from low swings (the
+    # grid test above).
+    with pytest.raises(planner.errors.Problem) as err:
+        planner.plan(_request(0.10, 0.20, limits="report"))
+    assert "no collision-free intermediate posture (P1/P2" in err.value.detail
+    assert err.value.extra["stage"] == "points"
+    assert "second_stage" not in err.value.extra
 
 
 def test_a_solve_stops_at_its_iteration_cap(paper_plan, executable_document) -> None:
@@ -556,8 +664,8 @@ def test_a_stalled_solve_is_reported_and_its_motion_judged(monkeypatch) -> None:
 
 
 def test_rounds_stop_at_the_deadline(monkeypatch) -> None:
-    # 0.25 x 0.05 m's first solve (kinematic, the chain overstretches a leg) takes 60+
-    # iterations (~6 s). A solve starts only with min_solve_time left before the deadline,
+    # 0.25 x 0.10 m's solves take 70+ iterations (~7 s) from either start. A solve
+    # starts only with min_solve_time left before the deadline,
     # and Ipopt's iteration callback stops it there: with 2.5 s left, one solve that ends
     # by the deadline (plus the iteration that would have passed it); with less than
     # min_solve_time, no solve at all.
@@ -574,12 +682,12 @@ def test_rounds_stop_at_the_deadline(monkeypatch) -> None:
 
     monkeypatch.setattr(ex, "make_executable", spy)
     with pytest.raises(planner.errors.Problem):
-        planner.plan(_request(0.25, 0.05))
+        planner.plan(_request(0.25, 0.10))
     assert seen and all(o.rounds == 1 and o.status == "max_time" for o in seen)
     assert all(0.5 * left[0] < o.solve_time < left[0] + 0.5 for o in seen)
     seen.clear()
     left.pop(0)
     with pytest.raises(planner.errors.Problem) as err:
-        planner.plan(_request(0.25, 0.05))
+        planner.plan(_request(0.25, 0.10))
     assert seen and all(o.rounds == 0 and o.status == "out_of_time" for o in seen)
     assert err.value.extra["second_stage"]["status"] == "out_of_time"

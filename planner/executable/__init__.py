@@ -8,8 +8,11 @@ crossing is posed again as a nonlinear program (CasADi, Ipopt) whose constraints
 robot's true limits, with the chain's motion as the warm start:
 
 - warm start: the chain's motion, its swings low-pass filtered (the adapter's
-  corrections kink them at single samples, which no smooth correction removes); where
-  it overstretches a leg, a first solve without the ZMP and torque rows makes it
+  corrections kink them at single samples, which no smooth correction removes), or
+  plain low swings over the boundary (:func:`planner.motion.low_crossing_swings`: where
+  the chain finds no P1/P2, where its motion overstretches a leg, where the chain's
+  start is refused, or on request; the order is :mod:`planner.pipeline`'s); where it
+  overstretches a leg, a first solve without the ZMP and torque rows makes it
   kinematically valid;
 - motion: the chain's nine coordinates y = (hip x, hip z, trunk pitch, and per leg ankle
   x, ankle z, foot angle) *plus a correction* δ(t), a quartic B-spline per coordinate
