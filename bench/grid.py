@@ -2,10 +2,11 @@
 margins, HRP-2, each obstacle planned twice: the chain alone (``limits: report``, the
 baseline, counted executable when its plan keeps every range, speed and torque limit)
 and the default request (the second stage where needed). Prints one line per obstacle
-(outcome, stage, Ipopt iterations and rounds, seconds, or the refusal), then both counts;
+(outcome, stage, Ipopt iterations, rounds and start, the swing soles' highest point over
+the safety boundary, seconds, or the refusal), then both counts;
 last line ``grid_executable: N``. The solver is built once first (as in a worker).
 
-    python bench/grid.py [--reverse]    (about 3 min on an idle 2-core machine)
+    python bench/grid.py [--reverse] [--swings low]    (about 5 min on an idle 2-core machine)
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ def within_limits(doc: dict) -> bool:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--reverse", action="store_true", help="the grid in reverse order")
+    ap.add_argument("--swings", choices=("auto", "low"), default="auto", help="request's swings")
     args = ap.parse_args()
     planner.api.warmup()
     cases = [(h, w) for h in HEIGHTS for w in WIDTHS]
@@ -44,6 +46,7 @@ def main() -> None:
         req = {
             "obstacle": {"height": h, "width": w, "distance": 1.0},
             "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
+            "swings": args.swings,
         }
         try:
             chain_ok += within_limits(planner.plan({**req, "limits": "report"}).document())
@@ -55,7 +58,9 @@ def main() -> None:
             s = doc["second_stage"]
             what = f"executable, {doc['diagnostics']['stage']}"
             if s["status"] != "not_needed":
-                what += f" ({s['iterations']} iterations, {s['rounds']} rounds)"
+                what += f" ({s['iterations']} iterations, {s['rounds']} rounds, {s['warm_start']})"
+            apex = doc["diagnostics"]["swing_sole_apex"].values()
+            what += f", soles up to {max(apex, default=0.0):.2f} m over the boundary"
             done += 1
         except Problem as exc:
             what = f"refused: {exc.detail[:150]}"

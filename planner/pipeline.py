@@ -496,7 +496,8 @@ def second_stage(
     is refused with what stopped it."""
     from planner.executable import ROW_TOL, make_executable  # CasADi only when needed
 
-    out = make_executable(problem, gait, motion, deadline=deadline, iterations=iterations)
+    settle = start == "low" and problem.swings == "low"
+    out = make_executable(problem, gait, motion, None, deadline, iterations, settle)
     info: dict[str, Any] = {
         "status": out.status,
         "iterations": out.iterations,

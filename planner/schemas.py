@@ -267,13 +267,14 @@ class PlanRequest(BaseModel):
         default="enforce",
     )
     swings: Literal["auto", "low"] = _m(
-        "where the second stage starts its crossing swings. auto (default): from the paper's "
-        "chain (fast: the paper's case in about 10 Ipopt iterations, but the optimised feet "
-        "keep the chain's height, the soles 0.3-0.4 m above the safety boundary), from "
-        "plain low swings first where the chain's motion overstretches a leg or finds no "
-        "P1/P2. low: from the low swings first everywhere (the paper's case: about 30 "
-        "iterations, 3 s, the soles 1-3 cm above the boundary, the trunk within 10 deg of "
-        "upright); the chain's motion second",
+        "how the second stage (where it runs) shapes the crossing swings. auto (default): "
+        "from the paper's chain's motion, fast (the paper's case in about 10 Ipopt "
+        "iterations), but the feet keep the chain's height (soles 0.3-0.4 m over the "
+        "safety boundary); from plain low swings first where the chain's motion "
+        "overstretches a leg or it finds no P1/P2. low: from low swings first, every solve "
+        "run until its cost settles: the soles 1-5 cm over the boundary, the trunk within "
+        "12 deg of upright, about 3-5 s (the first such request of a worker builds two more "
+        "solvers, about 3 s); the chain's motion second where they fail",
         default="auto",
     )
     enforce_hip_range: bool = _m(

@@ -150,18 +150,21 @@ def test_the_swings_overshoot_is_reported(which, executable_document, paper_docu
         assert got["left"]["ahead"] > 0.3
 
 
+@pytest.mark.parametrize(("height", "width"), [(0.20, 0.05), (0.20, 0.02)])
 def test_low_swings_on_request_give_a_motion_an_engineer_would_draw(
-    executable_document,
+    height: float, width: float
 ) -> None:
-    # swings: low starts the second stage from plain low swings: the paper's case then
-    # comes back with the soles 1-3 cm above the safety boundary (the chain's start:
-    # 35 / 41 cm), the ankles below the hip (0.78 m, above it), no foot swung more than
-    # 12 cm past its lift-off or landing (0.53 m) and the trunk within 12 deg of upright
-    # (-31 to +23 deg).
-    req = {**PAPER_REQUEST, "swings": "low"}
+    # swings: low starts the second stage from plain low swings and stops only once the
+    # cost has settled: the paper's case then comes back with the soles 1-3 cm above the
+    # safety boundary (the default: 35 / 41 cm), the ankles well below the hip (0.78 m,
+    # above it), no foot more than 12 cm past its lift-off or landing (0.53 m) and the
+    # trunk within 12 deg of upright (-31 to +23 deg). 0.20 x 0.02 m too (from the low
+    # swings with the default stop: 10 iterations, soles 0.31 m over).
+    req = {**_request(height, width), "swings": "low"}
     doc = planner.plan(req).document()
     assert doc["request"]["swings"] == "low"
     assert doc["second_stage"]["warm_start"] == "low"
+    assert doc["second_stage"]["iterations"] > 20
     assert_executable(doc, req)
     d, tr = doc["diagnostics"], doc["trajectory"]
     assert max(d["swing_sole_apex"].values()) < 0.05
@@ -170,11 +173,14 @@ def test_low_swings_on_request_give_a_motion_an_engineer_would_draw(
     for side in SIDES:
         assert (np.asarray(tr[side]["ankle"]["z"]) < hip_z - 0.2).all()
     assert np.degrees(np.abs(np.asarray(tr["trunk_pitch"]))).max() < 12.0
-    # and the default, from the chain's motion, is the fast one, with its high feet
-    fast = executable_document
-    assert fast["second_stage"]["warm_start"] == "chain"
-    assert doc["second_stage"]["iterations"] > fast["second_stage"]["iterations"]
-    assert max(fast["diagnostics"]["swing_sole_apex"].values()) > 0.3
+
+
+def test_the_default_start_is_the_fast_one_with_its_high_feet(executable_document) -> None:
+    # The default (swings: auto) starts the paper's case from the chain's motion: 9
+    # iterations, and the soles pass 0.35-0.41 m over the boundary (reported).
+    s = executable_document["second_stage"]
+    assert s["warm_start"] == "chain" and s["iterations"] < 20
+    assert max(executable_document["diagnostics"]["swing_sole_apex"].values()) > 0.3
 
 
 def test_limits_report_keeps_the_chains_plan(paper_document) -> None:
@@ -315,7 +321,7 @@ def test_when_the_second_stage_fails_the_refusal_names_the_limit(monkeypatch) ->
     import planner.executable as ex
     from planner.errors import Problem as ProblemError
 
-    def no_progress(problem, gait, motion, opts=None, deadline=None, iterations=None):
+    def no_progress(problem, gait, motion, opts=None, deadline=None, iterations=None, settle=False):
         return ex.Outcome(motion, "max_iter", 200, 1.0, 0.0, 1, {}, (10, 10))
 
     monkeypatch.setattr(ex, "make_executable", no_progress)
@@ -344,7 +350,7 @@ def test_a_diverged_last_solve_falls_back_to_the_last_round_that_met_its_rows(
 
     fallback = [True]
 
-    def diverged(problem, gait, motion, opts=None, deadline=None, iterations=None):
+    def diverged(problem, gait, motion, opts=None, deadline=None, iterations=None, settle=False):
         junk = replace(motion, hip_z=motion.hip_z + 0.5)
         earlier = motion if fallback[0] else None
         return ex.Outcome(junk, "max_time", 300, 1.0, 0.0, 3, {}, (10, 10), False, earlier)
@@ -398,7 +404,7 @@ def test_a_failed_kinematic_solve_is_refused_with_the_chains_reason(monkeypatch)
     import planner.executable as ex
     from planner.errors import Problem as ProblemError
 
-    def stuck(problem, gait, motion, opts=None, deadline=None, iterations=None):
+    def stuck(problem, gait, motion, opts=None, deadline=None, iterations=None, settle=False):
         junk = replace(motion, hip_z=motion.hip_z + 0.5)
         viol = {"reach": 0.0042, "zmp": 0.0, "lift": 0.01}
         return ex.Outcome(junk, "infeasible", 39, 1.0, 0.0, 1, viol, (10, 10), True, None)
@@ -412,7 +418,7 @@ def test_a_failed_kinematic_solve_is_refused_with_the_chains_reason(monkeypatch)
     assert "its reach rows violated by up to 0.0042 m²" in d
     assert err.value.extra["second_stage"]["kinematic_first"] is True
 
-    def out_of_time(problem, gait, motion, opts=None, deadline=None, iterations=None):
+    def out_of_time(problem, gait, motion, opts=None, deadline=None, iterations=None, settle=False):
         junk = replace(motion, hip_z=motion.hip_z + 0.5)  # ZMP left free: not judged
         return ex.Outcome(junk, "solved", 60, 1.0, 0.0, 1, {"zmp": 0.0}, (10, 10), True, None)
 
@@ -676,7 +682,7 @@ def test_rounds_stop_at_the_deadline(monkeypatch) -> None:
     real, seen = ex.make_executable, []
     left = [2.5, 0.5 * ExecOptions().min_solve_time]
 
-    def spy(problem, gait, motion, opts=None, deadline=None, iterations=None):
+    def spy(problem, gait, motion, opts=None, deadline=None, iterations=None, settle=False):
         seen.append(real(problem, gait, motion, opts, deadline=time.perf_counter() + left[0]))
         return seen[-1]
 

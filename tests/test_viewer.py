@@ -309,6 +309,28 @@ def test_paper_case_draws_the_animation(page: Any) -> None:
     assert elapsed < 30.0
 
 
+def test_low_swings_are_a_choice_of_the_form(page: Any) -> None:
+    """The form's "crossing swings" asks for swings: low; the diagnostics then say how
+    high the soles pass (a few cm, against 0.35-0.41 m from the fast start) and where the
+    optimisation started."""
+    import re
+
+    from selenium.webdriver.support.ui import Select
+
+    assert _submit(page) == "plan"
+    fast = _by_id(page, "diagnostics").text
+    assert "(the optimisation started from the paper's chain)" in fast
+    Select(_by_id(page, "f-swings")).select_by_value("low")
+    assert _submit(page) == "plan"
+    diag = _by_id(page, "diagnostics").text
+    assert "(the optimisation started from low swings)" in diag
+    m = re.search(r"Swing soles: at most left ([\d.]+) mm, right ([\d.]+) mm above", diag)
+    assert m and max(float(m[1]), float(m[2])) < 50.0, diag
+    m = re.search(r"Swing soles: at most left ([\d.]+) mm, right ([\d.]+) mm above", fast)
+    assert m and max(float(m[1]), float(m[2])) > 300.0, fast
+    Select(_by_id(page, "f-swings")).select_by_value("auto")
+
+
 def test_peak_speeds_are_the_planners_and_limits_show_when_the_model_has_them(
     page: Any, browser_server: LocalServer
 ) -> None:

@@ -144,6 +144,15 @@ WARM_START: dict[str, Any] = {
 }
 
 
+# The settled solvers' stop (swings: low): the acceptable point only once the cost
+# changes by less than 0.1 % an iteration (IPOPT's 1 %). From the low swings Ipopt's
+# first iterates meet every row with the feet thrown up (the paper's case: soles 12 / 32
+# cm over the boundary at iteration 6); the cost then brings them down. At 1 % the stop
+# came first on 4 of 10 grid obstacles (10-14 iterations, soles 0.29-0.42 m over the
+# boundary); at 0.1 % all four came down to 1-2 cm in 32-39 (docs/decisions.md).
+SETTLED: dict[str, Any] = {"acceptable_obj_change_tol": 1e-3}
+
+
 @dataclass(frozen=True)
 class Block:
     """One kind of row, at its nodes: rows ``labels`` per node, node-major in g."""
@@ -186,9 +195,25 @@ class Formulation:
     warm_solver: ca.Function  # the same, started from given multipliers (later rounds)
     build_time: float  # s
     deadline: Deadline  # the solver's iteration callback (armed before each solve)
+    # What the settled solvers are built from, on first use (settled_solver)
+    nlp: dict[str, Any] = field(default_factory=dict)
+    warm_options: dict[str, Any] = field(default_factory=dict)
+    settled: dict[bool, ca.Function] = field(default_factory=dict)
     # One solve at a time: the callback's deadline is the formulation's (the service's
     # workers are processes; threads share a worker's cache in the tests).
     lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def settled_solver(self, warm: bool) -> ca.Function:
+        """The solver (cold or warm) that stops only once the cost has settled
+        (SETTLED), built on first use from the same derivative functions (1.6 s each)."""
+        if warm not in self.settled:
+            opts = {**self.warm_options, **{f"ipopt.{k}": v for k, v in SETTLED.items()}}
+            if not warm:
+                for k in WARM_START:
+                    opts.pop(f"ipopt.{k}")
+            name = f"executable_settled_{int(warm)}"
+            self.settled[warm] = ca.nlpsol(name, "ipopt", self.nlp, opts)
+        return self.settled[warm]
 
     def block(self, name: str) -> Block:
         return next(b for b in self.blocks if b.name == name)
@@ -360,6 +385,8 @@ def build(robot: RobotModel, window: Window, T: float, opts: ExecOptions) -> For
         warm_solver,
         time.perf_counter() - t0,
         stop,
+        nlp,
+        warm,
     )
 
 

@@ -305,6 +305,7 @@ def make_executable(
     opts: ExecOptions | None = None,
     deadline: float | None = None,
     iterations: int | None = None,
+    settle: bool = False,
 ) -> Outcome:
     """The chain's ``motion`` made to keep every limit (see :mod:`planner.executable`).
     Rounds stop at ``opts.rounds``, at ``opts.max_iterations`` Ipopt iterations in all
@@ -315,7 +316,8 @@ def make_executable(
     iterations over all rounds, within a solve too (status ``max_iter``): a share of the
     work that does not depend on the machine's speed (planner.straddles). The first solve
     starts cold; the later ones from the previous solve's multipliers
-    (``form.warm_solver``)."""
+    (``form.warm_solver``). ``settle``: every solve stops only once its cost has settled
+    (:data:`~planner.executable.nlp.SETTLED`; the request's ``swings: low``)."""
     opts = opts or ExecOptions()
     robot, T, first = problem.robot, problem.sample_time, problem.first_leg
     form, built = formulation_for(robot, gait, T, opts)
@@ -385,7 +387,10 @@ def make_executable(
         with form.lock:
             form.deadline.arm(deadline)
             form.deadline.watch(lbg, ubg, cap - iters)
-            solver = form.warm_solver if lam else form.solver
+            if settle:
+                solver = form.settled_solver(warm=bool(lam))
+            else:
+                solver = form.warm_solver if lam else form.solver
             sol = solver(x0=x, p=p, lbg=lbg, ubg=ubg, **lam)
             stats = solver.stats()
         solve_time += time.perf_counter() - t1
