@@ -7,7 +7,10 @@ runs. Prints, per run, the second stage's iterations and solve time; then the me
 the ratio to the chain alone, the problem size and the time per Ipopt iteration; last
 line ``executable_p50_s: X``.
 
-    python bench/executable.py [--runs N]
+    python bench/executable.py [--runs N] [--swings low]
+
+``--swings low`` times the request with ``swings: low`` instead (its two solvers are
+built by an untimed first plan); the last line is then ``executable_low_p50_s: X``.
 """
 
 from __future__ import annotations
@@ -28,15 +31,19 @@ PAPER = {
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--swings", choices=("auto", "low"), default="auto")
     args = ap.parse_args()
+    request = {**PAPER, "swings": args.swings}
     planner.api.warmup()  # preview gains, δ_DS table, the second stage's solver
+    if args.swings == "low":
+        planner.plan(request)  # builds the settled solvers (on first use)
     chain, total, iters, solve = [], [], [], []
     for i in range(args.runs):
         t0 = time.perf_counter()
         planner.plan({**PAPER, "limits": "report"})
         chain.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
-        plan = planner.plan(PAPER)
+        plan = planner.plan(request)
         total.append(time.perf_counter() - t0)
         s = plan.second
         iters.append(s["iterations"])
@@ -62,7 +69,8 @@ def main() -> None:
         f"{statistics.median(iters)} iterations, "
         f"{1000 * sum(solve) / max(1, sum(iters)):.0f} ms per iteration"
     )
-    print(f"executable_p50_s: {p50:.3f}")
+    name = "executable_low_p50_s" if args.swings == "low" else "executable_p50_s"
+    print(f"{name}: {p50:.3f}")
 
 
 if __name__ == "__main__":
