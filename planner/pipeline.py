@@ -387,12 +387,13 @@ def _run_once(
 
     def finish(deadline: float, iterations: int | None) -> Plan:
         """The second stage from the chain's motion and from the low swings in turn,
-        until one passes every check; else the first refusal. The low swings go first
-        where the chain's motion overstretches a leg (on the grid they then took 28-73
-        iterations where the chain's took 120-163, or failed), or where the request asks
+        until one passes every check. The low swings go first
+        where the chain's motion overstretches a leg (on the grid they then took 28-32
+        iterations where the chain's took 147-163, or failed), or where the request asks
         for them (``swings: low``), with LOW_FIRST_ITERATIONS of their own; second, they
         get what the chain's solve left of ``iterations``. Where the chain found no P1/P2
-        they are the only start."""
+        they are the only start. Refused from both: the refusal from the chain's motion
+        (the low swings' first solve is capped: its last iterate says less)."""
         nonlocal clock
         clock = time.perf_counter()
         low_first = overstretched or problem.swings == "low"
@@ -402,7 +403,7 @@ def _run_once(
             starts = [("low", low), ("chain", motion)]
         else:
             starts = [("chain", motion), ("low", low)]
-        error: ProblemError | None = None
+        errors: dict[str, ProblemError] = {}
         left = iterations
         for i, (name, start) in enumerate(starts):
             own_cap = low_first and no_points is None and i == 0
@@ -414,13 +415,12 @@ def _run_once(
             except ProblemError as exc:
                 if exc.slug != "obstacle-infeasible":
                     raise
-                error = error or exc
+                errors.setdefault(name, exc)
                 if left is not None and not own_cap:
                     left -= int(exc.extra.get("second_stage", {}).get("iterations", 0))
                 continue
             return assemble(out[0], out[1], mb1_, out[2], out[3], out[4])
-        assert error is not None
-        raise error
+        raise errors.get("chain") or errors["low"]
 
     defer(finish)
     raise refusal_
