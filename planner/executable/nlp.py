@@ -195,9 +195,10 @@ class Formulation:
     warm_solver: ca.Function  # the same, started from given multipliers (later rounds)
     build_time: float  # s
     deadline: Deadline  # the solver's iteration callback (armed before each solve)
-    # What the settled solvers are built from, on first use (settled_solver)
-    nlp: dict[str, Any] = field(default_factory=dict)
-    warm_options: dict[str, Any] = field(default_factory=dict)
+    # What the settled solvers are built from, on first use (settled_solver): the NLP,
+    # and the warm solver's options (the derivative functions shared with the first)
+    nlp: dict[str, Any]
+    warm_options: dict[str, Any]
     settled: dict[bool, ca.Function] = field(default_factory=dict)
     # One solve at a time: the callback's deadline is the formulation's (the service's
     # workers are processes; threads share a worker's cache in the tests).
