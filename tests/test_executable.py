@@ -272,7 +272,7 @@ def test_the_second_stage_works_on_the_requests_own_window() -> None:
 # The 7 x 5 grid (heights x widths 0.02-0.30 m, 1.0 m away, 3 cm margins): obstacles the
 # chain alone does not make executable, each made so by the second stage (the paper's
 # case is tested above), with where it started and whether its first solve was a
-# kinematic one. The chain's motion is the start of four; where it overstretches a leg,
+# kinematic one. The chain's motion is the start of six; where it overstretches a leg,
 # the low swings go first, with LOW_FIRST_ITERATIONS (40): they make 0.02 x 0.30 and
 # 0.25 x 0.05 m executable (32 and 28 iterations; the chain's motion took 163 and 147),
 # and not 0.25 x 0.10 or 0.30 x 0.02 m, which the chain's motion then makes so (120 and
