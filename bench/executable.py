@@ -9,8 +9,8 @@ line ``executable_p50_s: X``.
 
     python bench/executable.py [--runs N] [--swings low]
 
-``--swings low`` times the request with ``swings: low`` instead (its two solvers are
-built by an untimed first plan); the last line is then ``executable_low_p50_s: X``.
+``--swings low`` times the request with ``swings: low`` instead; the last line is then
+``executable_low_p50_s: X``.
 """
 
 from __future__ import annotations
@@ -34,9 +34,7 @@ def main() -> None:
     ap.add_argument("--swings", choices=("auto", "low"), default="auto")
     args = ap.parse_args()
     request = {**PAPER, "swings": args.swings}
-    planner.api.warmup()  # preview gains, δ_DS table, the second stage's solver
-    if args.swings == "low":
-        planner.plan(request)  # builds the settled solvers (on first use)
+    planner.api.warmup()  # preview gains, δ_DS table, the second stage's solvers
     chain, total, iters, solve = [], [], [], []
     for i in range(args.runs):
         t0 = time.perf_counter()

@@ -72,11 +72,16 @@ def warmup(refine: bool = False) -> None:
     req = parse_request({"obstacle": {"height": 0.2, "width": 0.05, "distance": 1.0}})
     problem = _problem(req)
     f = check_feasibility(problem)
-    # The second stage's solver for the default robot and step times (about a second).
+    # The second stage's solvers for the default robot and step times (10-15 s), the
+    # settled ones of the low swings' start included (1.6 s each).
     from planner.executable import ExecOptions, formulation_for
     from planner.pipeline import gait_for
 
-    formulation_for(problem.robot, gait_for(problem, f), problem.sample_time, ExecOptions())
+    form, _ = formulation_for(
+        problem.robot, gait_for(problem, f), problem.sample_time, ExecOptions()
+    )
+    for warm in (False, True):
+        form.settled_solver(warm)
     if refine:
         from planner.refine import warmup as refine_warmup
 

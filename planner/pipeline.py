@@ -496,8 +496,8 @@ def second_stage(
     is refused with what stopped it."""
     from planner.executable import ROW_TOL, make_executable  # CasADi only when needed
 
-    settle = start == "low" and problem.swings == "low"
-    out = make_executable(problem, gait, motion, None, deadline, iterations, settle)
+    # From the low swings, always the settled solvers (planner.executable.nlp.SETTLED).
+    out = make_executable(problem, gait, motion, None, deadline, iterations, start == "low")
     info: dict[str, Any] = {
         "status": out.status,
         "iterations": out.iterations,

@@ -271,10 +271,10 @@ class PlanRequest(BaseModel):
         "from the paper's chain's motion, fast (the paper's case in about 10 Ipopt "
         "iterations), but the feet keep the chain's height (soles 0.3-0.4 m over the "
         "safety boundary); from plain low swings first where the chain's motion "
-        "overstretches a leg or it finds no P1/P2. low: from low swings first, every solve "
-        "run until its cost settles: the soles 1-5 cm over the boundary, the trunk within "
-        "12 deg of upright, about 3-5 s (the first such request of a worker builds two more "
-        "solvers, about 3 s); the chain's motion second where they fail",
+        "overstretches a leg or it finds no P1/P2. low: from low swings first: the soles "
+        "1-5 cm over the boundary, the trunk within 12 deg of upright, about 2-3 s (the "
+        "paper's case in about 23 iterations); the chain's motion second where they fail. "
+        "Every solve from the low swings runs until its cost settles",
         default="auto",
     )
     enforce_hip_range: bool = _m(

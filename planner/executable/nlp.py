@@ -144,13 +144,18 @@ WARM_START: dict[str, Any] = {
 }
 
 
-# The settled solvers' stop (swings: low): the acceptable point only once the cost
-# changes by less than 0.1 % an iteration (IPOPT's 1 %). From the low swings Ipopt's
-# first iterates meet every row with the feet thrown up (the paper's case: soles 12 / 32
-# cm over the boundary at iteration 6); the cost then brings them down. At 1 % the stop
-# came first on 4 of 10 grid obstacles (10-14 iterations, soles 0.29-0.42 m over the
-# boundary); at 0.1 % all four came down to 1-2 cm in 32-39 (docs/decisions.md).
-SETTLED: dict[str, Any] = {"acceptable_obj_change_tol": 1e-3}
+# The settled solvers (every solve from the low swings): the acceptable point only once
+# the cost changes by less than 0.1 % an iteration (IPOPT's 1 %), and the cost weighted
+# 100x against the barrier. From the low swings Ipopt's first iterates meet every row
+# with the feet thrown up (the paper's case: soles 12 / 32 cm over the boundary at
+# iteration 6): at the first barrier (mu 0.1) the log terms of some 5 000 clearance and
+# floor rows outweigh a cost of about 1, and they grow as a leg nears the boundary, so
+# the iterates are pushed away from it, the feet up; the cost then brings them down. At
+# 1 % the stop came first on 4 of 10 grid obstacles (10-14 iterations, soles 0.29-0.42 m
+# over the boundary); at 0.1 % all four came down to 1-2 cm in 32-39. With the cost
+# x100 the early iterates stay low: the same motions in 19-28 iterations (the paper's
+# case 32 -> 23, 0.10 x 0.20 m 98 -> 70), nothing lost on the grid (docs/decisions.md).
+SETTLED: dict[str, Any] = {"acceptable_obj_change_tol": 1e-3, "obj_scaling_factor": 100.0}
 
 
 @dataclass(frozen=True)

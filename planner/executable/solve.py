@@ -316,8 +316,9 @@ def make_executable(
     iterations over all rounds, within a solve too (status ``max_iter``): a share of the
     work that does not depend on the machine's speed (planner.straddles). The first solve
     starts cold; the later ones from the previous solve's multipliers
-    (``form.warm_solver``). ``settle``: every solve stops only once its cost has settled
-    (:data:`~planner.executable.nlp.SETTLED`; the request's ``swings: low``)."""
+    (``form.warm_solver``). ``settle``: the settled solvers instead, whose cost weighs
+    more and whose stop waits for it to settle (:data:`~planner.executable.nlp.SETTLED`;
+    every start from the low swings)."""
     opts = opts or ExecOptions()
     robot, T, first = problem.robot, problem.sample_time, problem.first_leg
     form, built = formulation_for(robot, gait, T, opts)
