@@ -115,8 +115,11 @@ def normal_swing_tracks(
 # boundary's top, and the share of the swing at each end in which the ankle rises or
 # descends. Measured on the grid (docs/decisions.md): 0.03 and 0.02 m lead to motions
 # whose soles pass 1-3 cm over the boundary; 0.08 m, or a 0.4 share, refused 0.10 x 0.20 m.
+# A 0.2 share instead of 0.3 (the foot up sooner, the leg less stretched as it goes):
+# 0.20 x 0.10 m from them in 28 iterations (97 at 0.3, with a kinematic first solve),
+# 0.15 x 0.10 m too (40, its soles 2 cm over instead of the chain's 37), grid 23 (22).
 LOW_LIFT = 0.03  # m
-LOW_RISE = 0.3  # of the swing's duration
+LOW_RISE = 0.2  # of the swing's duration
 
 
 def low_crossing_swings(robot: RobotModel, gait: Gait, m: Motion, top: float) -> Motion:
