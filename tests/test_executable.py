@@ -275,12 +275,14 @@ def test_the_second_stage_works_on_the_requests_own_window() -> None:
 # chain alone does not make executable, each made so by the second stage (the paper's
 # case is tested above), with where it started and whether its first solve was a
 # kinematic one. The chain's motion is the start of six; where it overstretches a leg,
-# the low swings go first, with LOW_FIRST_ITERATIONS (40): they make 0.02 x 0.30 and
-# 0.25 x 0.05 m executable (32 and 28 iterations; the chain's motion took 163 and 147),
-# and not 0.25 x 0.10 or 0.30 x 0.02 m, which the chain's motion then makes so (120 and
-# 141 iterations, within the first straddle's 165). 0.10 x 0.20 m has no chain motion
-# (no P1/P2) and only the low swings, on the request's 25 deg straddle. Iteration counts
-# decide them all, not the machine's speed, at the default budget.
+# the low swings go first, with LOW_FIRST_ITERATIONS (40): they make 0.02 x 0.30, 0.20 x
+# 0.10 and 0.25 x 0.05 m executable (25, 28 and 28 iterations; the chain's motion took
+# 163 and 147 for the first and last, and could not make 0.20 x 0.10 m so), with the
+# soles at most 5 cm over the safety boundary (the settled solvers), and not 0.25 x 0.10
+# or 0.30 x 0.02 m, which the chain's motion then makes so (120 and 141 iterations,
+# within the first straddle's 165). 0.10 x 0.20 m has no chain motion (no P1/P2) and only
+# the low swings, on the request's 25 deg straddle. Iteration counts decide them all, not
+# the machine's speed, at the default budget.
 GRID_OPTIMISED = {
     (0.15, 0.10): ("chain", False, 45.0),
     (0.05, 0.20): ("chain", False, 45.0),
@@ -289,6 +291,7 @@ GRID_OPTIMISED = {
     (0.25, 0.10): ("chain", True, 45.0),
     (0.30, 0.02): ("chain", True, 45.0),
     (0.02, 0.30): ("low", False, 45.0),
+    (0.20, 0.10): ("low", False, 45.0),
     (0.25, 0.05): ("low", False, 45.0),
     (0.10, 0.20): ("low", True, 25.0),
 }
@@ -311,6 +314,8 @@ def test_grid_obstacles_are_made_executable(height: float, width: float) -> None
     assert d["straddle_knee_min_deg"] == knee
     if (height, width) == (0.10, 0.20):
         assert "(P1/P2, §IV.B)" in doc["second_stage"]["chain_refusal"]
+    if start == "low":
+        assert max(d["swing_sole_apex"].values()) < 0.05
     assert_executable(doc, req)
 
 
