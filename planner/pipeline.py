@@ -45,7 +45,13 @@ from planner.preview import PreviewGains, preview, preview_gains
 from planner.problem import Problem
 from planner.robot import RobotModel, robot_to_dict
 from planner.schemas import PlanRequest, filled_request
-from planner.straddles import FIRST_ITERATIONS, LOW_FIRST_ITERATIONS, Attempt, attempts
+from planner.straddles import (
+    FIRST_ITERATIONS,
+    LOW_FIRST_GRACE,
+    LOW_FIRST_ITERATIONS,
+    Attempt,
+    attempts,
+)
 
 
 def gains_for(problem: Problem) -> PreviewGains:
@@ -390,7 +396,8 @@ def _run_once(
         until one passes every check. The low swings go first
         where the chain's motion overstretches a leg (on the grid they then took 28-32
         iterations where the chain's took 147-163, or failed), or where the request asks
-        for them (``swings: low``), with LOW_FIRST_ITERATIONS of their own; second, they
+        for them (``swings: low``), with LOW_FIRST_ITERATIONS of their own (and
+        LOW_FIRST_GRACE more once their rows are met); second, they
         get what the chain's solve left of ``iterations``. Where the chain found no P1/P2
         they are the only start. Refused from both: the refusal from the chain's motion
         (the low swings' first solve is capped: its last iterate says less)."""
@@ -410,8 +417,11 @@ def _run_once(
             cap = LOW_FIRST_ITERATIONS if own_cap else left
             if cap is not None and cap <= 0:
                 break
+            grace = LOW_FIRST_GRACE if own_cap else 0
             try:
-                out = second_stage(problem, gait, start, mb1_, zref, refusal_, deadline, cap, name)
+                out = second_stage(
+                    problem, gait, start, mb1_, zref, refusal_, deadline, cap, name, grace
+                )
             except ProblemError as exc:
                 if exc.slug != "obstacle-infeasible":
                     raise
@@ -490,6 +500,7 @@ def second_stage(
     deadline: float | None = None,
     iterations: int | None = None,
     start: str = "chain",
+    grace: int = 0,
 ) -> tuple[Motion, Pose, MultibodyMotion, dict[str, Any], dict[str, Any]]:
     """The chain's plan broke a check (a limit, most often): the optimisation of
     :mod:`planner.executable` reshapes it; its result passes the same checks or the plan
@@ -497,7 +508,7 @@ def second_stage(
     from planner.executable import ROW_TOL, make_executable  # CasADi only when needed
 
     # From the low swings, always the settled solvers (planner.executable.nlp.SETTLED).
-    out = make_executable(problem, gait, motion, None, deadline, iterations, start == "low")
+    out = make_executable(problem, gait, motion, None, deadline, iterations, start == "low", grace)
     info: dict[str, Any] = {
         "status": out.status,
         "iterations": out.iterations,

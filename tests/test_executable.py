@@ -274,21 +274,22 @@ def test_the_second_stage_works_on_the_requests_own_window() -> None:
 # The 7 x 5 grid (heights x widths 0.02-0.30 m, 1.0 m away, 3 cm margins): obstacles the
 # chain alone does not make executable, each made so by the second stage (the paper's
 # case is tested above), with where it started and whether its first solve was a
-# kinematic one. The chain's motion is the start of six; where it overstretches a leg,
-# the low swings go first, with LOW_FIRST_ITERATIONS (40): they make 0.02 x 0.30, 0.20 x
-# 0.10 and 0.25 x 0.05 m executable (25, 28 and 28 iterations; the chain's motion took
-# 163 and 147 for the first and last, and could not make 0.20 x 0.10 m so), with the
-# soles at most 5 cm over the safety boundary (the settled solvers), and not 0.25 x 0.10
-# or 0.30 x 0.02 m, which the chain's motion then makes so (120 and 141 iterations,
-# within the first straddle's 165). 0.10 x 0.20 m has no chain motion (no P1/P2) and only
-# the low swings, on the request's 25 deg straddle. Iteration counts decide them all, not
-# the machine's speed, at the default budget.
+# kinematic one. The chain's motion is the start of five; where it overstretches a leg,
+# the low swings go first, with LOW_FIRST_ITERATIONS (40) and LOW_FIRST_GRACE more once
+# their rows are met: they make 0.02 x 0.30, 0.20 x 0.10, 0.25 x 0.05 and 0.25 x 0.10 m
+# executable (25, 28, 28 and 79 iterations, the last met its rows at 40; the chain's
+# motion took 163, -, 147 and 120), with the soles at most 5 cm over the safety boundary
+# (the settled solvers), and not 0.30 x 0.02 m (still 0.17 out at 40), which the chain's
+# motion then makes so (141 iterations, within the first straddle's 165). 0.10 x 0.20 m
+# has no chain motion (no P1/P2) and only the low swings, on the request's 25 deg
+# straddle. Iteration counts decide them all, not the machine's speed, at the default
+# budget.
 GRID_OPTIMISED = {
     (0.15, 0.10): ("chain", False, 45.0),
     (0.05, 0.20): ("chain", False, 45.0),
     (0.15, 0.05): ("chain", False, 45.0),
     (0.25, 0.02): ("chain", False, 45.0),
-    (0.25, 0.10): ("chain", True, 45.0),
+    (0.25, 0.10): ("low", False, 45.0),
     (0.30, 0.02): ("chain", True, 45.0),
     (0.02, 0.30): ("low", False, 45.0),
     (0.20, 0.10): ("low", False, 45.0),
@@ -542,10 +543,12 @@ def _refusing_second_stages(monkeypatch) -> list:
 
     calls: list = []
 
-    def refuse(problem, gait, motion, mb1, zref, refusal, deadline, iterations, start="chain"):
+    def refuse(
+        problem, gait, motion, mb1, zref, refusal, deadline, iterations, start="chain", grace=0
+    ):
         g = problem.gait
         knee = round(math.degrees(g.straddle_knee_min))
-        calls.append((knee, g.hip_tolerance, start, iterations, deadline))
+        calls.append((knee, g.hip_tolerance, start, iterations, deadline, grace))
         raise replace(refusal, extra={**refusal.extra, "second_stage": {"call": len(calls)}})
 
     monkeypatch.setattr(pl, "second_stage", refuse)
@@ -584,9 +587,9 @@ def test_second_stages_run_straddle_by_straddle_the_first_with_an_iteration_shar
 
 def test_where_the_chain_overstretches_a_leg_the_low_swings_go_first(monkeypatch) -> None:
     # 0.25 x 0.05 m: the chain's swing puts an ankle out of reach; the low swings are
-    # tried first with LOW_FIRST_ITERATIONS of their own, then the chain's motion with
-    # the straddle's whole share.
-    from planner.straddles import FIRST_ITERATIONS, LOW_FIRST_ITERATIONS
+    # tried first with LOW_FIRST_ITERATIONS of their own (and LOW_FIRST_GRACE more once
+    # their rows are met), then the chain's motion with the straddle's whole share.
+    from planner.straddles import FIRST_ITERATIONS, LOW_FIRST_GRACE, LOW_FIRST_ITERATIONS
 
     calls = _refusing_second_stages(monkeypatch)
     with pytest.raises(planner.errors.Problem) as err:
@@ -595,6 +598,7 @@ def test_where_the_chain_overstretches_a_leg_the_low_swings_go_first(monkeypatch
         (45, 0.02, "low", LOW_FIRST_ITERATIONS),
         (45, 0.02, "chain", FIRST_ITERATIONS),
     ]
+    assert [c[5] for c in calls[:2]] == [LOW_FIRST_GRACE, 0]
     assert "out of the leg's reach" in err.value.detail  # the chain's refusal
 
 
@@ -610,7 +614,9 @@ def test_iterations_a_refused_start_used_are_taken_from_the_next_ones_share(
 
     calls = []
 
-    def refuse(problem, gait, motion, mb1, zref, refusal, deadline, iterations, start="chain"):
+    def refuse(
+        problem, gait, motion, mb1, zref, refusal, deadline, iterations, start="chain", grace=0
+    ):
         calls.append((start, iterations))
         raise replace(refusal, extra={**refusal.extra, "second_stage": {"iterations": 100}})
 
@@ -642,6 +648,30 @@ def test_a_solve_stops_at_its_iteration_cap(paper_plan, executable_document) -> 
     assert (out.status, out.iterations, out.rounds) == ("max_iter", 5, 1)
     full = executable_document["second_stage"]  # the same solve, uncapped
     assert full["status"] == "solved" and full["iterations"] > 5
+
+
+def test_a_solve_past_its_cap_goes_on_for_its_grace_only_while_its_rows_are_met() -> None:
+    # The iteration callback alone, fed iterates whose one row is 0.5 out (0.17 at 40:
+    # 0.30 x 0.02 m's low swings) or within GRACE_FLOOR (2e-6: 0.25 x 0.10 m's): the first
+    # stops at its limit, the second goes on for the grace, and stops then.
+    import casadi as ca
+
+    from planner.executable.nlp import GRACE_FLOOR, Deadline
+
+    def run(violation: float, limit: int, grace: int) -> tuple[int, bool]:
+        d = Deadline(1, 1)
+        d.watch(np.zeros(1), np.zeros(1), limit, grace)
+        args = [ca.DM.zeros(*d.size_in(i)) for i in range(d.n_in())]
+        args[list(ca.nlpsol_out()).index("g")] = ca.DM([violation])
+        for n in range(1, 1000):
+            if d.eval(args)[0]:
+                return n, d.capped
+        return 0, False
+
+    assert run(0.5, 40, 50) == (41, True)  # iteration 0 is the first call
+    assert run(0.5 * GRACE_FLOOR, 40, 50) == (91, True)
+    assert run(2.0 * GRACE_FLOOR, 40, 0) == (41, True)
+    assert run(0.5 * GRACE_FLOOR, 40, 0) == (41, True)
 
 
 def test_a_solve_is_stalled_on_a_plateau_not_while_it_converges() -> None:

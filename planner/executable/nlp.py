@@ -86,6 +86,10 @@ IPOPT: dict[str, Any] = {
 STALL_AFTER = 50
 STALL_WINDOW = 40
 STALL_FLOOR = 1e-2
+# A solve past its iteration limit goes on, for its grace (Deadline.watch), while its
+# largest row violation is below GRACE_FLOOR (the rows as good as met: what is left is
+# the cost, and the next rounds' samples between nodes).
+GRACE_FLOOR = 1e-3
 
 
 class Deadline(IterationCallback):
@@ -101,28 +105,36 @@ class Deadline(IterationCallback):
         self.stalled = False
         self.iterations = 0  # callbacks in this solve (iteration 0 included)
         self.limit = math.inf  # iterations this solve may take
+        self.grace = 0.0  # iterations more while its rows are met (GRACE_FLOOR)
         self.capped = False
         self.construct("executable_deadline", {})
 
     def watch(
-        self, lbg: np.ndarray | None, ubg: np.ndarray | None, limit: float = math.inf
+        self,
+        lbg: np.ndarray | None,
+        ubg: np.ndarray | None,
+        limit: float = math.inf,
+        grace: float = 0.0,
     ) -> None:
         """Before a solve (after :meth:`arm`): its row bounds, for the stall test (None:
-        no stall test), and the iterations it may take."""
+        no stall test), the iterations it may take, and its ``grace``: iterations more
+        that it may take while its rows are as good as met (GRACE_FLOOR; needs bounds)."""
         self.bounds = None if lbg is None or ubg is None else (lbg, ubg)
         self.history, self.stalled = [], False
-        self.iterations, self.limit, self.capped = 0, limit, False
+        self.iterations, self.limit, self.grace, self.capped = 0, limit, grace, False
 
     def eval(self, arg: Any) -> Any:
         if self.out_of_time():
             return [1]
         # Ipopt calls back after its iteration 0 (the start) and after every iteration.
-        self.capped = self.iterations >= self.limit
+        viol = None if self.bounds is None else self.violation(arg, *self.bounds)
+        met = viol is not None and viol <= GRACE_FLOOR
+        self.capped = self.iterations >= self.limit + (self.grace if met else 0.0)
         self.iterations += 1
         if self.capped:
             return [1]
-        if self.bounds is not None:
-            self.history.append(self.violation(arg, *self.bounds))
+        if viol is not None:
+            self.history.append(viol)
             self.stalled = is_stalled(self.history)
         return [1 if self.stalled else 0]
 

@@ -306,6 +306,7 @@ def make_executable(
     deadline: float | None = None,
     iterations: int | None = None,
     settle: bool = False,
+    grace: int = 0,
 ) -> Outcome:
     """The chain's ``motion`` made to keep every limit (see :mod:`planner.executable`).
     Rounds stop at ``opts.rounds``, at ``opts.max_iterations`` Ipopt iterations in all
@@ -318,7 +319,9 @@ def make_executable(
     starts cold; the later ones from the previous solve's multipliers
     (``form.warm_solver``). ``settle``: the settled solvers instead, whose cost weighs
     more and whose stop waits for it to settle (:data:`~planner.executable.nlp.SETTLED`;
-    every start from the low swings)."""
+    every start from the low swings). ``grace``: iterations more than ``iterations`` that a
+    solve whose rows are as good as met may take, and the rounds after a round that met
+    them (the low swings' own cap: planner.straddles.LOW_FIRST_GRACE)."""
     opts = opts or ExecOptions()
     robot, T, first = problem.robot, problem.sample_time, problem.first_leg
     form, built = formulation_for(robot, gait, T, opts)
@@ -358,7 +361,9 @@ def make_executable(
         if left < opts.min_solve_time and rounds == 1:
             status, rounds = "out_of_time", 0
             break
-        if rounds > 1 and (iters >= min(opts.max_iterations, cap) or left < opts.min_solve_time):
+        if rounds > 1 and (
+            iters >= min(opts.max_iterations, cap + grace) or left < opts.min_solve_time
+        ):
             rounds -= 1
             break
         y_now = y_plan[k0 : k0 + n_win] + form.correction(x, t_win)
@@ -387,7 +392,10 @@ def make_executable(
         t1 = time.perf_counter()
         with form.lock:
             form.deadline.arm(deadline)
-            form.deadline.watch(lbg, ubg, cap - iters)
+            if met is None:
+                form.deadline.watch(lbg, ubg, cap - iters, grace)
+            else:  # a round met the rows: the grace is this one's
+                form.deadline.watch(lbg, ubg, cap + grace - iters)
             if settle:
                 solver = form.settled_solver(warm=bool(lam))
             else:
