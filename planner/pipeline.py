@@ -396,11 +396,11 @@ def _run_once(
         until one passes every check. The low swings go first
         where the chain's motion overstretches a leg (on the grid they then took 28-32
         iterations where the chain's took 147-163, or failed), or where the request asks
-        for them (``swings: low``), with LOW_FIRST_ITERATIONS of their own (and
-        LOW_FIRST_GRACE more once their rows are met); second, they
+        for them (``swings: low``), with LOW_FIRST_ITERATIONS of their own; second, they
         get what the chain's solve left of ``iterations``. Where the chain found no P1/P2
         they are the only start. Refused from both: the refusal from the chain's motion
-        (the low swings' first solve is capped: its last iterate says less)."""
+        (the low swings' first solve is capped: its last iterate says less). The low
+        swings may go LOW_FIRST_GRACE past their cap once their rows are met."""
         nonlocal clock
         clock = time.perf_counter()
         low_first = overstretched or problem.swings == "low"
@@ -417,7 +417,7 @@ def _run_once(
             cap = LOW_FIRST_ITERATIONS if own_cap else left
             if cap is not None and cap <= 0:
                 break
-            grace = LOW_FIRST_GRACE if own_cap else 0
+            grace = LOW_FIRST_GRACE if name == "low" else 0
             try:
                 out = second_stage(
                     problem, gait, start, mb1_, zref, refusal_, deadline, cap, name, grace

@@ -41,13 +41,15 @@ FIRST_ITERATIONS = 165
 # deadline of the second stages. 40 gives 4-5 s back; 0.20 x 0.10 m (73 from the low
 # swings) is lost with it (docs/decisions.md).
 LOW_FIRST_ITERATIONS = 40
-# Iterations more that the low swings' start may take once its rows are as good as met
-# (planner.executable.nlp.GRACE_FLOOR), in its solve past the cap above or in the rounds
-# after it: a start that meets the rows only has the cost and the samples between nodes
-# left. 0.25 x 0.10 m meets them at 40 (the largest violation 2e-6) and ends executable
-# from the low swings at 79 (8-9 s, soles < 1 cm over the boundary) instead of the chain's
-# motion after the cap (40 + 120, 15-21 s, soles 0.52 m over); 0.30 x 0.02 m, still 0.17
-# out at 40, keeps its cap.
+# Iterations more that a start from the low swings may take past its cap (the one above,
+# or what the chain's motion left) once its rows are as good as met
+# (planner.executable.nlp.GRACE_FLOOR), in that solve or the rounds after it: a start
+# that meets the rows only has the cost and the samples between nodes left. 0.25 x 0.10 m
+# meets them at 40 (the largest violation 2e-6) and ends executable from the low swings
+# at 79 (8-9 s, soles < 1 cm over the boundary) instead of the chain's motion after the
+# cap (40 + 120, 15-21 s, soles 0.52 m over); 0.30 x 0.02 m, still 0.17 out at 40, keeps
+# its cap. 0.05 x 0.30 m: the chain's motion stalls at 126 iterations, and the low swings
+# end executable at 66 of the 39 it left + 50 (22 s on a loaded machine; refused before).
 LOW_FIRST_GRACE = 50
 
 

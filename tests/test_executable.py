@@ -327,7 +327,9 @@ def test_when_the_second_stage_fails_the_refusal_names_the_limit(monkeypatch) ->
     import planner.executable as ex
     from planner.errors import Problem as ProblemError
 
-    def no_progress(problem, gait, motion, opts=None, deadline=None, iterations=None, settle=False):
+    def no_progress(
+        problem, gait, motion, opts=None, deadline=None, iterations=None, settle=False, grace=0
+    ):
         return ex.Outcome(motion, "max_iter", 200, 1.0, 0.0, 1, {}, (10, 10))
 
     monkeypatch.setattr(ex, "make_executable", no_progress)
@@ -356,7 +358,9 @@ def test_a_diverged_last_solve_falls_back_to_the_last_round_that_met_its_rows(
 
     fallback = [True]
 
-    def diverged(problem, gait, motion, opts=None, deadline=None, iterations=None, settle=False):
+    def diverged(
+        problem, gait, motion, opts=None, deadline=None, iterations=None, settle=False, grace=0
+    ):
         junk = replace(motion, hip_z=motion.hip_z + 0.5)
         earlier = motion if fallback[0] else None
         return ex.Outcome(junk, "max_time", 300, 1.0, 0.0, 3, {}, (10, 10), False, earlier)
@@ -410,7 +414,9 @@ def test_a_failed_kinematic_solve_is_refused_with_the_chains_reason(monkeypatch)
     import planner.executable as ex
     from planner.errors import Problem as ProblemError
 
-    def stuck(problem, gait, motion, opts=None, deadline=None, iterations=None, settle=False):
+    def stuck(
+        problem, gait, motion, opts=None, deadline=None, iterations=None, settle=False, grace=0
+    ):
         junk = replace(motion, hip_z=motion.hip_z + 0.5)
         viol = {"reach": 0.0042, "zmp": 0.0, "lift": 0.01}
         return ex.Outcome(junk, "infeasible", 39, 1.0, 0.0, 1, viol, (10, 10), True, None)
@@ -424,7 +430,9 @@ def test_a_failed_kinematic_solve_is_refused_with_the_chains_reason(monkeypatch)
     assert "its reach rows violated by up to 0.0042 m²" in d
     assert err.value.extra["second_stage"]["kinematic_first"] is True
 
-    def out_of_time(problem, gait, motion, opts=None, deadline=None, iterations=None, settle=False):
+    def out_of_time(
+        problem, gait, motion, opts=None, deadline=None, iterations=None, settle=False, grace=0
+    ):
         junk = replace(motion, hip_z=motion.hip_z + 0.5)  # ZMP left free: not judged
         return ex.Outcome(junk, "solved", 60, 1.0, 0.0, 1, {"zmp": 0.0}, (10, 10), True, None)
 
@@ -705,12 +713,12 @@ def test_a_stalled_solve_is_reported_and_its_motion_judged(monkeypatch) -> None:
 
 
 def test_rounds_stop_at_the_deadline(monkeypatch) -> None:
-    # 0.25 x 0.10 m's solves take 70+ iterations (~7 s) from either start (uncapped, so
-    # that the low swings' solve runs into the deadline too). A solve
-    # starts only with min_solve_time left before the deadline,
-    # and Ipopt's iteration callback stops it there: with 2.5 s left, one solve that ends
-    # by the deadline (plus the iteration that would have passed it); with less than
-    # min_solve_time, no solve at all.
+    # 0.30 x 0.02 m: the low swings fail, the chain's motion takes 141 iterations (~15 s;
+    # 0.25 x 0.10 m, used before, now passes every check from the low swings after 25
+    # iterations, stopped by this deadline). A solve starts only with min_solve_time
+    # left before the deadline, and Ipopt's iteration callback stops it there: with 2.5 s
+    # left, one solve that ends by the deadline (plus the iteration that would have passed
+    # it); with less than min_solve_time, no solve at all.
     import time
 
     import planner.executable as ex
@@ -718,18 +726,20 @@ def test_rounds_stop_at_the_deadline(monkeypatch) -> None:
     real, seen = ex.make_executable, []
     left = [2.5, 0.5 * ExecOptions().min_solve_time]
 
-    def spy(problem, gait, motion, opts=None, deadline=None, iterations=None, settle=False):
+    def spy(
+        problem, gait, motion, opts=None, deadline=None, iterations=None, settle=False, grace=0
+    ):
         seen.append(real(problem, gait, motion, opts, time.perf_counter() + left[0], None, settle))
         return seen[-1]
 
     monkeypatch.setattr(ex, "make_executable", spy)
     with pytest.raises(planner.errors.Problem):
-        planner.plan(_request(0.25, 0.10))
+        planner.plan(_request(0.30, 0.02))
     assert seen and all(o.rounds == 1 and o.status == "max_time" for o in seen)
     assert all(0.5 * left[0] < o.solve_time < left[0] + 0.5 for o in seen)
     seen.clear()
     left.pop(0)
     with pytest.raises(planner.errors.Problem) as err:
-        planner.plan(_request(0.25, 0.10))
+        planner.plan(_request(0.30, 0.02))
     assert seen and all(o.rounds == 0 and o.status == "out_of_time" for o in seen)
     assert err.value.extra["second_stage"]["status"] == "out_of_time"
