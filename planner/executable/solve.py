@@ -321,7 +321,7 @@ def make_executable(
     more and whose stop waits for it to settle (:data:`~planner.executable.nlp.SETTLED`;
     every start from the low swings). ``grace``: iterations more than ``iterations`` that a
     solve whose rows are as good as met may take, and the rounds after a round that met
-    them (the low swings' own cap: planner.straddles.LOW_FIRST_GRACE)."""
+    them (every start from the low swings: planner.straddles.LOW_FIRST_GRACE)."""
     opts = opts or ExecOptions()
     robot, T, first = problem.robot, problem.sample_time, problem.first_leg
     form, built = formulation_for(robot, gait, T, opts)
