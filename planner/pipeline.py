@@ -394,8 +394,8 @@ def _run_once(
     def finish(deadline: float, iterations: int | None) -> Plan:
         """The second stage from the chain's motion and from the low swings in turn,
         until one passes every check. The low swings go first
-        where the chain's motion overstretches a leg (on the grid they then took 28-32
-        iterations where the chain's took 147-163, or failed), or where the request asks
+        where the chain's motion overstretches a leg (on the grid they then took 25-79
+        iterations where the chain's took 120-163, or failed), or where the request asks
         for them (``swings: low``), with LOW_FIRST_ITERATIONS of their own; second, they
         get what the chain's solve left of ``iterations``. Where the chain found no P1/P2
         they are the only start. Refused from both: the refusal from the chain's motion

@@ -222,8 +222,9 @@ class Formulation:
     lock: threading.Lock = field(default_factory=threading.Lock)
 
     def settled_solver(self, warm: bool) -> ca.Function:
-        """The solver (cold or warm) that stops only once the cost has settled
-        (SETTLED), built on first use from the same derivative functions (1.6 s each)."""
+        """The solver (cold or warm) whose cost weighs 100x and that stops only once the
+        cost has settled (SETTLED), built on first use (warmup builds the default
+        formulation's) from the same derivative functions (1.6 s each)."""
         if warm not in self.settled:
             opts = {**self.warm_options, **{f"ipopt.{k}": v for k, v in SETTLED.items()}}
             if not warm:
