@@ -7,10 +7,10 @@ runs. Prints, per run, the second stage's iterations and solve time; then the me
 the ratio to the chain alone, the problem size and the time per Ipopt iteration; last
 line ``executable_p50_s: X``.
 
-    python bench/executable.py [--runs N] [--swings low]
+    python bench/executable.py [--runs N] [--swings low|chain]
 
-``--swings low`` times the request with ``swings: low`` instead; the last line is then
-``executable_low_p50_s: X``.
+``--swings low`` (or ``chain``) times the request with that ``swings`` instead; the last
+line is then ``executable_low_p50_s: X`` (``executable_chain_p50_s: X``).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ PAPER = {
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--runs", type=int, default=5)
-    ap.add_argument("--swings", choices=("auto", "low"), default="auto")
+    ap.add_argument("--swings", choices=("auto", "low", "chain"), default="auto")
     args = ap.parse_args()
     request = {**PAPER, "swings": args.swings}
     planner.api.warmup()  # preview gains, δ_DS table, the second stage's solvers
@@ -67,7 +67,7 @@ def main() -> None:
         f"{statistics.median(iters)} iterations, "
         f"{1000 * sum(solve) / max(1, sum(iters)):.0f} ms per iteration"
     )
-    name = "executable_low_p50_s" if args.swings == "low" else "executable_p50_s"
+    name = "executable_p50_s" if args.swings == "auto" else f"executable_{args.swings}_p50_s"
     print(f"{name}: {p50:.3f}")
 
 

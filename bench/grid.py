@@ -6,7 +6,7 @@ and the default request (the second stage where needed). Prints one line per obs
 the safety boundary, seconds, or the refusal), then both counts;
 last line ``grid_executable: N``. The solver is built once first (as in a worker).
 
-    python bench/grid.py [--reverse] [--swings low]    (about 5 min on an idle 2-core machine)
+    python bench/grid.py [--reverse] [--swings low|chain]    (about 5 min on an idle 2-core machine)
 """
 
 from __future__ import annotations
@@ -35,7 +35,9 @@ def within_limits(doc: dict) -> bool:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--reverse", action="store_true", help="the grid in reverse order")
-    ap.add_argument("--swings", choices=("auto", "low"), default="auto", help="request's swings")
+    ap.add_argument(
+        "--swings", choices=("auto", "low", "chain"), default="auto", help="request's swings"
+    )
     args = ap.parse_args()
     planner.api.warmup()
     cases = [(h, w) for h in HEIGHTS for w in WIDTHS]

@@ -40,6 +40,7 @@ from planner.motion import (
     standing_cog_offset,
 )
 from planner.multibody import MultibodyMotion, multibody, second_derivative, second_loop
+from planner.points import rest_to_rest
 from planner.polynomials import boundary, fit
 from planner.preview import PreviewGains, preview, preview_gains
 from planner.problem import Problem
@@ -49,6 +50,7 @@ from planner.straddles import (
     FIRST_ITERATIONS,
     LOW_FIRST_GRACE,
     LOW_FIRST_ITERATIONS,
+    MET_ITERATIONS,
     Attempt,
     attempts,
 )
@@ -392,24 +394,28 @@ def _run_once(
     motion, mb1_, refusal_ = warm
 
     def finish(deadline: float, iterations: int | None) -> Plan:
-        """The second stage from the chain's motion and from the low swings in turn,
-        until one passes every check. The low swings go first
-        where the chain's motion overstretches a leg (on the grid they then took 25-79
-        iterations where the chain's took 120-163, or failed), or where the request asks
-        for them (``swings: low``), with LOW_FIRST_ITERATIONS of their own; second, they
-        get what the chain's solve left of ``iterations``. Where the chain found no P1/P2
-        they are the only start. Refused from both: the refusal from the chain's motion
-        (the low swings' first solve is capped: its last iterate says less). The low
-        swings may go LOW_FIRST_GRACE past their cap once their rows are met."""
+        """The second stage from the low swings and from the chain's motion in turn,
+        until one passes every check. The low swings go first (``swings: auto`` and
+        ``low``), with LOW_FIRST_ITERATIONS of their own, and the chain's motion gets
+        ``iterations``; with ``swings: chain`` the chain's motion goes first (the low
+        swings still first where it overstretches a leg: on the grid they then took 25-79
+        iterations where the chain's took 120-163, or failed) and the low swings get what
+        it left. Where the chain found no P1/P2 they are the only start. Refused from
+        both: the refusal from the chain's motion (the low swings' first solve is capped:
+        its last iterate says less). The low swings may go LOW_FIRST_GRACE past their cap
+        once their rows are met. Every solve stops MET_ITERATIONS after it meets its rows,
+        but those from the low swings of ``swings: low``, which run until the cost
+        settles (the soles 1-5 cm over the boundary instead of 5-14)."""
         nonlocal clock
         clock = time.perf_counter()
-        low_first = overstretched or problem.swings == "low"
+        low_first = overstretched or problem.swings != "chain"
+        low_start = second_looped(problem, gains, gait, zref, low)
         if no_points is not None:
-            starts = [("low", low)]
+            starts = [("low", low_start)]
         elif low_first:
-            starts = [("low", low), ("chain", motion)]
+            starts = [("low", low_start), ("chain", motion)]
         else:
-            starts = [("chain", motion), ("low", low)]
+            starts = [("chain", motion), ("low", low_start)]
         errors: dict[str, ProblemError] = {}
         left = iterations
         for i, (name, start) in enumerate(starts):
@@ -418,9 +424,20 @@ def _run_once(
             if cap is not None and cap <= 0:
                 break
             grace = LOW_FIRST_GRACE if name == "low" else 0
+            settle = name == "low" and problem.swings == "low"
             try:
                 out = second_stage(
-                    problem, gait, start, mb1_, zref, refusal_, deadline, cap, name, grace
+                    problem,
+                    gait,
+                    start,
+                    mb1_,
+                    zref,
+                    refusal_,
+                    deadline,
+                    cap,
+                    name,
+                    grace,
+                    None if settle else MET_ITERATIONS,
                 )
             except ProblemError as exc:
                 if exc.slug != "obstacle-infeasible":
@@ -434,6 +451,29 @@ def _run_once(
 
     defer(finish)
     raise refusal_
+
+
+def second_looped(
+    problem: Problem, gains: PreviewGains, gait: Gait, zref: np.ndarray, m: Motion
+) -> Motion:
+    """``m`` (the first loop's hip with the low crossing swings) with the second preview
+    loop's correction (§III, Fig. 2) on its own multibody ZMP (the legs solved at their
+    reach where the low swings overstretch them) outside the second stage's window,
+    blended out over the step before and in over the step after (rest to rest), so that
+    the crossing steps keep the first loop's hip. The second stage changes the motion
+    inside its window only: outside it the plan is this hip. Without the correction the
+    low starts' plans tracked the ZMP reference to 19-20 mm outside the window (1.6 mm
+    with it; 3-6 mm from the chain's motion); with it inside the window too, the grid
+    lost 0.10 x 0.20 m and two obstacles came from the chain's motion instead."""
+    robot = problem.robot
+    mb = multibody(robot, legs(robot, m, clip=True), problem.sample_time)
+    dx = second_loop(gains, zref, mb.zmp)
+    kinds = {s.kind: s for s in gait.steps}
+    before, after = kinds["before"], kinds["after"]
+    t = m.t
+    down = rest_to_rest(np.clip((t - before.t_lift) / (before.t_land - before.t_lift), 0, 1))
+    up = rest_to_rest(np.clip((t - after.t_lift) / (after.t_land - after.t_lift), 0, 1))
+    return replace(m, hip_x=m.hip_x + dx * (1.0 - down + up))
 
 
 def _rest_of_chain(
@@ -501,14 +541,16 @@ def second_stage(
     iterations: int | None = None,
     start: str = "chain",
     grace: int = 0,
+    met_stop: int | None = None,
 ) -> tuple[Motion, Pose, MultibodyMotion, dict[str, Any], dict[str, Any]]:
     """The chain's plan broke a check (a limit, most often): the optimisation of
     :mod:`planner.executable` reshapes it; its result passes the same checks or the plan
-    is refused with what stopped it."""
+    is refused with what stopped it. ``met_stop``: see make_executable."""
     from planner.executable import ROW_TOL, make_executable  # CasADi only when needed
 
     # From the low swings, always the settled solvers (planner.executable.nlp.SETTLED).
-    out = make_executable(problem, gait, motion, None, deadline, iterations, start == "low", grace)
+    low = start == "low"
+    out = make_executable(problem, gait, motion, None, deadline, iterations, low, grace, met_stop)
     info: dict[str, Any] = {
         "status": out.status,
         "iterations": out.iterations,

@@ -91,9 +91,10 @@ class Problem:
     # planner.executable); "report": only the knee and ankle ranges are kept, the rest is
     # measured and reported (research use: the paper's chain alone).
     limits: str = "enforce"
-    # Where the second stage starts the crossing swings: "auto" (the chain's motion, the
-    # low swings first where it overstretches a leg or has no P1/P2) or "low" (the low
-    # swings first everywhere; planner.pipeline).
+    # Where the second stage starts the crossing swings: "auto" (the low swings first,
+    # every solve stopped once it meets its rows), "low" (the same, the low swings' solves
+    # run until their cost settles) or "chain" (the chain's motion first, the low swings
+    # first where it overstretches a leg or has no P1/P2; planner.pipeline).
     swings: str = "auto"
     # The first stage (the chain) holds the hip to its range while it plans (P1/P2 and
     # the adapter's hip events): the request's legacy enforce_hip_range.

@@ -266,15 +266,16 @@ class PlanRequest(BaseModel):
         "(diagnostics.joint_peaks, joint_limit_excess); for research",
         default="enforce",
     )
-    swings: Literal["auto", "low"] = _m(
+    swings: Literal["auto", "low", "chain"] = _m(
         "how the second stage (where it runs) shapes the crossing swings. auto (default): "
-        "from the paper's chain's motion, fast (the paper's case in about 10 Ipopt "
-        "iterations), but the feet keep the chain's height (soles 0.3-0.4 m over the "
-        "safety boundary); from plain low swings first where the chain's motion "
-        "overstretches a leg or it finds no P1/P2. low: from low swings first: the soles "
-        "1-5 cm over the boundary, the trunk within 12 deg of upright, about 2-3 s (the "
-        "paper's case in about 23 iterations); the chain's motion second where they fail. "
-        "Every solve from the low swings runs until its cost settles",
+        "from plain low swings first, each solve stopped once it meets every row: the "
+        "soles 5-14 cm over the safety boundary, the paper's case in about 10 Ipopt "
+        "iterations (about 1 s); the paper's chain's motion second where they fail. low: "
+        "the same starts, but the solves from the low swings run until their cost "
+        "settles: the soles 1-5 cm over the boundary, about 2-3 s (the paper's case in "
+        "about 24 iterations). chain: from the paper's chain's motion first (the low "
+        "swings first where it overstretches a leg): its feet keep the chain's height "
+        "(soles 0.3-0.4 m over the boundary on the paper's case)",
         default="auto",
     )
     enforce_hip_range: bool = _m(

@@ -51,6 +51,15 @@ LOW_FIRST_ITERATIONS = 40
 # its cap. 0.05 x 0.30 m: the chain's motion stalls at 126 iterations, and the low swings
 # end executable at 66 of the 39 it left + 50 (22 s on a loaded machine; refused before).
 LOW_FIRST_GRACE = 50
+# A solve stops once its largest row violation has stayed under
+# planner.executable.nlp.MET_FLOOR (1e-5) for this many iterations: the motion then meets
+# every row, and what Ipopt would do next only lowers the cost (the feet come down by a
+# few centimetres) while it brings its barrier down. Every solve but those from the low
+# swings of ``swings: low`` (they run until the cost settles). On the grid, low swings
+# first: the paper's case in 10 iterations instead of 24 (soles 5 / 7 cm over the
+# boundary instead of 2 / 1), every low start in 8-39 instead of 17-79, nothing lost and
+# 0.30 x 0.05 m gained (docs/decisions.md).
+MET_ITERATIONS = 3
 
 
 @dataclass(frozen=True)

@@ -146,8 +146,8 @@ def test_the_swings_overshoot_is_reported(which, executable_document, paper_docu
         assert got[f["foot"]]["ahead"] == pytest.approx(max(0.0, ax.max() - f["x"]), abs=2e-6)
     if which == "chain":  # the trailing foot ends a little past its landing (7.7 cm)
         assert 0.05 < got["left"]["ahead"] < 0.1
-    else:  # the optimised one 0.53 m past it, and back (docs/decisions.md)
-        assert got["left"]["ahead"] > 0.3
+    else:  # from the low swings 11 cm past it (0.53 m, and back, from the chain's motion)
+        assert 0.05 < got["left"]["ahead"] < 0.15
 
 
 @pytest.mark.parametrize(("height", "width"), [(0.20, 0.05), (0.20, 0.02)])
@@ -156,12 +156,12 @@ def test_low_swings_on_request_give_a_motion_an_engineer_would_draw(
 ) -> None:
     # swings: low starts the second stage from plain low swings and stops only once the
     # cost has settled: the paper's case then comes back with the soles 1-3 cm above the
-    # safety boundary (the default: 35 / 41 cm), the ankles well below the hip (0.78 m,
-    # above it; the nearest, 0.195 m, is the trailing foot folded up under the straddle's
-    # low hip just after lift-off), no foot more than 12 cm past its lift-off or landing
-    # (0.53 m) and the
-    # trunk within 12 deg of upright (-31 to +23 deg). 0.20 x 0.02 m too (from the low
-    # swings with the default stop: 10 iterations, soles 0.31 m over).
+    # safety boundary (5-7 cm when stopped once met, the default; 35 / 41 cm from the
+    # chain's motion), the ankles well below the hip (the nearest, 0.195 m, is the
+    # trailing foot folded up under the straddle's low hip just after lift-off; from the
+    # chain's motion they rise 0.78 m above it), no foot more than 12 cm past its lift-off
+    # or landing (0.53 m from the chain's) and the trunk within 12 deg of upright (-31 to
+    # +23 deg from the chain's). 0.20 x 0.02 m too.
     req = {**_request(height, width), "swings": "low"}
     doc = planner.plan(req).document()
     assert doc["request"]["swings"] == "low"
@@ -177,12 +177,25 @@ def test_low_swings_on_request_give_a_motion_an_engineer_would_draw(
     assert np.degrees(np.abs(np.asarray(tr["trunk_pitch"]))).max() < 12.0
 
 
-def test_the_default_start_is_the_fast_one_with_its_high_feet(executable_document) -> None:
-    # The default (swings: auto) starts the paper's case from the chain's motion: 9
-    # iterations, and the soles pass 0.35-0.41 m over the boundary (reported).
+def test_the_default_start_is_from_low_swings_stopped_once_met(executable_document) -> None:
+    # The default (swings: auto) starts the paper's case from the low swings and stops
+    # MET_ITERATIONS after its rows are met: 10 iterations (24 until the cost settles),
+    # the soles 5 / 7 cm over the boundary (2 / 1 cm settled; 35 / 41 cm from the chain's
+    # motion).
     s = executable_document["second_stage"]
-    assert s["warm_start"] == "chain" and s["iterations"] < 20
-    assert max(executable_document["diagnostics"]["swing_sole_apex"].values()) > 0.3
+    assert s["warm_start"] == "low" and s["status"] == "solved" and s["iterations"] < 16
+    assert max(executable_document["diagnostics"]["swing_sole_apex"].values()) < 0.10
+
+
+def test_swings_chain_starts_from_the_chains_motion_with_its_high_feet() -> None:
+    # The paper's chain's swings kept: 9 iterations, the soles 0.35-0.41 m over.
+    req = {**PAPER_REQUEST, "swings": "chain"}
+    doc = planner.plan(req).document()
+    s = doc["second_stage"]
+    assert doc["request"]["swings"] == "chain"
+    assert s["warm_start"] == "chain" and s["iterations"] < 16
+    assert max(doc["diagnostics"]["swing_sole_apex"].values()) > 0.3
+    assert_executable(doc, req)
 
 
 def test_limits_report_keeps_the_chains_plan(paper_document) -> None:
@@ -239,22 +252,25 @@ def test_a_plan_depends_on_its_request_only(executable_document) -> None:
     # One built solver serves every request of a worker: the paper's case after another
     # optimised obstacle (another window in time, two rounds) comes back bit for bit.
     # The rounds after the first start warm (the previous solve's multipliers, a second
-    # solver): 0.15 x 0.02 m twice gives the same bits too.
-    other = planner.plan(_request(0.15, 0.02))
+    # solver): 0.05 x 0.30 m (two rounds, on the short straddle) twice gives the same bits.
+    other = planner.plan(_request(0.05, 0.30))
     assert other.diagnostics["stage"] == "optimised" and other.second["rounds"] >= 2
     again = planner.plan(PAPER_REQUEST).document()
     assert _same_motion(again, executable_document)
-    assert _same_motion(planner.plan(_request(0.15, 0.02)).document(), other.document())
+    assert _same_motion(planner.plan(_request(0.05, 0.30)).document(), other.document())
 
 
-def test_the_second_stage_works_on_the_requests_own_window() -> None:
+@pytest.mark.parametrize("swings", ["chain", "auto"])
+def test_the_second_stage_works_on_the_requests_own_window(swings: str) -> None:
     # 0.02 x 0.20 m: its window starts 1.6 s later than the paper's case, whose gait built
     # the cached solver (same phase structure). The motion changes inside its own window
-    # only, and is the chain's outside it.
+    # only. Outside it, from the chain's motion, it is the chain's; from the low swings
+    # (the default) the feet, hip height and trunk are the chain's and the hip x is the
+    # second loop's on the low swings' own ZMP (0.6 mm from the chain's here).
     import planner.api as api
     from planner.pipeline import check_feasibility, gait_for
 
-    req = _request(0.02, 0.20)
+    req = {**_request(0.02, 0.20), "swings": swings}
     problem = api._problem(api.parse_request(req))
     w = window_for(gait_for(problem, check_feasibility(problem)), GridOptions())
     paper = api._problem(api.parse_request(PAPER_REQUEST))
@@ -263,38 +279,59 @@ def test_the_second_stage_works_on_the_requests_own_window() -> None:
     chain = planner.plan({**req, "limits": "report"}).document()["trajectory"]
     doc = planner.plan(req).document()
     assert doc["diagnostics"]["stage"] == "optimised"
+    assert doc["second_stage"]["warm_start"] == ("chain" if swings == "chain" else "low")
     tr = doc["trajectory"]
     t = np.asarray(tr["t"])
+    outside = (t < w.t0 - 1e-9) | (t > w.t1 + 1e-9)
     moved = np.abs(np.asarray(tr["hip"]["x"]) - np.asarray(chain["hip"]["x"])) > 1e-9
-    assert moved.any()
-    assert t[moved].min() >= w.t0 - 1e-9 and t[moved].max() <= w.t1 + 1e-9
+    assert moved[~outside].any()
+    for side in SIDES:
+        for c in ("x", "z"):
+            got = np.asarray(tr[side]["ankle"][c])[outside]
+            np.testing.assert_array_equal(got, np.asarray(chain[side]["ankle"][c])[outside])
+    np.testing.assert_array_equal(
+        np.asarray(tr["hip"]["z"])[outside], np.asarray(chain["hip"]["z"])[outside]
+    )
+    if swings == "chain":
+        assert not moved[outside].any()
+    else:
+        assert 0.0 < np.abs(np.asarray(tr["hip"]["x"]) - chain["hip"]["x"])[outside].max() < 0.005
+    # Outside the window the ZMP tracks its reference as closely as the chain's (1.6 mm
+    # from the low swings, 2.7 mm from the chain's; 19 mm with the first loop's hip only).
+    zmp_error = np.abs(np.asarray(tr["zmp"]) - np.asarray(tr["zmp_ref"]))[outside]
+    assert zmp_error.max() < 0.004
     assert_executable(doc, req)
 
 
 # The 7 x 5 grid (heights x widths 0.02-0.30 m, 1.0 m away, 3 cm margins): obstacles the
 # chain alone does not make executable, each made so by the second stage (the paper's
-# case is tested above), with where it started and whether its first solve was a
-# kinematic one. The chain's motion is the start of five; where it overstretches a leg,
-# the low swings go first, with LOW_FIRST_ITERATIONS (40) and LOW_FIRST_GRACE more once
-# their rows are met: they make 0.02 x 0.30, 0.20 x 0.10, 0.25 x 0.05 and 0.25 x 0.10 m
-# executable (25, 28, 28 and 79 iterations, the last met its rows at 40; the chain's
-# motion took 163, -, 147 and 120), with the soles at most 5 cm over the safety boundary
-# (the settled solvers), and not 0.30 x 0.02 m (still 0.17 out at 40), which the chain's
-# motion then makes so (141 iterations, within the first straddle's 165). 0.10 x 0.20 m
-# has no chain motion (no P1/P2) and only the low swings, on the request's 25 deg
-# straddle. Iteration counts decide them all, not the machine's speed, at the default
-# budget.
+# case is tested above), with where it started, whether its first solve was a kinematic
+# one, and the straddle (knee bend, hip tolerance). The low swings go first, with
+# LOW_FIRST_ITERATIONS (40) of their own, each solve stopped MET_ITERATIONS after it meets
+# its rows: they make 13 of these 14 executable in 8-39 iterations, the soles 5.5-14 cm
+# over the safety boundary (0.02 x 0.30 m: 11; 0.25 x 0.10 m: 33; 0.05 x 0.30 m: 19 on the
+# short straddle, whose chain motion stalled at 126 before). 0.30 x 0.02 m's low swings
+# are still 0.17 out at 40: the chain's motion then makes it so (108 iterations, within
+# the first straddle's 165; the soles 0.35 m over). 0.10 x 0.20 m has no chain motion (no
+# P1/P2) on the request's 45 deg straddle, and only the low swings on its 25 deg one.
+# Iteration counts decide them all, not the machine's speed, at the default budget.
+# (0.30 x 0.05 m is executable too, from the chain's motion in 22.7 s of the 27 s: left
+# out, it depends on the machine's speed.)
 GRID_OPTIMISED = {
-    (0.15, 0.10): ("chain", False, 45.0),
-    (0.05, 0.20): ("chain", False, 45.0),
-    (0.15, 0.05): ("chain", False, 45.0),
-    (0.25, 0.02): ("chain", False, 45.0),
-    (0.25, 0.10): ("low", False, 45.0),
-    (0.30, 0.02): ("chain", True, 45.0),
-    (0.02, 0.30): ("low", False, 45.0),
-    (0.20, 0.10): ("low", False, 45.0),
-    (0.25, 0.05): ("low", False, 45.0),
-    (0.10, 0.20): ("low", True, 25.0),
+    (0.02, 0.20): ("low", False, 45.0, 0.02),
+    (0.02, 0.30): ("low", False, 45.0, 0.02),
+    (0.05, 0.20): ("low", False, 45.0, 0.02),
+    (0.05, 0.30): ("low", True, 45.0, 0.0),
+    (0.10, 0.20): ("low", True, 25.0, 0.02),
+    (0.15, 0.02): ("low", False, 45.0, 0.02),
+    (0.15, 0.05): ("low", False, 45.0, 0.02),
+    (0.15, 0.10): ("low", False, 45.0, 0.02),
+    (0.20, 0.02): ("low", False, 45.0, 0.02),
+    (0.20, 0.10): ("low", False, 45.0, 0.02),
+    (0.25, 0.02): ("low", False, 45.0, 0.02),
+    (0.25, 0.05): ("low", False, 45.0, 0.02),
+    (0.25, 0.10): ("low", False, 45.0, 0.02),
+    (0.30, 0.02): ("chain", True, 45.0, 0.02),
 }
 
 
@@ -305,18 +342,18 @@ def test_grid_obstacles_are_made_executable(height: float, width: float) -> None
     assert doc["diagnostics"]["stage"] == "optimised"
     assert doc["second_stage"]["status"] in ("solved", "max_iter", "max_time")
     d = doc["diagnostics"]
-    assert d["straddle_hip_tolerance"] == 0.02  # the request's own straddle
+    start, kinematic, knee, tolerance = GRID_OPTIMISED[(height, width)]
+    assert d["straddle_hip_tolerance"] == tolerance
     # the document's straddle says how it was sized (the request echo keeps the caller's)
     assert doc["step_over"]["hip_tolerance"] == d["straddle_hip_tolerance"]
     assert doc["request"]["gait"]["hip_tolerance"] == 0.02
-    start, kinematic, knee = GRID_OPTIMISED[(height, width)]
     assert doc["second_stage"]["warm_start"] == start
     assert doc["second_stage"]["kinematic_first"] is kinematic
     assert d["straddle_knee_min_deg"] == knee
     if (height, width) == (0.10, 0.20):
         assert "(P1/P2, §IV.B)" in doc["second_stage"]["chain_refusal"]
     if start == "low":
-        assert max(d["swing_sole_apex"].values()) < 0.05
+        assert max(d["swing_sole_apex"].values()) < 0.15
     assert_executable(doc, req)
 
 
@@ -327,9 +364,7 @@ def test_when_the_second_stage_fails_the_refusal_names_the_limit(monkeypatch) ->
     import planner.executable as ex
     from planner.errors import Problem as ProblemError
 
-    def no_progress(
-        problem, gait, motion, opts=None, deadline=None, iterations=None, settle=False, grace=0
-    ):
+    def no_progress(problem, gait, motion, *_args):  # make_executable's arguments
         return ex.Outcome(motion, "max_iter", 200, 1.0, 0.0, 1, {}, (10, 10))
 
     monkeypatch.setattr(ex, "make_executable", no_progress)
@@ -358,9 +393,7 @@ def test_a_diverged_last_solve_falls_back_to_the_last_round_that_met_its_rows(
 
     fallback = [True]
 
-    def diverged(
-        problem, gait, motion, opts=None, deadline=None, iterations=None, settle=False, grace=0
-    ):
+    def diverged(problem, gait, motion, *_args):  # make_executable's arguments
         junk = replace(motion, hip_z=motion.hip_z + 0.5)
         earlier = motion if fallback[0] else None
         return ex.Outcome(junk, "max_time", 300, 1.0, 0.0, 3, {}, (10, 10), False, earlier)
@@ -414,9 +447,7 @@ def test_a_failed_kinematic_solve_is_refused_with_the_chains_reason(monkeypatch)
     import planner.executable as ex
     from planner.errors import Problem as ProblemError
 
-    def stuck(
-        problem, gait, motion, opts=None, deadline=None, iterations=None, settle=False, grace=0
-    ):
+    def stuck(problem, gait, motion, *_args):  # make_executable's arguments
         junk = replace(motion, hip_z=motion.hip_z + 0.5)
         viol = {"reach": 0.0042, "zmp": 0.0, "lift": 0.01}
         return ex.Outcome(junk, "infeasible", 39, 1.0, 0.0, 1, viol, (10, 10), True, None)
@@ -430,9 +461,7 @@ def test_a_failed_kinematic_solve_is_refused_with_the_chains_reason(monkeypatch)
     assert "its reach rows violated by up to 0.0042 m²" in d
     assert err.value.extra["second_stage"]["kinematic_first"] is True
 
-    def out_of_time(
-        problem, gait, motion, opts=None, deadline=None, iterations=None, settle=False, grace=0
-    ):
+    def out_of_time(problem, gait, motion, *_args):
         junk = replace(motion, hip_z=motion.hip_z + 0.5)  # ZMP left free: not judged
         return ex.Outcome(junk, "solved", 60, 1.0, 0.0, 1, {"zmp": 0.0}, (10, 10), True, None)
 
@@ -542,66 +571,84 @@ def test_the_callers_budget_bounds_the_second_stage() -> None:
     assert err.value.extra["second_stage"]["status"] == "out_of_time"
 
 
-def _refusing_second_stages(monkeypatch) -> list:
+def _refusing_second_stages(monkeypatch, report: dict | None = None) -> list:
     """Every second stage refuses at once; the calls (knee deg, hip tolerance, start,
-    iteration cap, deadline) are recorded."""
+    iteration cap, deadline, grace, met_stop) are recorded. The refusal's second-stage
+    report is ``report`` (default: which call it was)."""
     from dataclasses import replace
 
     import planner.pipeline as pl
 
     calls: list = []
 
-    def refuse(
-        problem, gait, motion, mb1, zref, refusal, deadline, iterations, start="chain", grace=0
-    ):
+    def refuse(problem, gait, motion, mb1, zref, refusal, deadline, iterations, *rest):
+        start, grace, met_stop = rest
         g = problem.gait
         knee = round(math.degrees(g.straddle_knee_min))
-        calls.append((knee, g.hip_tolerance, start, iterations, deadline, grace))
-        raise replace(refusal, extra={**refusal.extra, "second_stage": {"call": len(calls)}})
+        calls.append((knee, g.hip_tolerance, start, iterations, deadline, grace, met_stop))
+        info = report or {"call": len(calls)}
+        raise replace(refusal, extra={**refusal.extra, "second_stage": info})
 
     monkeypatch.setattr(pl, "second_stage", refuse)
     return calls
 
 
+@pytest.mark.parametrize("swings", ["auto", "low", "chain"])
 def test_second_stages_run_straddle_by_straddle_the_first_with_an_iteration_share(
-    monkeypatch,
+    swings: str, monkeypatch
 ) -> None:
     # They run in the order of straddles.attempts, the request's straddle at 45 deg
-    # first, capped at FIRST_ITERATIONS Ipopt iterations (a share of the work that does
-    # not depend on the machine's speed), then the short straddle (hip tolerance 0) with
-    # no cap; on each, from the chain's motion, then from the low swings with what the
-    # first left. The request's 25 deg straddle has no P1/P2 (no chain motion): the low
-    # swings only. All within the whole budget.
+    # first, the chain's motion capped at FIRST_ITERATIONS Ipopt iterations there (a share
+    # of the work that does not depend on the machine's speed), then the short straddle
+    # (hip tolerance 0) with no cap. On each straddle the low swings go first with
+    # LOW_FIRST_ITERATIONS of their own, then the chain's motion (swings: auto and low);
+    # swings: chain turns that round, and the low swings get what the chain's motion left.
+    # The request's 25 deg straddle has no P1/P2 (no chain motion): the low swings only.
+    # All within the whole budget. Every solve stops once it meets its rows, but those
+    # from the low swings of swings: low (their cost settles).
     import time
 
-    from planner.straddles import FIRST_ITERATIONS
+    from planner.straddles import FIRST_ITERATIONS, LOW_FIRST_ITERATIONS, MET_ITERATIONS
 
     calls = _refusing_second_stages(monkeypatch)
     t0 = time.perf_counter()
     with pytest.raises(planner.errors.Problem) as err:
-        planner.plan(PAPER_REQUEST, second_stage_budget_s=20.0)
-    assert [c[:4] for c in calls] == [
-        (45, 0.02, "chain", FIRST_ITERATIONS),
-        (45, 0.02, "low", FIRST_ITERATIONS),  # (the refusing mock took none)
-        (45, 0.0, "chain", None),
-        (45, 0.0, "low", None),
-        (25, 0.02, "low", None),
-    ]
+        planner.plan({**PAPER_REQUEST, "swings": swings}, second_stage_budget_s=20.0)
+    if swings == "chain":
+        expected = [
+            (45, 0.02, "chain", FIRST_ITERATIONS),
+            (45, 0.02, "low", FIRST_ITERATIONS),  # (the refusing mock took none)
+            (45, 0.0, "chain", None),
+            (45, 0.0, "low", None),
+            (25, 0.02, "low", None),
+        ]
+    else:
+        expected = [
+            (45, 0.02, "low", LOW_FIRST_ITERATIONS),
+            (45, 0.02, "chain", FIRST_ITERATIONS),
+            (45, 0.0, "low", LOW_FIRST_ITERATIONS),
+            (45, 0.0, "chain", None),
+            (25, 0.02, "low", None),
+        ]
+    assert [c[:4] for c in calls] == expected
+    settled = [None if c[2] == "low" and swings == "low" else MET_ITERATIONS for c in calls]
+    assert [c[6] for c in calls] == settled
     left = [c[4] - t0 for c in calls]  # the budget starts after the chains (< 1.5 s)
     assert 20.0 < left[0] < 21.5 and all(x == left[0] for x in left)
-    # The refusal is the first second stage's: the request's own straddle.
-    assert err.value.extra["second_stage"] == {"call": 1}
+    # The refusal is the chain's motion's on the request's own straddle.
+    call = 1 if swings == "chain" else 2
+    assert err.value.extra["second_stage"] == {"call": call}
 
 
 def test_where_the_chain_overstretches_a_leg_the_low_swings_go_first(monkeypatch) -> None:
-    # 0.25 x 0.05 m: the chain's swing puts an ankle out of reach; the low swings are
-    # tried first with LOW_FIRST_ITERATIONS of their own (and LOW_FIRST_GRACE more once
+    # swings: chain, 0.25 x 0.05 m: the chain's swing puts an ankle out of reach; the low
+    # swings are tried first with LOW_FIRST_ITERATIONS of their own (and LOW_FIRST_GRACE more once
     # their rows are met), then the chain's motion with the straddle's whole share.
     from planner.straddles import FIRST_ITERATIONS, LOW_FIRST_GRACE, LOW_FIRST_ITERATIONS
 
     calls = _refusing_second_stages(monkeypatch)
     with pytest.raises(planner.errors.Problem) as err:
-        planner.plan(_request(0.25, 0.05), second_stage_budget_s=20.0)
+        planner.plan({**_request(0.25, 0.05), "swings": "chain"}, second_stage_budget_s=20.0)
     assert [c[:4] for c in calls[:2]] == [
         (45, 0.02, "low", LOW_FIRST_ITERATIONS),
         (45, 0.02, "chain", FIRST_ITERATIONS),
@@ -613,25 +660,17 @@ def test_where_the_chain_overstretches_a_leg_the_low_swings_go_first(monkeypatch
 def test_iterations_a_refused_start_used_are_taken_from_the_next_ones_share(
     monkeypatch,
 ) -> None:
-    # The chain's motion first (the paper's case); its second stage refused after 100
-    # iterations leaves the low swings FIRST_ITERATIONS - 100.
-    from dataclasses import replace
-
-    import planner.pipeline as pl
+    # The chain's motion first (swings: chain, the paper's case); its second stage refused
+    # after 100 iterations leaves the low swings FIRST_ITERATIONS - 100.
     from planner.straddles import FIRST_ITERATIONS
 
-    calls = []
-
-    def refuse(
-        problem, gait, motion, mb1, zref, refusal, deadline, iterations, start="chain", grace=0
-    ):
-        calls.append((start, iterations))
-        raise replace(refusal, extra={**refusal.extra, "second_stage": {"iterations": 100}})
-
-    monkeypatch.setattr(pl, "second_stage", refuse)
+    calls = _refusing_second_stages(monkeypatch, {"iterations": 100})
     with pytest.raises(planner.errors.Problem):
-        planner.plan(PAPER_REQUEST, second_stage_budget_s=20.0)
-    assert calls[:2] == [("chain", FIRST_ITERATIONS), ("low", FIRST_ITERATIONS - 100)]
+        planner.plan({**PAPER_REQUEST, "swings": "chain"}, second_stage_budget_s=20.0)
+    assert [c[2:4] for c in calls[:2]] == [
+        ("chain", FIRST_ITERATIONS),
+        ("low", FIRST_ITERATIONS - 100),
+    ]
 
 
 def test_without_p1_p2_and_limits_only_reported_the_chains_refusal_stands() -> None:
@@ -682,6 +721,33 @@ def test_a_solve_past_its_cap_goes_on_for_its_grace_only_while_its_rows_are_met(
     assert run(0.5 * GRACE_FLOOR, 40, 0) == (41, True)
 
 
+def test_a_solve_asked_to_stop_once_met_stops_after_its_rows_stay_met() -> None:
+    # The iteration callback alone: fed violations that fall below MET_FLOOR at the 6th
+    # call, a solve with met_stop 3 stops at the 8th (three calls met: 6, 7, 8), one
+    # without goes on; a violation that dips under the floor once and rises again does
+    # not stop it.
+    import casadi as ca
+
+    from planner.executable.nlp import MET_FLOOR, Deadline
+
+    def run(violations: list[float], met_stop: int | None) -> tuple[int, bool]:
+        d = Deadline(1, 1)
+        d.watch(np.zeros(1), np.zeros(1), math.inf, 0.0, met_stop)
+        args = [ca.DM.zeros(*d.size_in(i)) for i in range(d.n_in())]
+        for n, v in enumerate(violations, start=1):
+            args[list(ca.nlpsol_out()).index("g")] = ca.DM([v])
+            if d.eval(args)[0]:
+                return n, d.met
+        return 0, d.met
+
+    falling = [1.0, 0.1, 0.01, 1e-3, 1e-4] + [0.5 * MET_FLOOR] * 20
+    assert run(falling, 3) == (8, True)
+    assert run(falling, 1) == (6, True)
+    assert run(falling, None) == (0, False)
+    dip = [1.0, 0.5 * MET_FLOOR, 2 * MET_FLOOR, 0.5 * MET_FLOOR, 0.5 * MET_FLOOR, 1.0]
+    assert run(dip, 3) == (0, False)
+
+
 def test_a_solve_is_stalled_on_a_plateau_not_while_it_converges() -> None:
     from planner.executable.nlp import STALL_AFTER, STALL_FLOOR, STALL_WINDOW, is_stalled
 
@@ -726,9 +792,7 @@ def test_rounds_stop_at_the_deadline(monkeypatch) -> None:
     real, seen = ex.make_executable, []
     left = [2.5, 0.5 * ExecOptions().min_solve_time]
 
-    def spy(
-        problem, gait, motion, opts=None, deadline=None, iterations=None, settle=False, grace=0
-    ):
+    def spy(problem, gait, motion, opts, deadline, iterations, settle, *_rest):
         seen.append(real(problem, gait, motion, opts, time.perf_counter() + left[0], None, settle))
         return seen[-1]
 

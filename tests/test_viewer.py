@@ -309,25 +309,35 @@ def test_paper_case_draws_the_animation(page: Any) -> None:
     assert elapsed < 30.0
 
 
-def test_low_swings_are_a_choice_of_the_form(page: Any) -> None:
-    """The form's "crossing swings" asks for swings: low; the diagnostics then say how
-    high the soles pass (a few cm, against 0.35-0.41 m from the fast start) and where the
-    optimisation started."""
+def test_the_crossing_swings_are_a_choice_of_the_form(page: Any) -> None:
+    """The form's "crossing swings": the default (swings: auto) starts the optimisation
+    from low swings and stops once it meets its rows (soles under 15 cm over the boundary);
+    "lowest" (swings: low) lets its cost settle (a few cm); "the paper's chain's" (swings:
+    chain) starts from the chain's motion (0.35-0.41 m). The diagnostics say how high the
+    soles pass and where the optimisation started."""
     import re
 
     from selenium.webdriver.support.ui import Select
 
+    def soles(diag: str) -> float:
+        m = re.search(r"Swing soles: at most left ([\d.]+) mm, right ([\d.]+) mm above", diag)
+        assert m, diag
+        return max(float(m[1]), float(m[2]))
+
     assert _submit(page) == "plan"
-    fast = _by_id(page, "diagnostics").text
-    assert "(the optimisation started from the paper's chain)" in fast
+    default = _by_id(page, "diagnostics").text
+    assert "(the optimisation started from low swings)" in default
+    assert 20.0 < soles(default) < 150.0
     Select(_by_id(page, "f-swings")).select_by_value("low")
     assert _submit(page) == "plan"
-    diag = _by_id(page, "diagnostics").text
-    assert "(the optimisation started from low swings)" in diag
-    m = re.search(r"Swing soles: at most left ([\d.]+) mm, right ([\d.]+) mm above", diag)
-    assert m and max(float(m[1]), float(m[2])) < 50.0, diag
-    m = re.search(r"Swing soles: at most left ([\d.]+) mm, right ([\d.]+) mm above", fast)
-    assert m and max(float(m[1]), float(m[2])) > 300.0, fast
+    low = _by_id(page, "diagnostics").text
+    assert "(the optimisation started from low swings)" in low
+    assert soles(low) < 50.0
+    Select(_by_id(page, "f-swings")).select_by_value("chain")
+    assert _submit(page) == "plan"
+    chain = _by_id(page, "diagnostics").text
+    assert "(the optimisation started from the paper's chain)" in chain
+    assert soles(chain) > 300.0
     Select(_by_id(page, "f-swings")).select_by_value("auto")
 
 

@@ -90,13 +90,18 @@ STALL_FLOOR = 1e-2
 # largest row violation is below GRACE_FLOOR (the rows as good as met: what is left is
 # the cost, and the next rounds' samples between nodes).
 GRACE_FLOOR = 1e-3
+# A solve asked to stop once met (Deadline.watch's ``met_stop``: how many iterations, from
+# planner.straddles.MET_ITERATIONS) ends after its largest row violation has stayed at
+# most MET_FLOOR for that many iterations.
+MET_FLOOR = 1e-5
 
 
 class Deadline(IterationCallback):
     """Ipopt's iteration callback: stops a solve when the next iteration would end past
     the deadline armed before it (:meth:`IterationCallback.arm`), after the iterations
-    it may take (:meth:`watch`; ``capped`` says so afterwards), or when it stalls far from
-    its rows (``stalled``)."""
+    it may take (:meth:`watch`; ``capped`` says so afterwards), when it stalls far from
+    its rows (``stalled``), or, asked to, once it has met them for a few iterations
+    (``met``)."""
 
     def __init__(self, n_x: int, n_g: int) -> None:
         IterationCallback.__init__(self, n_x, n_g)
@@ -107,6 +112,8 @@ class Deadline(IterationCallback):
         self.limit = math.inf  # iterations this solve may take
         self.grace = 0.0  # iterations more while its rows are met (GRACE_FLOOR)
         self.capped = False
+        self.met_stop: int | None = None  # iterations with the rows met that end the solve
+        self.met = False
         self.construct("executable_deadline", {})
 
     def watch(
@@ -115,13 +122,17 @@ class Deadline(IterationCallback):
         ubg: np.ndarray | None,
         limit: float = math.inf,
         grace: float = 0.0,
+        met_stop: int | None = None,
     ) -> None:
         """Before a solve (after :meth:`arm`): its row bounds, for the stall test (None:
-        no stall test), the iterations it may take, and its ``grace``: iterations more
-        that it may take while its rows are as good as met (GRACE_FLOOR; needs bounds)."""
+        no stall test), the iterations it may take, its ``grace``: iterations more that
+        it may take while its rows are as good as met (GRACE_FLOOR; needs bounds), and
+        ``met_stop``: stop once the rows have been met (MET_FLOOR) for that many
+        iterations (None: never; needs bounds)."""
         self.bounds = None if lbg is None or ubg is None else (lbg, ubg)
         self.history, self.stalled = [], False
         self.iterations, self.limit, self.grace, self.capped = 0, limit, grace, False
+        self.met_stop, self.met = met_stop, False
 
     def eval(self, arg: Any) -> Any:
         if self.out_of_time():
@@ -136,7 +147,10 @@ class Deadline(IterationCallback):
         if viol is not None:
             self.history.append(viol)
             self.stalled = is_stalled(self.history)
-        return [1 if self.stalled else 0]
+            k = self.met_stop
+            if k is not None and len(self.history) >= k:
+                self.met = max(self.history[-k:]) <= MET_FLOOR
+        return [1 if self.stalled or self.met else 0]
 
 
 def is_stalled(history: list[float]) -> bool:

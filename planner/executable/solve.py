@@ -307,6 +307,7 @@ def make_executable(
     iterations: int | None = None,
     settle: bool = False,
     grace: int = 0,
+    met_stop: int | None = None,
 ) -> Outcome:
     """The chain's ``motion`` made to keep every limit (see :mod:`planner.executable`).
     Rounds stop at ``opts.rounds``, at ``opts.max_iterations`` Ipopt iterations in all
@@ -321,7 +322,10 @@ def make_executable(
     more and whose stop waits for it to settle (:data:`~planner.executable.nlp.SETTLED`;
     every start from the low swings). ``grace``: iterations more than ``iterations`` that a
     solve whose rows are as good as met may take, and the rounds after a round that met
-    them (every start from the low swings: planner.straddles.LOW_FIRST_GRACE)."""
+    them (every start from the low swings: planner.straddles.LOW_FIRST_GRACE).
+    ``met_stop``: every solve ends once its rows have been met for that many iterations
+    (:data:`~planner.executable.nlp.MET_ITERATIONS`; status ``solved``), not when its cost
+    settles (None)."""
     opts = opts or ExecOptions()
     robot, T, first = problem.robot, problem.sample_time, problem.first_leg
     form, built = formulation_for(robot, gait, T, opts)
@@ -393,9 +397,9 @@ def make_executable(
         with form.lock:
             form.deadline.arm(deadline)
             if met is None:
-                form.deadline.watch(lbg, ubg, cap - iters, grace)
+                form.deadline.watch(lbg, ubg, cap - iters, grace, met_stop)
             else:  # a round met the rows: the grace is this one's
-                form.deadline.watch(lbg, ubg, cap + grace - iters)
+                form.deadline.watch(lbg, ubg, cap + grace - iters, 0.0, met_stop)
             if settle:
                 solver = form.settled_solver(warm=bool(lam))
             else:
@@ -409,6 +413,8 @@ def make_executable(
             status = "stalled"
         elif form.deadline.capped:
             status = "max_iter"
+        elif form.deadline.met:
+            status = "solved"
         x = np.asarray(sol["x"]).reshape(-1)
         x[form.n_c :] = form.lift @ x[: form.n_c]  # exact ties for the next warm start
         viol = form.violations(np.asarray(sol["g"]).reshape(-1), lbg, ubg)
