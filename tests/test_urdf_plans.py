@@ -1,8 +1,9 @@
 """Plans for robots reduced from a URDF (planner.urdf): Talos (example-robot-data) steps over
 0.10 x 0.05 m at 1.0 m with 3 cm margins with every property of every plan
 (tests/test_pipeline.py CHECKS) and within its own URDF joint ranges; the hip range enforced
-too. Its speed limits (URDF <limit velocity>) are checked against the plan's joint rates: the
-knee's is exceeded today (a strict xfail with the measured numbers)."""
+too. Its speed limits (URDF <limit velocity>) are checked against the chain's joint rates:
+the knee's is exceeded by the chain alone (a strict xfail with the measured numbers), and
+the default request's second stage makes the plan keep every limit."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from functools import cache
 
 import numpy as np
 import pytest
+from test_executable import assert_executable
 from test_pipeline import CHECKS
 
 import planner
@@ -72,13 +74,26 @@ def test_talos_joint_rates_are_real_and_hip_ankle_within_limits() -> None:
 
 @pytest.mark.xfail(
     strict=True,
-    reason="planner limitation: the trailing (left) knee flexes at 8.6 rad/s at t = 10.83 s, "
-    "0.7 s into its 2 s crossing swing, past Talos' 7.0 rad/s; joint speeds are reported "
-    "(diagnostics.max_joint_speed) but not yet limited (the executable-plans issue)",
+    reason="the paper's chain alone (limits: report): the trailing (left) knee flexes at "
+    "8.6 rad/s at t = 10.83 s, 0.7 s into its 2 s crossing swing, past Talos' 7.0 rad/s; the "
+    "default request's second stage keeps it (test below)",
 )
 def test_talos_knee_within_its_urdf_speed_limit() -> None:
     doc = talos_plan(False)
     assert _max_speeds(doc)["knee"] <= get_builtin("talos").speed_limits.knee
+
+
+def test_talos_default_plan_keeps_every_limit() -> None:
+    """The default request (limits: enforce): the chain's plan breaks the knee's speed, and
+    the second stage, on Talos' own solver (built on first use, about 11 s), makes it
+    keep every URDF range, speed and torque limit at every sample (measured: from the low
+    swings in 5 Ipopt iterations, peak speed 0.45 of a limit, peak torque 0.68)."""
+    req = {k: v for k, v in TALOS_CASE.items() if k != "limits"}
+    doc = planner.plan(req).document()
+    assert doc["diagnostics"]["stage"] == "optimised"
+    assert doc["second_stage"]["warm_start"] == "low"
+    assert "knee" in doc["second_stage"]["chain_refusal"]
+    assert_executable(doc, req)
 
 
 def test_talos_plan_as_csv_and_picture() -> None:
