@@ -409,20 +409,20 @@ def _run_once(
         nonlocal clock
         clock = time.perf_counter()
         low_first = overstretched or problem.swings != "chain"
-        low_start = second_looped(problem, gains, gait, zref, low)
         if no_points is not None:
-            starts = [("low", low_start)]
+            starts = ["low"]
         elif low_first:
-            starts = [("low", low_start), ("chain", motion)]
+            starts = ["low", "chain"]
         else:
-            starts = [("chain", motion), ("low", low_start)]
+            starts = ["chain", "low"]
         errors: dict[str, ProblemError] = {}
         left = iterations
-        for i, (name, start) in enumerate(starts):
+        for i, name in enumerate(starts):
             own_cap = low_first and no_points is None and i == 0
             cap = LOW_FIRST_ITERATIONS if own_cap else left
             if cap is not None and cap <= 0:
                 break
+            start = motion if name == "chain" else second_looped(problem, gains, gait, zref, low)
             grace = LOW_FIRST_GRACE if name == "low" else 0
             settle = name == "low" and problem.swings == "low"
             try:

@@ -323,9 +323,9 @@ def make_executable(
     every start from the low swings). ``grace``: iterations more than ``iterations`` that a
     solve whose rows are as good as met may take, and the rounds after a round that met
     them (every start from the low swings: planner.straddles.LOW_FIRST_GRACE).
-    ``met_stop``: every solve ends once its rows have been met for that many iterations
-    (:data:`~planner.executable.nlp.MET_ITERATIONS`; status ``solved``), not when its cost
-    settles (None)."""
+    ``met_stop``: every solve ends once its rows have been met (within
+    :data:`~planner.executable.nlp.MET_FLOOR`) for that many iterations
+    (planner.straddles.MET_ITERATIONS; status ``solved``); None: when Ipopt stops."""
     opts = opts or ExecOptions()
     robot, T, first = problem.robot, problem.sample_time, problem.first_leg
     form, built = formulation_for(robot, gait, T, opts)
