@@ -422,7 +422,8 @@ def _run_once(
             cap = LOW_FIRST_ITERATIONS if own_cap else left
             if cap is not None and cap <= 0:
                 break
-            start = motion if name == "chain" else second_looped(problem, gains, gait, zref, low)
+            chain = None if no_points is not None else motion
+            start = motion if name == "chain" else low_start(problem, gains, gait, zref, low, chain)
             grace = LOW_FIRST_GRACE if name == "low" else 0
             settle = name == "low" and problem.swings == "low"
             try:
@@ -453,19 +454,33 @@ def _run_once(
     raise refusal_
 
 
-def second_looped(
-    problem: Problem, gains: PreviewGains, gait: Gait, zref: np.ndarray, m: Motion
+def low_start(
+    problem: Problem,
+    gains: PreviewGains,
+    gait: Gait,
+    zref: np.ndarray,
+    low: Motion,
+    chain: Motion | None,
 ) -> Motion:
-    """``m`` (the first loop's hip with the low crossing swings) with the second preview
+    """The second stage's start from the low swings: ``low`` (the first loop's hip with the
+    low crossing swings) on the hip height of the ``chain``'s motion where it has one (its
+    §IV.C hip-height variation, raised for the trailing leg), with the second preview
     loop's correction (§III, Fig. 2) on its own multibody ZMP (the legs solved at their
     reach where the low swings overstretch them) outside the second stage's window,
-    blended out over the step before and in over the step after (rest to rest), so that
-    the crossing steps keep the first loop's hip. The second stage changes the motion
-    inside its window only: outside it the plan is this hip. Without the correction the
-    low starts' plans tracked the ZMP reference to 19-20 mm outside the window (1.6 mm
-    with it; 3-6 mm from the chain's motion); with it inside the window too, the grid
+    blended out over the step before and in over the step after (rest to rest).
+
+    The hip height: on the first loop's profile alone (without ΔZ_h) the trailing knee
+    folded into the obstacle under the straddle's low hip, 0.10-0.14 m inside the
+    boundary on 0.30 x 0.02 m, and the low swings failed the tall obstacles (0.30 x 0.02
+    and 0.30 x 0.05 m then came from the chain's motion in 108 iterations, 12-23 s, the
+    soles 0.35-0.40 m over the boundary; on the chain's hip height from the low swings in
+    23 and 25, about 3 s, 5-7 cm). The correction outside the window: the second stage
+    changes the motion inside its window only, so outside it the plan is this hip;
+    without it the low starts' plans tracked the ZMP reference to 19-20 mm there (1.6 mm
+    with it; 3-6 mm from the chain's motion). With it inside the window too, the grid
     lost 0.10 x 0.20 m and two obstacles came from the chain's motion instead."""
     robot = problem.robot
+    m = low if chain is None else replace(low, hip_z=chain.hip_z)
     mb = multibody(robot, legs(robot, m, clip=True), problem.sample_time)
     dx = second_loop(gains, zref, mb.zmp)
     kinds = {s.kind: s for s in gait.steps}

@@ -306,17 +306,14 @@ def test_the_second_stage_works_on_the_requests_own_window(swings: str) -> None:
 # The 7 x 5 grid (heights x widths 0.02-0.30 m, 1.0 m away, 3 cm margins): obstacles the
 # chain alone does not make executable, each made so by the second stage (the paper's
 # case is tested above), with where it started, whether its first solve was a kinematic
-# one, and the straddle (knee bend, hip tolerance). The low swings go first, with
-# LOW_FIRST_ITERATIONS (40) of their own, each solve stopped MET_ITERATIONS after it meets
-# its rows: they make 13 of these 14 executable in 8-39 iterations, the soles 5.5-14 cm
-# over the safety boundary (0.02 x 0.30 m: 11; 0.25 x 0.10 m: 33; 0.05 x 0.30 m: 19 on the
-# short straddle, whose chain motion stalled at 126 before). 0.30 x 0.02 m's low swings
-# are still 0.17 out at 40: the chain's motion then makes it so (108 iterations, within
-# the first straddle's 165; the soles 0.35 m over). 0.10 x 0.20 m has no chain motion (no
-# P1/P2) on the request's 45 deg straddle, and only the low swings on its 25 deg one.
-# Iteration counts decide them all, not the machine's speed, at the default budget.
-# (0.30 x 0.05 m is executable too, from the chain's motion in 22.7 s of the 27 s: left
-# out, it depends on the machine's speed.)
+# one, and the straddle (knee bend, hip tolerance). The low swings go first, on the
+# chain's hip height, with LOW_FIRST_ITERATIONS (40) of their own, each solve stopped
+# MET_ITERATIONS after it meets its rows: they make every one executable, in 8-39
+# iterations, the soles 5.5-14 cm over the safety boundary (0.30 x 0.02 and 0.30 x 0.05 m:
+# 23 and 25; from the chain's motion before, 108 each, 12-23 s; 0.05 x 0.30 m: 19 on the
+# short straddle). 0.10 x 0.20 m has no chain motion (no P1/P2) on the request's 45 deg
+# straddle, and only the low swings on its 25 deg one. Iteration counts decide them all,
+# not the machine's speed, at the default budget.
 GRID_OPTIMISED = {
     (0.02, 0.20): ("low", False, 45.0, 0.02),
     (0.02, 0.30): ("low", False, 45.0, 0.02),
@@ -331,7 +328,8 @@ GRID_OPTIMISED = {
     (0.25, 0.02): ("low", False, 45.0, 0.02),
     (0.25, 0.05): ("low", False, 45.0, 0.02),
     (0.25, 0.10): ("low", False, 45.0, 0.02),
-    (0.30, 0.02): ("chain", True, 45.0, 0.02),
+    (0.30, 0.02): ("low", False, 45.0, 0.02),
+    (0.30, 0.05): ("low", False, 45.0, 0.02),
 }
 
 
@@ -779,12 +777,12 @@ def test_a_stalled_solve_is_reported_and_its_motion_judged(monkeypatch) -> None:
 
 
 def test_rounds_stop_at_the_deadline(monkeypatch) -> None:
-    # 0.30 x 0.02 m: the low swings fail, the chain's motion takes 141 iterations (~15 s;
-    # 0.25 x 0.10 m, used before, now passes every check from the low swings after 25
-    # iterations, stopped by this deadline). A solve starts only with min_solve_time
-    # left before the deadline, and Ipopt's iteration callback stops it there: with 2.5 s
-    # left, one solve that ends by the deadline (plus the iteration that would have passed
-    # it); with less than min_solve_time, no solve at all.
+    # 0.30 x 0.10 m: no start gives an executable motion (each solve runs to its stall or
+    # the deadline; 0.30 x 0.02 and 0.25 x 0.10 m, used before, now pass every check from
+    # the low swings in 23-33 iterations, within this deadline). A solve starts only with
+    # min_solve_time left before the deadline, and Ipopt's iteration callback stops it
+    # there: with 2.5 s left, one solve that ends by the deadline (plus the iteration that
+    # would have passed it); with less than min_solve_time, no solve at all.
     import time
 
     import planner.executable as ex
@@ -798,12 +796,12 @@ def test_rounds_stop_at_the_deadline(monkeypatch) -> None:
 
     monkeypatch.setattr(ex, "make_executable", spy)
     with pytest.raises(planner.errors.Problem):
-        planner.plan(_request(0.30, 0.02))
+        planner.plan(_request(0.30, 0.10))
     assert seen and all(o.rounds == 1 and o.status == "max_time" for o in seen)
     assert all(0.5 * left[0] < o.solve_time < left[0] + 0.5 for o in seen)
     seen.clear()
     left.pop(0)
     with pytest.raises(planner.errors.Problem) as err:
-        planner.plan(_request(0.30, 0.02))
+        planner.plan(_request(0.30, 0.10))
     assert seen and all(o.rounds == 0 and o.status == "out_of_time" for o in seen)
     assert err.value.extra["second_stage"]["status"] == "out_of_time"
