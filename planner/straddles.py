@@ -33,13 +33,15 @@ SHORT_TOLERANCE = 0.0
 # had not.
 FIRST_ITERATIONS = 165
 # Ipopt iterations the second stage from the low swings may take before the chain's
-# motion gets its turn, where the chain's motion overstretches a leg (it then starts
-# from the low swings first: planner.pipeline). On its own, not out of the cap above.
-# The low swings solved 0.02 x 0.30 and 0.25 x 0.05 m in 32 and 28 iterations; where
-# they fail (0.25 x 0.10, 0.30 x 0.02 m: stalled at 74 and 72) the chain's motion then
-# needs 120 and 141, and with 90 here both took 27.3 s on a loaded machine, at the 27 s
-# deadline of the second stages. 40 gives 4-5 s back; 0.20 x 0.10 m (73 from the low
-# swings) is lost with it (docs/decisions.md).
+# motion gets its turn: by default (swings auto and low) and, with swings chain, where
+# the chain's motion overstretches a leg (planner.pipeline). On its own, not out of the
+# cap above. Since session 12 every optimised grid obstacle is solved from the low swings
+# within it (8-39 iterations). Measured when the low swings went first only where the
+# chain's motion overstretched a leg: the low swings solved 0.02 x 0.30 and 0.25 x 0.05
+# m in 32 and 28 iterations; where they failed (0.25 x 0.10, 0.30 x 0.02 m: stalled at
+# 74 and 72) the chain's motion then needs 120 and 141, and with 90 here both took 27.3 s
+# on a loaded machine, at the 27 s deadline of the second stages. 40 gave 4-5 s back
+# (docs/decisions.md).
 LOW_FIRST_ITERATIONS = 40
 # Iterations more that a start from the low swings may take past its cap (the one above,
 # or what the chain's motion left) once its rows are as good as met

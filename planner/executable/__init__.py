@@ -5,13 +5,13 @@ hip-height polynomial (eq. 6), a local adapter (eqs. 7-9) — that know nothing 
 robot's joint ranges, speeds or torques. On HRP-2 its plan for the paper's own case asks
 the trailing hip for 15° more extension than it has and 2.2x its speed limit. Here the
 crossing is posed again as a nonlinear program (CasADi, Ipopt) whose constraints are the
-robot's true limits, with the chain's motion as the warm start:
+robot's true limits, warm-started from a motion of the chain's plan:
 
-- warm start: the chain's motion, its swings low-pass filtered (the adapter's
-  corrections kink them at single samples, which no smooth correction removes), or
-  plain low swings over the boundary (:func:`planner.motion.low_crossing_swings`: where
-  the chain finds no P1/P2, where its motion overstretches a leg, where the chain's
-  start is refused, or on request; the order is :mod:`planner.pipeline`'s); where it
+- warm start: plain low swings over the boundary on the chain's hip height
+  (:func:`planner.motion.low_crossing_swings`, :func:`planner.pipeline.low_start`; by
+  default), or the chain's motion (where the low swings fail, or on request), its swings
+  low-pass filtered (the adapter's corrections kink them at single samples, which no
+  smooth correction removes); the order is :mod:`planner.pipeline`'s; where it
   overstretches a leg, a first solve without the ZMP and torque rows makes it
   kinematically valid;
 - motion: the chain's nine coordinates y = (hip x, hip z, trunk pitch, and per leg ankle

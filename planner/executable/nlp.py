@@ -10,8 +10,9 @@ One SX graph: the node blocks of :mod:`planner.executable.rows` called on every 
 it CasADi's derivative graphs), once per worker and phase structure; a second solver for
 warm-started rounds shares the first's derivative functions (1.6 s more). The built
 solvers are then called for every request (the same request gives the same bits
-whatever came before: docs/decisions.md); the paper's case takes 11 iterations of about
-0.09 s. Both stop at the request's deadline through an iteration callback.
+whatever came before: docs/decisions.md); the paper's case takes 9 iterations of about
+0.08 s from the low swings. They stop at the request's deadline, at their iteration
+limits, on a stall or once their rows are met, through an iteration callback.
 Tried and not kept: the blocks' Jacobians and Hessians taken once per block and
 scattered into the global matrices (build 0.7 s, derivatives checked against CasADi's own
 to 1e-11), given to Ipopt as jac_g / hess_lag / grad_f: the same request then gave
