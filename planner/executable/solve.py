@@ -406,19 +406,17 @@ def make_executable(
                 solver = form.warm_solver if lam else form.solver
             sol = solver(x0=x, p=p, lbg=lbg, ubg=ubg, **lam)
             stats = solver.stats()
+            # The callback's verdict, read before another solve may reset it.
+            stop = form.deadline
+            flags = (("stalled", stop.stalled), ("max_iter", stop.capped), ("solved", stop.met))
+            why = next((name for name, on in flags if on), None)
+            h = list(stop.history)  # the largest violation after iterations 20, 40, 60, last
         solve_time += time.perf_counter() - t1
         iters += int(stats.get("iter_count", 0))
-        status = _status(str(stats.get("return_status", "")))
-        if form.deadline.stalled:
-            status = "stalled"
-        elif form.deadline.capped:
-            status = "max_iter"
-        elif form.deadline.met:
-            status = "solved"
+        status = why or _status(str(stats.get("return_status", "")))
         x = np.asarray(sol["x"]).reshape(-1)
         x[form.n_c :] = form.lift @ x[: form.n_c]  # exact ties for the next warm start
         viol = form.violations(np.asarray(sol["g"]).reshape(-1), lbg, ubg)
-        h = form.deadline.history  # the largest violation after iterations 20, 40, 60, last
         log.debug(
             "round %d: %s, %d iterations, %s, path %s",
             rounds,
