@@ -417,12 +417,12 @@ def _run_once(
             starts = ["chain", "low"]
         errors: dict[str, ProblemError] = {}
         left = iterations
+        chain = None if no_points is not None else motion  # whose hip height the low swings take
         for i, name in enumerate(starts):
             own_cap = low_first and no_points is None and i == 0
             cap = LOW_FIRST_ITERATIONS if own_cap else left
             if cap is not None and cap <= 0:
                 break
-            chain = None if no_points is not None else motion
             start = motion if name == "chain" else low_start(problem, gains, gait, zref, low, chain)
             grace = LOW_FIRST_GRACE if name == "low" else 0
             settle = name == "low" and problem.swings == "low"

@@ -140,8 +140,8 @@ class Deadline(IterationCallback):
             return [1]
         # Ipopt calls back after its iteration 0 (the start) and after every iteration.
         viol = None if self.bounds is None else self.violation(arg, *self.bounds)
-        met = viol is not None and viol <= GRACE_FLOOR
-        self.capped = self.iterations >= self.limit + (self.grace if met else 0.0)
+        graced = viol is not None and viol <= GRACE_FLOOR
+        self.capped = self.iterations >= self.limit + (self.grace if graced else 0.0)
         self.iterations += 1
         if self.capped:
             return [1]
