@@ -1,12 +1,14 @@
 """The 7 x 5 grid of docs/performance.md: heights and widths 0.02-0.30 m, 1.0 m ahead, 3 cm
-margins, HRP-2, each obstacle planned twice: the chain alone (``limits: report``, the
-baseline, counted executable when its plan keeps every range, speed and torque limit)
-and the default request (the second stage where needed). Prints one line per obstacle
-(outcome, stage, Ipopt iterations, rounds and start, the swing soles' highest point over
-the safety boundary, seconds, or the refusal), then both counts;
+margins, HRP-2 (or ``--robot``), each obstacle planned twice: the chain alone
+(``limits: report``, the baseline, counted executable when its plan keeps every range,
+speed and torque limit) and the default request (the second stage where needed). Prints
+one line per obstacle (outcome, stage, Ipopt iterations, rounds and start, the crossing
+steps' time where the planner chose it, the swing soles' highest point over the safety
+boundary, seconds, or the refusal), then both counts;
 last line ``grid_executable: N``. The solver is built once first (as in a worker).
 
-    python bench/grid.py [--reverse] [--swings low|chain]    (about 5 min on an idle 2-core machine)
+    python bench/grid.py [--reverse] [--swings low|chain] [--robot talos]
+    (HRP-2: about 5 min on an idle 2-core machine; Talos: about 10)
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ def main() -> None:
     ap.add_argument(
         "--swings", choices=("auto", "low", "chain"), default="auto", help="request's swings"
     )
+    ap.add_argument("--robot", default="hrp2", help="a built-in robot (default hrp2)")
     args = ap.parse_args()
     planner.api.warmup()
     cases = [(h, w) for h in HEIGHTS for w in WIDTHS]
@@ -49,6 +52,7 @@ def main() -> None:
             "obstacle": {"height": h, "width": w, "distance": 1.0},
             "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
             "swings": args.swings,
+            "robot": args.robot,
         }
         try:
             chain_ok += within_limits(planner.plan({**req, "limits": "report"}).document())
@@ -61,6 +65,9 @@ def main() -> None:
             what = f"executable, {doc['diagnostics']['stage']}"
             if s["status"] != "not_needed":
                 what += f" ({s['iterations']} iterations, {s['rounds']} rounds, {s['warm_start']})"
+            over = doc["step_over"]["over_single"]
+            if over != doc["request"]["gait"]["step_times"]["over_single"]:
+                what += f", crossing steps at {over:g} s"
             apex = doc["diagnostics"]["swing_sole_apex"].values()
             what += f", soles up to {max(apex, default=0.0):.2f} m over the boundary"
             done += 1

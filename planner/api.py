@@ -8,6 +8,7 @@ and raise :class:`~planner.errors.Problem` for anything a client sent wrong.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import Any
 
 import orjson
@@ -71,17 +72,21 @@ def warmup(refine: bool = False) -> None:
 
     req = parse_request({"obstacle": {"height": 0.2, "width": 0.05, "distance": 1.0}})
     problem = _problem(req)
-    f = check_feasibility(problem)
-    # The second stage's solvers for the default robot and step times (10-15 s), the
-    # settled ones of the low swings' start included (1.6 s each).
+    # The second stage's solvers for the default robot and step times (7-15 s), the
+    # settled ones of the low swings' start included (1.6 s each), and the one for the
+    # faster crossing steps a refused request may try (planner.straddles.CROSSING_TIMES,
+    # 7-9 s): built here, a request never pays for them within its time budget.
     from planner.executable import ExecOptions, formulation_for
     from planner.pipeline import gait_for
+    from planner.straddles import attempts
 
-    form, _ = formulation_for(
-        problem.robot, gait_for(problem, f), problem.sample_time, ExecOptions()
-    )
-    for warm in (False, True):
-        form.settled_solver(warm)
+    retimed = [replace(problem, gait=a.gait(problem.gait)) for a in attempts(problem) if a.retimed]
+    for i, p in enumerate([problem, *retimed]):
+        gait = gait_for(p, check_feasibility(p))
+        form, _ = formulation_for(p.robot, gait, p.sample_time, ExecOptions())
+        if i == 0:
+            for warm in (False, True):
+                form.settled_solver(warm)
     if refine:
         from planner.refine import warmup as refine_warmup
 

@@ -144,6 +144,13 @@ class StepOver(BaseModel):
         "the knee bend the straddle keeps (q_min of §IV.A: 45 deg, else 25 deg), rad",
         default=None,
     )
+    over_single: float | None = _f(
+        "the single support of the step before, both crossing steps and the step after, s: "
+        "the request's gait.step_times.over_single, or, where the request left it unset "
+        "and no straddle at the default gave an executable plan, the planner's faster one "
+        "(the request echo keeps the caller's value)",
+        default=None,
+    )
 
 
 class Foothold(BaseModel):

@@ -51,6 +51,7 @@ from planner.straddles import (
     LOW_FIRST_GRACE,
     LOW_FIRST_ITERATIONS,
     MET_ITERATIONS,
+    TIMING_RESERVE_S,
     Attempt,
     attempts,
 )
@@ -188,21 +189,26 @@ def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -
     # attempt -> its second stage, given a deadline and an iteration cap (None: none)
     pending: dict[Attempt, Callable[[float, int | None], Plan]] = {}
 
+    def requested(att: Attempt) -> bool:
+        """The request's own straddle sizing and timing (their chains run first)."""
+        return att.tolerance == own and not att.retimed
+
     def chain(att: Attempt) -> Plan | None:
         """The chain's plan on this straddle, or None (its second stage, if any, pending)."""
         nonlocal chain_error, straddle_error
-        gait = replace(problem.gait, straddle_knee_min=att.knee, hip_tolerance=att.tolerance)
 
         def defer(finish: Callable[[float, int | None], Plan]) -> None:
             pending[att] = finish
 
         try:
-            return _run_once(replace(problem, gait=gait), request, defer, att.tolerance == own)
+            return _run_once(
+                replace(problem, gait=att.gait(problem.gait)), request, defer, att.tolerance == own
+            )
         except ProblemError as exc:
             if exc.slug != "obstacle-infeasible":
                 raise
             refused.append(att)
-            if att.tolerance == own:  # a short straddle's refusal is not the request's
+            if requested(att):  # a short or retimed straddle's refusal is not the request's
                 if exc.extra.get("stage") == "straddle":
                     straddle_error = exc  # the last, most permissive bend's reason
                 else:
@@ -213,25 +219,28 @@ def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -
     plan: Plan | None = None
     used: Attempt | None = None
     for att in order:
-        if att.tolerance == own and (plan := chain(att)) is not None:
+        if requested(att) and (plan := chain(att)) is not None:
             used = att
             break
     else:
-        # The second stages; a short straddle's chain runs only when its turn comes (it
-        # costs 0.2 s; its own plan may pass every check).
+        # The second stages; a short or retimed straddle's chain runs only when its turn
+        # comes (it costs 0.2 s; its own plan may pass every check).
         budget = SECOND_STAGE_BUDGET_S if budget_s is None else budget_s
         deadline = time.perf_counter() + budget
+        # The stages before a retimed attempt leave it TIMING_RESERVE_S of the budget.
+        last_retimed = max((i for i, a in enumerate(order) if a.retimed), default=-1)
         first = True  # no second stage has run yet
         for i, att in enumerate(order):
-            if att.tolerance != own and (plan := chain(att)) is not None:
+            if not requested(att) and (plan := chain(att)) is not None:
                 used = att
                 break
             if att not in pending:
                 continue
             cap = FIRST_ITERATIONS if first and i + 1 < len(order) else None
             first = False
+            ends = deadline - TIMING_RESERVE_S if i < last_retimed else deadline
             try:
-                plan, used = pending[att](deadline, cap), att
+                plan, used = pending[att](ends, cap), att
                 refused.remove(att)
                 break
             except ProblemError as exc:
@@ -246,9 +255,7 @@ def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -
         d = plan.diagnostics
         d["straddle_knee_min_deg"] = round(math.degrees(used.knee), 1)
         d["straddle_hip_tolerance"] = used.tolerance
-        d["straddles_refused_deg"] = [
-            a.label()["knee_min_deg"] for a in refused if a.tolerance == own
-        ]
+        d["straddles_refused_deg"] = [a.label()["knee_min_deg"] for a in refused if requested(a)]
         d["straddles_refused"] = [a.label() for a in refused]
         d["timings_ms"]["total_with_retries"] = round((time.perf_counter() - t0) * 1000, 3)
         return plan
@@ -703,6 +710,8 @@ def plan_document(p: Plan) -> dict[str, Any]:
             # the straddle's own sizing (a short straddle's is not the request's)
             "hip_tolerance": p.problem.gait.hip_tolerance,
             "knee_min": round(p.problem.gait.straddle_knee_min, 6),
+            # the crossing steps' timing (the planner's, where it chose a faster one)
+            "over_single": p.problem.gait.times.over_single,
         },
         "footholds": [_foothold(s) for s in p.gait.steps],
         "trajectory": traj,

@@ -14,6 +14,7 @@ from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_val
 from planner.footholds import StepTimes
 from planner.problem import GaitOptions, Margin, Obstacle, Problem, RefineOptions
 from planner.robot import RobotModel, builtin_names, get_builtin, robot_from_dict
+from planner.straddles import CROSSING_TIMES
 
 _STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
@@ -42,6 +43,7 @@ class RefineIn(BaseModel):
 
 
 _t = StepTimes()
+_crossing = " or ".join(f"{t:g}" for t in CROSSING_TIMES)
 
 
 class StepTimesIn(BaseModel):
@@ -53,7 +55,9 @@ class StepTimesIn(BaseModel):
         "double support of a normal step, s", default=_t.normal_double, ge=0.005, le=2.0
     )
     over_single: float = _m(
-        "single support of the step before, both crossing steps and the step after, s",
+        "single support of the step before, both crossing steps and the step after, s. "
+        f"Left unset, the planner may use a faster crossing ({_crossing} s) where no straddle "
+        "at the default gives an executable plan (the plan's step_over.over_single says which)",
         default=_t.over_single,
         ge=0.5,
         le=5.0,
@@ -352,6 +356,7 @@ def to_problem(req: PlanRequest) -> Problem:
         limits=req.limits,
         swings=req.swings,
         enforce_hip_range=req.enforce_hip_range,
+        timing_free="over_single" not in st.model_fields_set,
     )
 
 

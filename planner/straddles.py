@@ -5,15 +5,19 @@ the knee bend it keeps (``straddle_knee_min``) and the hip tolerance it allows f
 (``hip_tolerance``: the preview loops place the double-support hip only approximately).
 The chain (:func:`planner.pipeline.run`) tries the request's tolerance at each knee bend;
 where none gives a plan that passes every check, the second stages run straddle by
-straddle in the order of :func:`attempts`, the *short* straddles among them.
+straddle in the order of :func:`attempts`, the *short* straddles among them, and, where
+the request leaves the crossing steps' timing to the planner, the request's straddle
+with the crossing steps faster (:data:`CROSSING_TIMES`): the straddle length and the
+crossing timing are the second stage's choices, from a short list, each a problem of
+its own (the NLP's phase structure is fixed per solver, planner.executable.nlp).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
-from planner.problem import Problem
+from planner.problem import GaitOptions, Problem
 
 # rad: the straddle knee bends tried in order: 45 deg, then 25 deg for wide obstacles
 # (35 and 55 deg were tried too and never rescued a refused case)
@@ -62,22 +66,57 @@ LOW_FIRST_GRACE = 50
 # boundary instead of 2 / 1), every low start in 8-39 instead of 17-79, nothing lost and
 # 0.30 x 0.05 m gained (docs/decisions.md).
 MET_ITERATIONS = 3
+# s: the crossing steps' single-support times (StepTimes.over_single: the step before,
+# both crossing steps and the step after) tried, on the request's straddle, after every
+# straddle at the request's own timing, where the request leaves that time unset. On
+# Talos' grid (3 cm margins), 0.20 x 0.20 and 0.30 x 0.10 m are refused at 2.0 s (an
+# ankle out of reach, at the deadline) and executable at 1.2 s from the low swings (12
+# and 31 iterations, 3 s once its solver is built); 1.5 s rescued only the second, 2.5
+# s neither, 3.0 s the second. HRP-2's one refusal by the second stage (0.30 x 0.10 m)
+# stays refused at 1.2, 1.5, 2.5 and 3.0 s (docs/decisions.md). Each time has a solver of
+# its own: 7-9 s to build, about 0.4 GB (planner.api.warmup builds HRP-2's).
+CROSSING_TIMES = (1.2,)
+# s: where a timing attempt waits, the second stages before it end this much before the
+# request's deadline, so that it has a turn: the refusals at 2.0 s ran to the deadline;
+# every grid obstacle made executable at its own timing took at most 3.4 s (HRP-2) and
+# 15 iterations (Talos), and the rescues at 1.2 s 3.1 s.
+TIMING_RESERVE_S = 8.0
 
 
 @dataclass(frozen=True)
 class Attempt:
-    """One straddle the plan may use: a knee bend and the hip tolerance it is sized for."""
+    """One straddle the plan may use: a knee bend and the hip tolerance it is sized for,
+    and the crossing steps' timing."""
 
     knee: float  # rad, the straddle's q_min (GaitOptions.straddle_knee_min)
     tolerance: float  # m, the double-support hip x it must tolerate (GaitOptions.hip_tolerance)
+    over_single: float | None = None  # s, the crossing single supports; None: the request's
+
+    @property
+    def retimed(self) -> bool:
+        """The crossing steps at the planner's timing, not the request's."""
+        return self.over_single is not None
 
     def label(self) -> dict[str, float]:
-        return {"knee_min_deg": round(math.degrees(self.knee), 1), "hip_tolerance": self.tolerance}
+        out = {"knee_min_deg": round(math.degrees(self.knee), 1), "hip_tolerance": self.tolerance}
+        if self.over_single is not None:
+            out["over_single"] = self.over_single
+        return out
+
+    def gait(self, gait: GaitOptions) -> GaitOptions:
+        """The request's gait options with this attempt's straddle and timing."""
+        times = gait.times
+        if self.over_single is not None:
+            times = replace(times, over_single=self.over_single)
+        return replace(gait, straddle_knee_min=self.knee, hip_tolerance=self.tolerance, times=times)
 
 
 def attempts(problem: Problem) -> list[Attempt]:
     """The straddles in the order their second stages run: the request's tolerance at 45
-    deg, the short straddle at 45 deg, then both at 25 deg.
+    deg, the short straddle at 45 deg, the request's straddle at each of CROSSING_TIMES
+    (where the request leaves the timing free and the limits are enforced), then the
+    request's tolerance and the short straddle at 25 deg (whose second stages never made a
+    grid obstacle executable that the 45 deg ones had not: FIRST_ITERATIONS).
 
     The hip tolerance sizes the straddle for a hip that the preview loops place only
     approximately (§IV.A, δ_DS); a second stage's motion is checked at every sample
@@ -87,9 +126,13 @@ def attempts(problem: Problem) -> list[Attempt]:
     took the paper's case from 11 to 216 iterations and lost 0.15 x 0.10 and
     0.30 x 0.02 m (docs/decisions.md)."""
     tol = problem.gait.hip_tolerance
+    enforce = problem.limits == "enforce"
     out: list[Attempt] = []
-    for q in STRADDLE_KNEES:
+    for i, q in enumerate(STRADDLE_KNEES):
         out.append(Attempt(q, tol))
-        if problem.limits == "enforce" and tol > SHORT_TOLERANCE:
+        if enforce and tol > SHORT_TOLERANCE:
             out.append(Attempt(q, SHORT_TOLERANCE))
+        if i == 0 and enforce and problem.timing_free:
+            own = problem.gait.times.over_single
+            out += [Attempt(q, tol, t) for t in CROSSING_TIMES if not math.isclose(t, own)]
     return out

@@ -571,8 +571,8 @@ def test_the_callers_budget_bounds_the_second_stage() -> None:
 
 def _refusing_second_stages(monkeypatch, report: dict | None = None) -> list:
     """Every second stage refuses at once; the calls (knee deg, hip tolerance, start,
-    iteration cap, deadline, grace, met_stop) are recorded. The refusal's second-stage
-    report is ``report`` (default: which call it was)."""
+    iteration cap, deadline, grace, met_stop, crossing single support) are recorded. The
+    refusal's second-stage report is ``report`` (default: which call it was)."""
     from dataclasses import replace
 
     import planner.pipeline as pl
@@ -583,7 +583,8 @@ def _refusing_second_stages(monkeypatch, report: dict | None = None) -> list:
         start, grace, met_stop = rest
         g = problem.gait
         knee = round(math.degrees(g.straddle_knee_min))
-        calls.append((knee, g.hip_tolerance, start, iterations, deadline, grace, met_stop))
+        over = g.times.over_single
+        calls.append((knee, g.hip_tolerance, start, iterations, deadline, grace, met_stop, over))
         info = report or {"call": len(calls)}
         raise replace(refusal, extra={**refusal.extra, "second_stage": info})
 
@@ -598,15 +599,23 @@ def test_second_stages_run_straddle_by_straddle_the_first_with_an_iteration_shar
     # They run in the order of straddles.attempts, the request's straddle at 45 deg
     # first, the chain's motion capped at FIRST_ITERATIONS Ipopt iterations there (a share
     # of the work that does not depend on the machine's speed), then the short straddle
-    # (hip tolerance 0) with no cap. On each straddle the low swings go first with
-    # LOW_FIRST_ITERATIONS of their own, then the chain's motion (swings: auto and low);
-    # swings: chain turns that round, and the low swings get what the chain's motion left.
-    # The request's 25 deg straddle has no P1/P2 (no chain motion): the low swings only.
-    # All within the whole budget. Every solve stops once it meets its rows, but those
-    # from the low swings of swings: low (their cost settles).
+    # (hip tolerance 0) with no cap, then the request's straddle with the crossing steps
+    # at 1.2 s instead of 2.0 (planner.straddles.CROSSING_TIMES: the request leaves them
+    # unset). On each straddle the low swings go first with LOW_FIRST_ITERATIONS of their
+    # own, then the chain's motion (swings: auto and low); swings: chain turns that round,
+    # and the low swings get what the chain's motion left. The request's 25 deg straddle
+    # has no P1/P2 (no chain motion): the low swings only. All within the whole budget,
+    # the stages before the faster crossing less TIMING_RESERVE_S of it. Every solve stops
+    # once it meets its rows, but those from the low swings of swings: low (their cost
+    # settles).
     import time
 
-    from planner.straddles import FIRST_ITERATIONS, LOW_FIRST_ITERATIONS, MET_ITERATIONS
+    from planner.straddles import (
+        FIRST_ITERATIONS,
+        LOW_FIRST_ITERATIONS,
+        MET_ITERATIONS,
+        TIMING_RESERVE_S,
+    )
 
     calls = _refusing_second_stages(monkeypatch)
     t0 = time.perf_counter()
@@ -614,28 +623,48 @@ def test_second_stages_run_straddle_by_straddle_the_first_with_an_iteration_shar
         planner.plan({**PAPER_REQUEST, "swings": swings}, second_stage_budget_s=20.0)
     if swings == "chain":
         expected = [
-            (45, 0.02, "chain", FIRST_ITERATIONS),
-            (45, 0.02, "low", FIRST_ITERATIONS),  # (the refusing mock took none)
-            (45, 0.0, "chain", None),
-            (45, 0.0, "low", None),
-            (25, 0.02, "low", None),
+            (45, 0.02, 2.0, "chain", FIRST_ITERATIONS),
+            (45, 0.02, 2.0, "low", FIRST_ITERATIONS),  # (the refusing mock took none)
+            (45, 0.0, 2.0, "chain", None),
+            (45, 0.0, 2.0, "low", None),
+            (45, 0.02, 1.2, "chain", None),
+            (45, 0.02, 1.2, "low", None),
+            (25, 0.02, 2.0, "low", None),
         ]
     else:
         expected = [
-            (45, 0.02, "low", LOW_FIRST_ITERATIONS),
-            (45, 0.02, "chain", FIRST_ITERATIONS),
-            (45, 0.0, "low", LOW_FIRST_ITERATIONS),
-            (45, 0.0, "chain", None),
-            (25, 0.02, "low", None),
+            (45, 0.02, 2.0, "low", LOW_FIRST_ITERATIONS),
+            (45, 0.02, 2.0, "chain", FIRST_ITERATIONS),
+            (45, 0.0, 2.0, "low", LOW_FIRST_ITERATIONS),
+            (45, 0.0, 2.0, "chain", None),
+            (45, 0.02, 1.2, "low", LOW_FIRST_ITERATIONS),
+            (45, 0.02, 1.2, "chain", None),
+            (25, 0.02, 2.0, "low", None),
         ]
-    assert [c[:4] for c in calls] == expected
+    assert [(c[0], c[1], c[7], c[2], c[3]) for c in calls] == expected
     settled = [None if c[2] == "low" and swings == "low" else MET_ITERATIONS for c in calls]
     assert [c[6] for c in calls] == settled
     left = [c[4] - t0 for c in calls]  # the budget starts after the chains (< 1.5 s)
-    assert 20.0 < left[0] < 21.5 and all(x == left[0] for x in left)
+    reserved = 20.0 - TIMING_RESERVE_S
+    assert reserved < left[0] < reserved + 1.5 and all(x == left[0] for x in left[:4])
+    assert all(abs(x - left[0] - TIMING_RESERVE_S) < 1e-9 for x in left[4:])
     # The refusal is the chain's motion's on the request's own straddle.
     call = 1 if swings == "chain" else 2
     assert err.value.extra["second_stage"] == {"call": call}
+
+
+def test_a_request_that_sets_the_crossing_timing_keeps_it(monkeypatch) -> None:
+    # gait.step_times.over_single given (here its default, 2.0 s): no faster crossing is
+    # tried, and the second stages have the whole budget.
+    import time
+
+    calls = _refusing_second_stages(monkeypatch)
+    req = {**PAPER_REQUEST, "gait": {"step_times": {"over_single": 2.0}}}
+    t0 = time.perf_counter()
+    with pytest.raises(planner.errors.Problem):
+        planner.plan(req, second_stage_budget_s=20.0)
+    assert len(calls) == 5 and {c[7] for c in calls} == {2.0}
+    assert all(20.0 < c[4] - t0 < 21.5 for c in calls)
 
 
 def test_where_the_chain_overstretches_a_leg_the_low_swings_go_first(monkeypatch) -> None:
@@ -797,7 +826,12 @@ def test_rounds_stop_at_the_deadline(monkeypatch) -> None:
     monkeypatch.setattr(ex, "make_executable", spy)
     with pytest.raises(planner.errors.Problem):
         planner.plan(_request(0.30, 0.10))
-    assert seen and all(o.rounds == 1 and o.status == "max_time" for o in seen)
+    got = [(o.rounds, o.status, o.iterations, o.solve_time) for o in seen]
+    # (a solve that stalls first is stopped as stalled: the faster crossing's low start
+    # does, where a machine fits about 50 iterations in 2.5 s)
+    stopped = [o.status in ("max_time", "stalled") for o in seen]
+    assert seen and all(stopped) and all(o.rounds == 1 for o in seen), got
+    assert any(o.status == "max_time" for o in seen), got
     assert all(0.5 * left[0] < o.solve_time < left[0] + 0.5 for o in seen)
     seen.clear()
     left.pop(0)

@@ -96,6 +96,31 @@ def test_talos_default_plan_keeps_every_limit() -> None:
     assert_executable(doc, req)
 
 
+def test_talos_steps_over_a_refused_obstacle_with_faster_crossing_steps() -> None:
+    """0.20 x 0.20 m: at the request's crossing timing (2.0 s single supports) every
+    straddle's second stage is refused (an ankle out of reach); the request leaves that
+    timing unset, so the planner tries the crossing steps at 1.2 s
+    (planner.straddles.CROSSING_TIMES), on the request's straddle: executable from the low
+    swings (measured: 12 Ipopt iterations, about 21 s in all, 19 of them the refusals at
+    2.0 s). The plan says which timing it used; the footholds keep it."""
+    req = {**{k: v for k, v in TALOS_CASE.items() if k != "limits"}}
+    req["obstacle"] = {"height": 0.20, "width": 0.20, "distance": 1.0}
+    doc = planner.plan(req).document()
+    assert doc["diagnostics"]["stage"] == "optimised"
+    assert doc["step_over"]["over_single"] == 1.2
+    assert doc["request"]["gait"]["step_times"]["over_single"] == 2.0  # the caller's echo
+    refused = doc["diagnostics"]["straddles_refused"]
+    assert {"knee_min_deg": 45.0, "hip_tolerance": 0.02} in refused
+    assert {"knee_min_deg": 45.0, "hip_tolerance": 0.0} in refused
+    crossing = [
+        f for f in doc["footholds"] if f["kind"] in ("before", "first_over", "second_over", "after")
+    ]
+    assert len(crossing) == 4
+    for f in crossing:
+        assert f["touch_down"] - f["lift_off"] == pytest.approx(1.2, abs=1e-9)
+    assert_executable(doc, req)
+
+
 def test_talos_plan_as_csv_and_picture() -> None:
     from app.render import to_csv
     from planner.figures import render

@@ -431,9 +431,11 @@ def swing_mask(form: Formulation, k: np.ndarray) -> np.ndarray:
 
 
 # Built formulations, most recently used last. Bounded: the step times (and so the window
-# structure) come from the request, and each entry holds its solver.
+# structure) come from the request, and each entry holds its solver (about 0.4 GB). Four:
+# two robots (HRP-2, Talos) at their request's timing and at planner.straddles'
+# faster crossing.
 _CACHE: OrderedDict[Any, Formulation] = OrderedDict()
-_CACHE_SIZE = 3
+_CACHE_SIZE = 4
 _CACHE_LOCK = threading.Lock()
 
 
