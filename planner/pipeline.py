@@ -569,6 +569,7 @@ def second_stage(
     :mod:`planner.executable` reshapes it; its result passes the same checks or the plan
     is refused with what stopped it. ``met_stop``: see make_executable."""
     from planner.executable import ROW_TOL, make_executable  # CasADi only when needed
+    from planner.executable.nlp import STALL_FLOOR
 
     # From the low swings, always the settled solvers (planner.executable.nlp.SETTLED).
     low = start == "low"
@@ -602,23 +603,28 @@ def second_stage(
     # The refusal's fields: the chain's (its reason is the detail's) and this stage's.
     extra = {k: v for k, v in chain_refusal.extra.items() if k != "reason"}
     extra["second_stage"] = info
-    if out.kinematic_first and out.rounds == 1 and out.motion is not None:
+    rows = {k: v for k, v in out.violations.items() if k != "lift" and v > ROW_TOL}
+    kind = max(rows, key=lambda k: rows[k], default=None)
+    only_kinematic = out.kinematic_first and out.rounds == 1
+    far = kind is not None and rows[kind] > STALL_FLOOR and out.fallback is None
+    if out.motion is not None and (only_kinematic or far):
         # Only the kinematic first solve ran (it did not meet its rows, or no time was
         # left for the whole problem): its iterate, whose ZMP and torques were left free,
         # is no motion to judge (0.30 x 0.10 m: "the ZMP would leave the support region by
-        # 597 m"). What stops the plan is then what the chain's plan broke, and the rows
-        # the optimisation could not meet.
-        rows = {k: v for k, v in out.violations.items() if k != "lift" and v > ROW_TOL}
-        kind = max(rows, key=lambda k: rows[k], default=None)
+        # 597 m"); nor is the last iterate of a solve that ended far from its rows, with no
+        # round that met them (HRP-2's 0.30 x 0.10 m at over_double 0.1 s: "by 61.121 m";
+        # nearer, what its motion breaks says how near it came). What stops the plan is then
+        # what the chain's plan broke, and the rows the optimisation could not meet.
         if kind:
             what = f"its {kind} rows violated by up to {rows[kind]:.3g} {VIOLATION_UNITS[kind]}"
         elif out.status == "solved":
             what = "no time or iterations were left for the whole problem after it"
         else:
             what = "no motion within the joint ranges, speeds, reach, clearance and floor"
+        solve = "kinematic first solve" if only_kinematic else "last solve"
         raise infeasible(
-            f"{chain_refusal.detail} (the executable-motion optimisation's kinematic first "
-            f"solve ended {out.status} after {out.iterations} iterations: {what})",
+            f"{chain_refusal.detail} (the executable-motion optimisation's {solve} "
+            f"ended {out.status} after {out.iterations} iterations: {what})",
             **extra,
         )
     chain = (

@@ -406,6 +406,38 @@ def test_a_diverged_last_solve_falls_back_to_the_last_round_that_met_its_rows(
     assert err.value.detail.startswith("a leg cannot follow the optimised motion")
 
 
+def test_a_last_solve_far_from_its_rows_is_refused_with_the_chains_refusal(
+    monkeypatch,
+) -> None:
+    # A last solve that ended far from its rows (here: ZMP rows out by 0.5 m) with no round
+    # that met them: its iterate is no motion to judge (HRP-2's 0.30 x 0.10 m with 0.1 s
+    # double supports had said "the ZMP would leave the support region by 61.121 m"). The
+    # refusal is the chain's (the joint, the limit, the time, by how much) and the rows the
+    # optimisation could not meet. Near its rows (1e-3), the motion's own check stands.
+    from dataclasses import replace
+
+    import planner.executable as ex
+    from planner.errors import Problem as ProblemError
+
+    out = [0.5]
+
+    def far(problem, gait, motion, *_args):  # make_executable's arguments
+        junk = replace(motion, hip_z=motion.hip_z + 0.5)
+        viol = {"zmp": out[0], "clearance": 0.0, "lift": 0.0}
+        return ex.Outcome(junk, "stalled", 90, 1.0, 0.0, 2, viol, (10, 10))
+
+    monkeypatch.setattr(ex, "make_executable", far)
+    with pytest.raises(ProblemError) as err:
+        planner.plan(PAPER_REQUEST)
+    d = err.value.detail
+    assert d.startswith("the left hip would leave its range [-125, 42] deg")
+    assert "last solve ended stalled after 90 iterations: its zmp rows violated by up to 0.5 m" in d
+    out[0] = 1e-3
+    with pytest.raises(ProblemError) as err:
+        planner.plan(PAPER_REQUEST)
+    assert err.value.detail.startswith("a leg cannot follow the optimised motion")
+
+
 def test_a_diverged_warm_round_is_solved_again_cold(monkeypatch) -> None:
     # 0.15 x 0.10 m takes two rounds, the second warm (the first's multipliers). Made to
     # diverge, that round is solved once more from the same start, cold, and the motion
