@@ -406,6 +406,26 @@ def test_a_diverged_last_solve_falls_back_to_the_last_round_that_met_its_rows(
     assert err.value.detail.startswith("a leg cannot follow the optimised motion")
 
 
+def _refused_after(
+    monkeypatch, status: str, iterations: int, rounds: int, viol: dict, kinematic: bool = False
+):
+    """The paper's case refused after a mocked second stage whose motion is junk (the hip
+    0.5 m up: no leg reaches the floor) with this outcome, no fallback."""
+    from dataclasses import replace
+
+    import planner.executable as ex
+    from planner.errors import Problem as ProblemError
+
+    def outcome(problem, gait, motion, *_args):  # make_executable's arguments
+        junk = replace(motion, hip_z=motion.hip_z + 0.5)
+        return ex.Outcome(junk, status, iterations, 1.0, 0.0, rounds, viol, (10, 10), kinematic)
+
+    monkeypatch.setattr(ex, "make_executable", outcome)
+    with pytest.raises(ProblemError) as err:
+        planner.plan(PAPER_REQUEST)
+    return err.value
+
+
 def test_a_last_solve_far_from_its_rows_is_refused_with_the_chains_refusal(
     monkeypatch,
 ) -> None:
@@ -414,28 +434,12 @@ def test_a_last_solve_far_from_its_rows_is_refused_with_the_chains_refusal(
     # double supports had said "the ZMP would leave the support region by 61.121 m"). The
     # refusal is the chain's (the joint, the limit, the time, by how much) and the rows the
     # optimisation could not meet. Near its rows (1e-3), the motion's own check stands.
-    from dataclasses import replace
-
-    import planner.executable as ex
-    from planner.errors import Problem as ProblemError
-
-    out = [0.5]
-
-    def far(problem, gait, motion, *_args):  # make_executable's arguments
-        junk = replace(motion, hip_z=motion.hip_z + 0.5)
-        viol = {"zmp": out[0], "clearance": 0.0, "lift": 0.0}
-        return ex.Outcome(junk, "stalled", 90, 1.0, 0.0, 2, viol, (10, 10))
-
-    monkeypatch.setattr(ex, "make_executable", far)
-    with pytest.raises(ProblemError) as err:
-        planner.plan(PAPER_REQUEST)
-    d = err.value.detail
+    viol = {"zmp": 0.5, "clearance": 0.0, "lift": 0.0}
+    d = _refused_after(monkeypatch, "stalled", 90, 2, viol).detail
     assert d.startswith("the left hip would leave its range [-125, 42] deg")
     assert "last solve ended stalled after 90 iterations: its zmp rows violated by up to 0.5 m" in d
-    out[0] = 1e-3
-    with pytest.raises(ProblemError) as err:
-        planner.plan(PAPER_REQUEST)
-    assert err.value.detail.startswith("a leg cannot follow the optimised motion")
+    d = _refused_after(monkeypatch, "stalled", 90, 2, {**viol, "zmp": 1e-3}).detail
+    assert d.startswith("a leg cannot follow the optimised motion")
 
 
 def test_a_diverged_warm_round_is_solved_again_cold(monkeypatch) -> None:
@@ -472,34 +476,17 @@ def test_a_failed_kinematic_solve_is_refused_with_the_chains_reason(monkeypatch)
     # Only the kinematic first solve ran and it did not meet its rows: its iterate (ZMP
     # and torques left free) is not judged; the refusal is the chain's, with the rows the
     # optimisation could not meet.
-    from dataclasses import replace
-
-    import planner.executable as ex
-    from planner.errors import Problem as ProblemError
-
-    def stuck(problem, gait, motion, *_args):  # make_executable's arguments
-        junk = replace(motion, hip_z=motion.hip_z + 0.5)
-        viol = {"reach": 0.0042, "zmp": 0.0, "lift": 0.01}
-        return ex.Outcome(junk, "infeasible", 39, 1.0, 0.0, 1, viol, (10, 10), True, None)
-
-    monkeypatch.setattr(ex, "make_executable", stuck)
-    with pytest.raises(ProblemError) as err:
-        planner.plan(PAPER_REQUEST)
-    d = err.value.detail
+    viol = {"reach": 0.0042, "zmp": 0.0, "lift": 0.01}
+    err = _refused_after(monkeypatch, "infeasible", 39, 1, viol, kinematic=True)
+    d = err.detail
     assert d.startswith("the left hip would leave its range [-125, 42] deg")
     assert "kinematic first solve ended infeasible after 39 iterations" in d
     assert "its reach rows violated by up to 0.0042 m²" in d
-    assert err.value.extra["second_stage"]["kinematic_first"] is True
-
-    def out_of_time(problem, gait, motion, *_args):
-        junk = replace(motion, hip_z=motion.hip_z + 0.5)  # ZMP left free: not judged
-        return ex.Outcome(junk, "solved", 60, 1.0, 0.0, 1, {"zmp": 0.0}, (10, 10), True, None)
-
-    monkeypatch.setattr(ex, "make_executable", out_of_time)
-    with pytest.raises(ProblemError) as err:
-        planner.plan(PAPER_REQUEST)
-    assert err.value.detail.startswith("the left hip would leave its range")
-    assert "no time or iterations were left for the whole problem" in err.value.detail
+    assert err.extra["second_stage"]["kinematic_first"] is True
+    # solved, but no time was left for the whole problem (ZMP left free: not judged)
+    d = _refused_after(monkeypatch, "solved", 60, 1, {"zmp": 0.0}, kinematic=True).detail
+    assert d.startswith("the left hip would leave its range")
+    assert "no time or iterations were left for the whole problem" in d
 
 
 def test_neighbour_nodes_of_a_breach() -> None:
