@@ -402,6 +402,27 @@ def test_peak_speeds_are_the_planners_and_limits_show_when_the_model_has_them(
     assert "no speed limit" not in _by_id(page, "readout-speed-hip").text
 
 
+def test_a_crossing_at_the_planners_timing_is_said(page: Any, browser_server: LocalServer) -> None:
+    """A plan whose crossing steps are at the planner's faster timing (step_over.over_single
+    1.2 s where the request's is 2.0: Talos 0.20 x 0.20 m, tests/test_urdf_plans.py) says so
+    in the diagnostics; a plan at the request's timing does not."""
+    r = httpx.post(
+        browser_server.url + "/v1/plan",
+        json=PAPER,
+        params={"timings": "false"},
+        headers={"Authorization": f"Bearer {KEY}"},
+        timeout=60,
+    )
+    doc = r.json()
+    show = "window.stepoverViewer.show(arguments[0])"
+    page.execute_script(show, doc)
+    assert "crossing steps take" not in _by_id(page, "diagnostics").text
+    doc["step_over"]["over_single"] = 1.2
+    page.execute_script(show, doc)
+    diag = _by_id(page, "diagnostics").text
+    assert "The crossing steps take 1.2 s of single support instead of the request's 2.0 s" in diag
+
+
 def test_slider_moves_the_legs(page: Any) -> None:
     from selenium.webdriver.common.keys import Keys
 
