@@ -341,6 +341,19 @@ def test_the_crossing_swings_are_a_choice_of_the_form(page: Any) -> None:
     Select(_by_id(page, "f-swings")).select_by_value("auto")
 
 
+def _paper_document(server: LocalServer) -> dict:
+    """The paper's case as the service plans it (no timings: the same bytes every time)."""
+    r = httpx.post(
+        server.url + "/v1/plan",
+        json=PAPER,
+        params={"timings": "false"},
+        headers={"Authorization": f"Bearer {KEY}"},
+        timeout=60,
+    )
+    assert r.status_code == 200
+    return r.json()
+
+
 def test_peak_speeds_are_the_planners_and_limits_show_when_the_model_has_them(
     page: Any, browser_server: LocalServer
 ) -> None:
@@ -350,14 +363,7 @@ def test_peak_speeds_are_the_planners_and_limits_show_when_the_model_has_them(
     whose speed_limits is null (a custom robot's) gets no limit."""
     assert _submit(page) == "plan"
     served = _by_id(page, "diagnostics").text
-    r = httpx.post(
-        browser_server.url + "/v1/plan",
-        json=PAPER,
-        params={"timings": "false"},
-        headers={"Authorization": f"Bearer {KEY}"},
-        timeout=60,
-    )
-    doc = r.json()
+    doc = _paper_document(browser_server)
     # As served: with the model's limits when it has them (HRP-2 gains them on main).
     model_limits = doc["robot"].get("speed_limits") or {}
     for kind in ("hip", "knee", "ankle"):
@@ -406,14 +412,7 @@ def test_a_crossing_at_the_planners_timing_is_said(page: Any, browser_server: Lo
     """A plan whose crossing steps are at the planner's faster timing (step_over.over_single
     1.2 s where the request's is 2.0: Talos 0.20 x 0.20 m, tests/test_urdf_plans.py) says so
     in the diagnostics; a plan at the request's timing does not."""
-    r = httpx.post(
-        browser_server.url + "/v1/plan",
-        json=PAPER,
-        params={"timings": "false"},
-        headers={"Authorization": f"Bearer {KEY}"},
-        timeout=60,
-    )
-    doc = r.json()
+    doc = _paper_document(browser_server)
     show = "window.stepoverViewer.show(arguments[0])"
     page.execute_script(show, doc)
     assert "crossing steps take" not in _by_id(page, "diagnostics").text
