@@ -147,11 +147,13 @@ class PlannerPool:
         factory: ExecutorFactory = process_executor,
         warm_refine: bool = False,
         retry_after_s: int = 1,
+        warm_robots: tuple[str, ...] = ("hrp2",),
     ) -> None:
         self.workers = workers
         self.retry_after_s = retry_after_s
         self.capacity = capacity
         self.warm_refine = warm_refine
+        self.warm_robots = warm_robots
         self._factory = factory
         self._executor: Executor | None = None
         self._ready: Any = None
@@ -168,7 +170,8 @@ class PlannerPool:
             return
         self._loop = asyncio.get_running_loop()
         self._ready = _CTX.Value("i", 0)
-        self._executor = self._factory(self.workers, init_worker, (self._ready, self.warm_refine))
+        args = (self._ready, self.warm_refine, self.warm_robots)
+        self._executor = self._factory(self.workers, init_worker, args)
         # Executors spawn processes on demand: start all of them now, so warm-up happens
         # before traffic instead of on the first requests. Elsewhere (tests' executors) one
         # start-up task per worker does it; pebble cannot pass the shared counter to a task.

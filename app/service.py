@@ -32,6 +32,7 @@ class Service:
             executor_factory or process_executor,
             warm_refine=settings.warm_refine,
             retry_after_s=settings.retry_after_s,
+            warm_robots=tuple(settings.warm_robots),
         )
 
     def options(self, fmt: Format = "json", timings: bool = True) -> Options:

@@ -71,6 +71,17 @@ class Settings(BaseSettings):
         "ready (about 3 s slower start; otherwise the first refinement in each worker pays "
         "the build)",
     )
+    # Each worker builds the second stage's solvers of these built-in robots before it is
+    # ready (planner.api.warmup). A robot left out builds them on the first request that
+    # needs them, inside that request's time budget: Talos' two (its default crossing
+    # timing and the faster one) take 18 s, and a cold worker's first Talos 0.20 x 0.20 m
+    # took 30 s (a 504).
+    warm_robots: Annotated[list[str], NoDecode] = Field(
+        default_factory=lambda: ["hrp2"],
+        description="built-in robots whose second-stage solvers every worker builds before "
+        "it counts as ready, comma-separated (default hrp2; talos adds about 29 s of start-up "
+        "and 1.1 GB per worker)",
+    )
     retry_after_s: int = Field(default=1, ge=1, le=3600, description="Retry-After sent with 503, s")
     test_delay_s: float = Field(
         default=0.0,
@@ -79,12 +90,26 @@ class Settings(BaseSettings):
         description="TEST ONLY: each pool task sleeps this long first (deterministic saturation)",
     )
 
-    @field_validator("cors_origins", mode="before")
+    @field_validator("cors_origins", "warm_robots", mode="before")
     @classmethod
-    def _split_origins(cls, v: object) -> object:
+    def _split_list(cls, v: object) -> object:
         # A comma-separated list reads better in an environment variable than JSON does.
         if isinstance(v, str):
             return [o.strip() for o in v.split(",") if o.strip()]
+        return v
+
+    @field_validator("warm_robots")
+    @classmethod
+    def _known_robots(cls, v: list[str]) -> list[str]:
+        # At start-up, not in a worker: a worker whose warm-up fails stays out of /readyz.
+        from planner.robot import builtin_names, unavailable_builtins
+
+        for name in v:
+            if name not in builtin_names():
+                raise ValueError(f"unknown robot {name!r}; built-in: {builtin_names()}")
+            why = unavailable_builtins().get(name)
+            if why is not None:
+                raise ValueError(f"the built-in robot {name!r} {why}")
         return v
 
     @field_validator("api_key", mode="before")

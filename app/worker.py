@@ -72,7 +72,9 @@ def pin_blas_threads() -> None:
         os.environ[var] = "1"
 
 
-def init_worker(ready: Any, warm_refine: bool = False) -> None:
+def init_worker(
+    ready: Any, warm_refine: bool = False, warm_robots: tuple[str, ...] = ("hrp2",)
+) -> None:
     """Pool initializer: pin BLAS threads, warm the planner up, then count this worker ready.
 
     ``ready`` is a shared ``multiprocessing.Value('i')``. A failed warm-up is logged and the
@@ -85,10 +87,13 @@ def init_worker(ready: Any, warm_refine: bool = False) -> None:
 
         warmup = getattr(planner.api, "warmup", None)
         if warmup is not None:
-            if "refine" in inspect.signature(warmup).parameters:
-                warmup(refine=warm_refine)
-            else:
-                warmup()
+            params = inspect.signature(warmup).parameters
+            kwargs: dict[str, Any] = {}
+            if "refine" in params:
+                kwargs["refine"] = warm_refine
+            if "robots" in params:
+                kwargs["robots"] = warm_robots
+            warmup(**kwargs)
         else:
             # plan() imports the pipeline lazily, which takes seconds; do it here, not on the
             # first request this worker gets.

@@ -61,25 +61,38 @@ def feasibility(request: RequestLike, second_stage_budget_s: float | None = None
     return feasibility_report(_problem(req), req, second_stage_budget_s)
 
 
-def warmup(refine: bool = False) -> None:
+def warmup(refine: bool = False, robots: tuple[str, ...] = ("hrp2",)) -> None:
     """Fill the per-process caches a first request would otherwise pay for: preview
     gains, the δ_DS table, the URDF-based built-in robots (Talos: about a second, when the
-    robots extra is installed), and (``refine``) the CasADi/Ipopt solver functions."""
+    robots extra is installed), the second stage's solvers of the built-in ``robots``
+    (HRP-2's by default), and (``refine``) the CasADi/Ipopt refinement's solver functions
+    (HRP-2's)."""
     from planner.pipeline import check_feasibility
     from planner.robot import builtin_robots
 
     builtin_robots()
+    problem = _problem(parse_request({"obstacle": {"height": 0.2, "width": 0.05, "distance": 1.0}}))
+    check_feasibility(problem)
+    for name in robots:
+        _warm_second_stage(name)
+    if refine:
+        from planner.refine import warmup as refine_warmup
 
-    req = parse_request({"obstacle": {"height": 0.2, "width": 0.05, "distance": 1.0}})
-    problem = _problem(req)
-    # The second stage's solvers for the default robot and step times (7-15 s), the
-    # settled ones of the low swings' start included (1.6 s each), and the one for the
-    # faster crossing steps a refused request may try (planner.straddles.CROSSING_TIMES,
-    # 7-9 s): built here, a request never pays for them within its time budget.
+        refine_warmup(problem.robot)
+
+
+def _warm_second_stage(robot: str) -> None:
+    """The second stage's solvers of a built-in robot for the default step times (7-15 s;
+    the settled ones of the low swings' start too, 1.6 s each) and for the faster crossing
+    a refused request may try (planner.straddles.CROSSING_TIMES, 7-9 s): built here, a
+    request never pays for them within its time budget (Talos 0.20 x 0.20 m on a cold
+    worker: a 504 at 30 s, then 200 in 21 s)."""
     from planner.executable import ExecOptions, formulation_for
-    from planner.pipeline import gait_for
+    from planner.pipeline import check_feasibility, gait_for
     from planner.straddles import attempts
 
+    req = {"obstacle": {"height": 0.2, "width": 0.05, "distance": 1.0}, "robot": robot}
+    problem = _problem(parse_request(req))
     retimed = [replace(problem, gait=a.gait(problem.gait)) for a in attempts(problem) if a.retimed]
     for i, p in enumerate([problem, *retimed]):
         gait = gait_for(p, check_feasibility(p))
@@ -87,10 +100,6 @@ def warmup(refine: bool = False) -> None:
         if i == 0:
             for warm in (False, True):
                 form.settled_solver(warm)
-    if refine:
-        from planner.refine import warmup as refine_warmup
-
-        refine_warmup(problem.robot)
 
 
 def dumps(doc: Any) -> bytes:

@@ -561,6 +561,31 @@ def test_settings_from_environment(monkeypatch: pytest.MonkeyPatch) -> None:
         Settings()
 
 
+def test_warm_robots_setting(monkeypatch: pytest.MonkeyPatch) -> None:
+    # HRP-2's second-stage solvers by default; a comma-separated list of built-in names;
+    # an unknown name fails at start-up, not in a worker's warm-up.
+    assert defaults().warm_robots == ["hrp2"]
+    monkeypatch.setenv("STEPOVER_WARM_ROBOTS", "hrp2, talos")
+    assert Settings().warm_robots == ["hrp2", "talos"]
+    monkeypatch.setenv("STEPOVER_WARM_ROBOTS", "")
+    assert Settings().warm_robots == []
+    monkeypatch.setenv("STEPOVER_WARM_ROBOTS", "hrp2,asimo")
+    with pytest.raises(ValueError, match="unknown robot 'asimo'"):
+        Settings()
+
+
+def test_a_worker_warms_the_robots_it_is_given(monkeypatch: pytest.MonkeyPatch) -> None:
+    import multiprocessing
+
+    from app.worker import init_worker
+
+    seen: list = []
+    monkeypatch.setattr(planner.api, "warmup", lambda refine, robots: seen.append((refine, robots)))
+    ready = multiprocessing.get_context("spawn").Value("i", 0)
+    init_worker(ready, True, ("talos",))
+    assert seen == [(True, ("talos",))] and ready.value == 1
+
+
 # OpenAPI ------------------------------------------------------------------------------------------
 def test_committed_openapi_matches_the_app() -> None:
     generated = dumps_openapi(create_app(defaults()).openapi())

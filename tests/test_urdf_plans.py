@@ -145,3 +145,28 @@ def test_talos_refinement_solves() -> None:
     refined = refine_plan(plan, 60.0)
     check_outcome(plan, refined)
     check_properties(plan, refined)
+
+
+def test_warmup_builds_talos_second_stage_solvers_when_asked() -> None:
+    """STEPOVER_WARM_ROBOTS=talos: warm-up builds Talos' second-stage solvers for the
+    default crossing timing and the faster one (a cold worker's first Talos 0.20 x 0.20 m
+    had taken 30 s: a 504), so that a request then builds neither."""
+    from dataclasses import replace
+
+    import planner.api as api
+    from planner.executable import ExecOptions, formulation_for
+    from planner.pipeline import check_feasibility, gait_for
+    from planner.straddles import CROSSING_TIMES
+
+    api.warmup(robots=("talos",))
+    req = api.parse_request(
+        {"obstacle": {"height": 0.2, "width": 0.2, "distance": 1.0}, "robot": "talos"}
+    )
+    problem = api._problem(req)
+    for over in (problem.gait.times.over_single, *CROSSING_TIMES):
+        times = replace(problem.gait.times, over_single=over)
+        p = replace(problem, gait=replace(problem.gait, times=times))
+        _, built = formulation_for(
+            p.robot, gait_for(p, check_feasibility(p)), p.sample_time, ExecOptions()
+        )
+        assert not built, over
