@@ -51,7 +51,7 @@ from planner.straddles import (
     LOW_FIRST_GRACE,
     LOW_FIRST_ITERATIONS,
     MET_ITERATIONS,
-    TIMING_RESERVE_S,
+    TIMING_RESERVE,
     Attempt,
     attempts,
 )
@@ -227,7 +227,7 @@ def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -
         # comes (it costs 0.2 s; its own plan may pass every check).
         budget = SECOND_STAGE_BUDGET_S if budget_s is None else budget_s
         deadline = time.perf_counter() + budget
-        # The stages before a retimed attempt leave it TIMING_RESERVE_S of the budget.
+        # The stages before a retimed attempt leave it TIMING_RESERVE of the budget.
         last_retimed = max((i for i, a in enumerate(order) if a.retimed), default=-1)
         first = True  # no second stage has run yet
         for i, att in enumerate(order):
@@ -238,7 +238,7 @@ def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -
                 continue
             cap = FIRST_ITERATIONS if first and i + 1 < len(order) else None
             first = False
-            ends = deadline - TIMING_RESERVE_S if i < last_retimed else deadline
+            ends = deadline - TIMING_RESERVE * budget if i < last_retimed else deadline
             try:
                 plan, used = pending[att](ends, cap), att
                 refused.remove(att)

@@ -76,11 +76,13 @@ MET_ITERATIONS = 3
 # stays refused at 1.2, 1.5, 2.5 and 3.0 s (docs/decisions.md). Each time has a solver of
 # its own: 7-9 s to build, about 0.4 GB (planner.api.warmup builds HRP-2's).
 CROSSING_TIMES = (1.2,)
-# s: where a timing attempt waits, the second stages before it end this much before the
-# request's deadline, so that it has a turn: the refusals at 2.0 s ran to the deadline;
-# every grid obstacle made executable at its own timing took at most 3.4 s (HRP-2) and
-# 15 iterations (Talos), and the rescues at 1.2 s 3.1 s.
-TIMING_RESERVE_S = 8.0
+# Where a timing attempt waits, the second stages before it end this share of the budget
+# before the request's deadline, so that it has a turn (8.1 s of the default 27): the
+# refusals at 2.0 s ran to the deadline; every grid obstacle made executable at its own
+# timing took at most 3.4 s (HRP-2) and 15 iterations (Talos), and the rescues at 1.2 s
+# 3.1 s. A share, not seconds: with a service budget of 10 s (7 for the second stages) 8 s
+# would have left the request's own timing nothing.
+TIMING_RESERVE = 0.3
 
 
 @dataclass(frozen=True)

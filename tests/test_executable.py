@@ -624,7 +624,7 @@ def test_second_stages_run_straddle_by_straddle_the_first_with_an_iteration_shar
     # own, then the chain's motion (swings: auto and low); swings: chain turns that round,
     # and the low swings get what the chain's motion left. The request's 25 deg straddle
     # has no P1/P2 (no chain motion): the low swings only. All within the whole budget,
-    # the stages before the faster crossing less TIMING_RESERVE_S of it. Every solve stops
+    # the stages before the faster crossing less TIMING_RESERVE of it. Every solve stops
     # once it meets its rows, but those from the low swings of swings: low (their cost
     # settles).
     import time
@@ -633,7 +633,7 @@ def test_second_stages_run_straddle_by_straddle_the_first_with_an_iteration_shar
         FIRST_ITERATIONS,
         LOW_FIRST_ITERATIONS,
         MET_ITERATIONS,
-        TIMING_RESERVE_S,
+        TIMING_RESERVE,
     )
 
     calls = _refusing_second_stages(monkeypatch)
@@ -664,9 +664,10 @@ def test_second_stages_run_straddle_by_straddle_the_first_with_an_iteration_shar
     settled = [None if c[2] == "low" and swings == "low" else MET_ITERATIONS for c in calls]
     assert [c[6] for c in calls] == settled
     left = [c[4] - t0 for c in calls]  # the budget starts after the chains (< 1.5 s)
-    reserved = 20.0 - TIMING_RESERVE_S
+    reserve = TIMING_RESERVE * 20.0  # of the budget
+    reserved = 20.0 - reserve
     assert reserved < left[0] < reserved + 1.5 and all(x == left[0] for x in left[:4])
-    assert all(abs(x - left[0] - TIMING_RESERVE_S) < 1e-9 for x in left[4:])
+    assert all(abs(x - left[0] - reserve) < 1e-9 for x in left[4:])
     # The refusal is the chain's motion's on the request's own straddle.
     call = 1 if swings == "chain" else 2
     assert err.value.extra["second_stage"] == {"call": call}
