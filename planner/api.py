@@ -8,7 +8,6 @@ and raise :class:`~planner.errors.Problem` for anything a client sent wrong.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import replace
 from typing import Any
 
 import orjson
@@ -61,6 +60,10 @@ def feasibility(request: RequestLike, second_stage_budget_s: float | None = None
     return feasibility_report(_problem(req), req, second_stage_budget_s)
 
 
+# The request whose caches warm-up fills: the paper's case, with each warmed robot.
+WARMUP_OBSTACLE = {"height": 0.2, "width": 0.05, "distance": 1.0}
+
+
 def warmup(refine: bool = False, robots: tuple[str, ...] = ("hrp2",)) -> None:
     """Fill the per-process caches a first request would otherwise pay for: preview
     gains, the δ_DS table, the URDF-based built-in robots (Talos: about a second, when the
@@ -71,7 +74,7 @@ def warmup(refine: bool = False, robots: tuple[str, ...] = ("hrp2",)) -> None:
     from planner.robot import builtin_robots
 
     builtin_robots()
-    problem = _problem(parse_request({"obstacle": {"height": 0.2, "width": 0.05, "distance": 1.0}}))
+    problem = _problem(parse_request({"obstacle": WARMUP_OBSTACLE}))
     check_feasibility(problem)
     for name in robots:
         _warm_second_stage(name)
@@ -87,19 +90,23 @@ def _warm_second_stage(robot: str) -> None:
     a refused request may try (planner.straddles.CROSSING_TIMES, 7-9 s): built here, a
     request never pays for them within its time budget (Talos 0.20 x 0.20 m on a cold
     worker: a 504 at 30 s, then 200 in 21 s)."""
+    import planner.problem
     from planner.executable import ExecOptions, formulation_for
+    from planner.executable.nlp import Formulation
     from planner.pipeline import check_feasibility, gait_for
     from planner.straddles import attempts
 
-    req = {"obstacle": {"height": 0.2, "width": 0.05, "distance": 1.0}, "robot": robot}
-    problem = _problem(parse_request(req))
-    retimed = [replace(problem, gait=a.gait(problem.gait)) for a in attempts(problem) if a.retimed]
-    for i, p in enumerate([problem, *retimed]):
+    def built(p: planner.problem.Problem) -> Formulation:
         gait = gait_for(p, check_feasibility(p))
-        form, _ = formulation_for(p.robot, gait, p.sample_time, ExecOptions())
-        if i == 0:
-            for warm in (False, True):
-                form.settled_solver(warm)
+        return formulation_for(p.robot, gait, p.sample_time, ExecOptions())[0]
+
+    problem = _problem(parse_request({"obstacle": WARMUP_OBSTACLE, "robot": robot}))
+    default = built(problem)
+    for warm in (False, True):
+        default.settled_solver(warm)
+    for att in attempts(problem):
+        if att.retimed:
+            built(att.applied(problem))
 
 
 def dumps(doc: Any) -> bytes:

@@ -201,9 +201,7 @@ def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -
             pending[att] = finish
 
         try:
-            return _run_once(
-                replace(problem, gait=att.gait(problem.gait)), request, defer, att.tolerance == own
-            )
+            return _run_once(att.applied(problem), request, defer, att.tolerance == own)
         except ProblemError as exc:
             if exc.slug != "obstacle-infeasible":
                 raise

@@ -112,6 +112,10 @@ class Attempt:
             times = replace(times, over_single=self.over_single)
         return replace(gait, straddle_knee_min=self.knee, hip_tolerance=self.tolerance, times=times)
 
+    def applied(self, problem: Problem) -> Problem:
+        """The request's problem planned on this straddle and timing."""
+        return replace(problem, gait=self.gait(problem.gait))
+
 
 def attempts(problem: Problem) -> list[Attempt]:
     """The straddles in the order their second stages run: the request's tolerance at 45
