@@ -15,6 +15,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from types import TracebackType
 
 import httpx
@@ -34,6 +35,26 @@ def serve_command(port: int, workers: int | None = None) -> list[str]:
     return [*cmd, "--log-level", "warning"]
 
 
+def process_report(pgid: int) -> str:
+    """One line per live process of process group ``pgid``, read from /proc (Linux)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    lines = []
+    for d in sorted(Path("/proc").glob("[0-9]*"), key=lambda d: int(d.name)):
+        try:
+            stat = (d / "stat").read_text()
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        fields = stat.rsplit(")", 1)[1].split()
+        # After the command: state ppid pgrp ... utime (12th) stime (13th) ... rss (22nd).
+        if int(fields[2]) != pgid:
+            continue
+        cpu_s = (int(fields[11]) + int(fields[12])) / tick
+        rss_mb = int(fields[21]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+        lines.append(f"{d.name} {fields[0]} {cpu_s:.1f} {rss_mb:.0f} {' '.join(cmd.split())[:120]}")
+    return "\n".join(lines) or "(none)"
+
+
 class LocalServer:
     """A service subprocess; use as a context manager."""
 
@@ -45,7 +66,7 @@ class LocalServer:
         port: int | None = None,
         workers: int | None = None,
         wait_ready: bool = True,
-        timeout_s: float = 120.0,
+        timeout_s: float = 240.0,
         cwd: str | None = None,
     ) -> None:
         self.port = port or free_port()
@@ -81,18 +102,28 @@ class LocalServer:
         assert self.proc is not None
         deadline = time.monotonic() + self.timeout_s
         path = "/readyz" if self.wait_ready else "/healthz"
+        last = "no answer yet"
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
                 raise RuntimeError(
                     f"server exited with {self.proc.returncode}:\n{self.log()[-4000:]}"
                 )
             try:
-                if httpx.get(self.url + path, timeout=2.0).status_code == 200:
+                r = httpx.get(self.url + path, timeout=2.0)
+                if r.status_code == 200:
                     return
-            except httpx.HTTPError:
-                pass
+                last = f"{r.status_code} {r.text[:500]}"
+            except httpx.HTTPError as e:
+                last = repr(e)
             time.sleep(0.1)
-        raise TimeoutError(f"server on {self.url} not ready after {self.timeout_s} s")
+        # Everything that tells a hung start from a slow one: the last answer, what each
+        # process of the server's group has done, and the server's own log.
+        raise TimeoutError(
+            f"server on {self.url} not ready after {self.timeout_s} s; last {path}: {last}\n"
+            f"load average {os.getloadavg()}; processes (pid state cpu_s rss_mb cmd):\n"
+            f"{process_report(self.proc.pid)}\n"
+            f"log:\n{self.log()[-4000:]}"
+        )
 
     def log(self) -> str:
         """What the server wrote to stderr so far."""

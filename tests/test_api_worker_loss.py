@@ -24,6 +24,7 @@ from app.localserver import LocalServer
 
 PAPER = {"obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0}}
 DELAY_S = 1.5  # s, each task sleeps this long first: the window for the kill
+REPLACEMENT_WARM_S = 180.0  # s, the longest wait for the replacement worker to be warm
 
 
 def worker_pids(server_pid: int) -> list[int]:
@@ -92,9 +93,12 @@ def test_a_killed_worker_costs_no_request(server: LocalServer) -> None:
         for t in threads:
             t.join()
         answered_s = time.perf_counter() - t_kill
-        for _ in range(300):
+        # The replacement's warm-up is the whole start-up's (25-30 s on 2 cores, sharing
+        # them with the survivor's requests): wait by the clock, not by a count of polls.
+        end = time.monotonic() + REPLACEMENT_WARM_S
+        while True:
             after = c.get("/readyz").json()
-            if after["ready_workers"] == 2:
+            if after["ready_workers"] == 2 or time.monotonic() > end:
                 break
             time.sleep(0.05)
         recovered_s = time.perf_counter() - t_kill
