@@ -29,6 +29,7 @@ import asyncio
 import logging
 import multiprocessing
 import os
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import Executor, Future
@@ -76,11 +77,18 @@ class ReplacingProcessPool(Executor):
         return self._pool.schedule(fn, args=args, kwargs=kwargs)
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
-        # stop() ends the workers at once, running tasks included: their clients have had
-        # their 504 already (see PlannerPool.shutdown).
+        # Running tasks are ended too: their clients have had their 504 already (see
+        # PlannerPool.shutdown). pebble's stop() only marks the pool stopped; its join()
+        # ends the workers (within 0.05 s, running or warming up). Without the join the
+        # workers of a stopped pool lived on, warming up or idle, with 1.2 GB each: on a
+        # restart, beside the new pool's; in the tests, 6 stray warm-ups took the CPU from
+        # the next server's. Not waiting means joining on a thread of its own: the event
+        # loop (a restart) must not block on pebble's threads.
         self._pool.stop()
         if wait:
             self._pool.join()
+        else:
+            threading.Thread(target=self._pool.join, name="pebble-join", daemon=True).start()
 
 
 def process_executor(
@@ -186,7 +194,8 @@ class PlannerPool:
         if executor is None:
             return
         # Tasks left running are ones whose clients already had a 504; do not let them hold
-        # up the exit (the production executor's shutdown ends its workers).
+        # up the exit (the production executor's shutdown ends its workers, in the
+        # background).
         executor.shutdown(wait=False, cancel_futures=True)
 
     def _restart(self, broken: Executor) -> None:

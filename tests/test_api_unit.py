@@ -433,7 +433,10 @@ def test_time_budget_gives_504_and_keeps_the_slot_until_the_worker_is_done() -> 
 
 
 def test_batch_items_past_the_budget_become_504_items() -> None:
-    app = make_app(workers=1, queue_depth=0, test_delay_s=0.3, time_budget_s=0.45)
+    # The first item has 0.8 s of margin for its answer (a first rendering may import
+    # what it needs; 0.15 s of margin was missed when run beside other test files); the
+    # second cannot start before 1.0 s nor end before 2.0 s, past the budget.
+    app = make_app(workers=1, queue_depth=0, test_delay_s=1.0, time_budget_s=1.8)
     with running(app) as c:
         out = c.post("/v1/plans", json=[PAPER, PAPER, PAPER]).json()
         assert out[0]["feasible"] is True
@@ -645,6 +648,47 @@ def test_error_texts_are_capped(client: TestClient) -> None:
 
 
 # A worker that dies (issue 11) ---------------------------------------------------------------
+def _spawned_workers(pid: int) -> set[int]:
+    """The live processes ``pid`` spawned as pool workers (not the resource tracker)."""
+    out = set()
+    for d in Path("/proc").glob("[0-9]*"):
+        try:
+            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            if ppid == pid and b"spawn_main" in (d / "cmdline").read_bytes():
+                out.add(int(d.name))
+        except OSError:  # ended meanwhile
+            continue
+    return out
+
+
+@pytest.mark.parametrize("wait", [False, True])
+def test_a_stopped_process_pool_ends_its_workers(wait: bool) -> None:
+    """The production executor's shutdown ends its workers even while they warm up, and
+    without waiting returns at once (pebble's stop() alone left them running)."""
+    import os
+
+    from app.pool import ReplacingProcessPool
+
+    me = os.getpid()
+    assert _spawned_workers(me) == set()
+    pool = ReplacingProcessPool(2, time.sleep, (60.0,))  # a 60 s "warm-up"
+    pool.start()
+    for _ in range(200):
+        if len(_spawned_workers(me)) == 2:
+            break
+        time.sleep(0.05)
+    assert len(_spawned_workers(me)) == 2
+    t0 = time.perf_counter()
+    pool.shutdown(wait=wait)
+    returned_s = time.perf_counter() - t0
+    for _ in range(100):
+        if not _spawned_workers(me):
+            break
+        time.sleep(0.05)
+    assert _spawned_workers(me) == set()
+    assert returned_s < (5.0 if wait else 0.5)
+
+
 class _Dying(ThreadPoolExecutor):
     """Threads whose first ``deaths`` planning tasks are lost as with a killed worker (which
     pebble replaces, running the initializer again)."""

@@ -78,8 +78,9 @@ BUILTINS = sorted(builtin_robots())  # this install's (Talos with the robots ext
 
 
 def _viewer(**settings: Any) -> httpx.Response:
-    with TestClient(create_app(defaults(**settings))) as c:
-        return c.get("/viewer")
+    # No lifespan, so no pool: the page is served without the planner workers (each
+    # started pool would warm two workers up, 25 s of both cores, for nothing).
+    return TestClient(create_app(defaults(**settings))).get("/viewer")
 
 
 def _config(html: str) -> dict[str, Any]:
