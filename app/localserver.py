@@ -35,17 +35,37 @@ def serve_command(port: int, workers: int | None = None) -> list[str]:
     return [*cmd, "--log-level", "warning"]
 
 
+def _proc_stat(d: Path) -> tuple[list[str], str]:
+    """/proc/<pid>/stat's fields after the command, and the command line (spaces for NULs)."""
+    stat = (d / "stat").read_text()
+    cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+    return stat.rsplit(")", 1)[1].split(), cmd
+
+
+def spawned_workers(ppid: int) -> list[int]:
+    """The live pool workers (multiprocessing's spawned children, not its resource tracker)
+    of process ``ppid``, read from /proc (Linux)."""
+    out = []
+    for d in Path("/proc").glob("[0-9]*"):
+        try:
+            fields, cmd = _proc_stat(d)
+        except OSError:  # ended meanwhile
+            continue
+        # fields[0] is the state: a zombie has ended, only its parent has not reaped it
+        if int(fields[1]) == ppid and "spawn_main" in cmd and fields[0] != "Z":
+            out.append(int(d.name))
+    return sorted(out)
+
+
 def process_report(pgid: int) -> str:
     """One line per live process of process group ``pgid``, read from /proc (Linux)."""
     tick = os.sysconf("SC_CLK_TCK")
     lines = []
     for d in sorted(Path("/proc").glob("[0-9]*"), key=lambda d: int(d.name)):
         try:
-            stat = (d / "stat").read_text()
-            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            fields, cmd = _proc_stat(d)
         except OSError:
             continue
-        fields = stat.rsplit(")", 1)[1].split()
         # After the command: state ppid pgrp ... utime (12th) stime (13th) ... rss (22nd).
         if int(fields[2]) != pgid:
             continue

@@ -8,9 +8,16 @@ a 0.20 m high, 0.05 m wide obstacle; 3 cm safety margins as in the 2006 planner;
 1.0 m ahead; ``limits: report``, so the chain's own plan, whose hip leaves HRP-2's range),
 computed once per test session. ``executable_plan``: the same request with the default
 limits (enforce): the chain, then the second stage that makes it executable.
+
+Every test module ends with no planner worker of the test process left running: a pool that
+outlives its test warms up for 25 s on both cores and took the CPU from the next server
+(session 13's CI failure, docs/performance.md).
 """
 
 from __future__ import annotations
+
+import os
+import time
 
 import pytest
 
@@ -19,6 +26,18 @@ PAPER_REQUEST = {
     "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
 }
 CHAIN_REQUEST = {**PAPER_REQUEST, "limits": "report"}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _no_stray_workers():
+    from app.localserver import spawned_workers
+
+    yield
+    end = time.monotonic() + 5.0  # a stopped pool's workers end within 0.05 s
+    while spawned_workers(os.getpid()) and time.monotonic() < end:
+        time.sleep(0.05)
+    left = spawned_workers(os.getpid())
+    assert not left, f"planner workers of this process still running: {left}"
 
 
 @pytest.fixture(scope="session")

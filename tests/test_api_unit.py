@@ -648,44 +648,32 @@ def test_error_texts_are_capped(client: TestClient) -> None:
 
 
 # A worker that dies (issue 11) ---------------------------------------------------------------
-def _spawned_workers(pid: int) -> set[int]:
-    """The live processes ``pid`` spawned as pool workers (not the resource tracker)."""
-    out = set()
-    for d in Path("/proc").glob("[0-9]*"):
-        try:
-            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            if ppid == pid and b"spawn_main" in (d / "cmdline").read_bytes():
-                out.add(int(d.name))
-        except OSError:  # ended meanwhile
-            continue
-    return out
-
-
 @pytest.mark.parametrize("wait", [False, True])
 def test_a_stopped_process_pool_ends_its_workers(wait: bool) -> None:
     """The production executor's shutdown ends its workers even while they warm up, and
     without waiting returns at once (pebble's stop() alone left them running)."""
     import os
 
+    from app.localserver import spawned_workers
     from app.pool import ReplacingProcessPool
 
     me = os.getpid()
-    assert _spawned_workers(me) == set()
+    assert spawned_workers(me) == []
     pool = ReplacingProcessPool(2, time.sleep, (60.0,))  # a 60 s "warm-up"
     pool.start()
     for _ in range(200):
-        if len(_spawned_workers(me)) == 2:
+        if len(spawned_workers(me)) == 2:
             break
         time.sleep(0.05)
-    assert len(_spawned_workers(me)) == 2
+    assert len(spawned_workers(me)) == 2
     t0 = time.perf_counter()
     pool.shutdown(wait=wait)
     returned_s = time.perf_counter() - t0
     for _ in range(100):
-        if not _spawned_workers(me):
+        if not spawned_workers(me):
             break
         time.sleep(0.05)
-    assert _spawned_workers(me) == set()
+    assert spawned_workers(me) == []
     assert returned_s < (5.0 if wait else 0.5)
 
 

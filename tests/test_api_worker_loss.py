@@ -14,34 +14,16 @@ import signal
 import threading
 import time
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
 
-from app.localserver import LocalServer
+from app.localserver import LocalServer, spawned_workers
 
 PAPER = {"obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0}}
 DELAY_S = 1.5  # s, each task sleeps this long first: the window for the kill
 REPLACEMENT_WARM_S = 180.0  # s, the longest wait for the replacement worker to be warm
-
-
-def worker_pids(server_pid: int) -> list[int]:
-    """The server's spawned pool workers (not multiprocessing's resource tracker)."""
-    out = []
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            stat = (d / "stat").read_text()
-            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode()
-        except OSError:
-            continue
-        ppid = int(stat.rsplit(")", 1)[1].split()[1])
-        if ppid == server_pid and "spawn_main" in cmd:
-            out.append(int(d.name))
-    return sorted(out)
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +41,7 @@ def server() -> Iterator[LocalServer]:
 
 def test_a_killed_worker_costs_no_request(server: LocalServer) -> None:
     assert server.proc is not None
-    before = worker_pids(server.proc.pid)
+    before = spawned_workers(server.proc.pid)
     assert len(before) == 2, before
     results: dict[int, Any] = {}
 
@@ -114,7 +96,7 @@ def test_a_killed_worker_costs_no_request(server: LocalServer) -> None:
     assert served.status_code == 200, served.text[:300]
     assert served_during["lost_tasks"] == 1
     assert after["ready_workers"] == 2 and after["restarts"] == 0
-    now = worker_pids(server.proc.pid)
+    now = spawned_workers(server.proc.pid)
     assert len(now) == 2 and before[0] not in now and before[1] in now  # replaced alone
     assert "stepover_pool_lost_tasks 1.0" in metrics
     assert 'status="500"' not in metrics
