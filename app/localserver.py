@@ -57,9 +57,17 @@ def spawned_workers(ppid: int) -> list[int]:
     return sorted(out)
 
 
+def workers_left(ppid: int, timeout_s: float) -> list[int]:
+    """The pool workers of ``ppid`` still alive after waiting up to ``timeout_s`` for none."""
+    end = time.monotonic() + timeout_s
+    while (left := spawned_workers(ppid)) and time.monotonic() < end:
+        time.sleep(0.05)
+    return left
+
+
 def process_report(pgid: int) -> str:
     """One line per live process of process group ``pgid``, read from /proc (Linux)."""
-    tick = os.sysconf("SC_CLK_TCK")
+    tick, page = os.sysconf("SC_CLK_TCK"), os.sysconf("SC_PAGE_SIZE")
     lines = []
     for d in sorted(Path("/proc").glob("[0-9]*"), key=lambda d: int(d.name)):
         try:
@@ -70,7 +78,7 @@ def process_report(pgid: int) -> str:
         if int(fields[2]) != pgid:
             continue
         cpu_s = (int(fields[11]) + int(fields[12])) / tick
-        rss_mb = int(fields[21]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+        rss_mb = int(fields[21]) * page / 2**20
         lines.append(f"{d.name} {fields[0]} {cpu_s:.1f} {rss_mb:.0f} {' '.join(cmd.split())[:120]}")
     return "\n".join(lines) or "(none)"
 

@@ -17,7 +17,6 @@ outlives its test warms up for 25 s on both cores and took the CPU from the next
 from __future__ import annotations
 
 import os
-import time
 
 import pytest
 
@@ -30,13 +29,10 @@ CHAIN_REQUEST = {**PAPER_REQUEST, "limits": "report"}
 
 @pytest.fixture(scope="module", autouse=True)
 def _no_stray_workers():
-    from app.localserver import spawned_workers
+    from app.localserver import workers_left
 
     yield
-    end = time.monotonic() + 5.0  # a stopped pool's workers end within 0.05 s
-    while spawned_workers(os.getpid()) and time.monotonic() < end:
-        time.sleep(0.05)
-    left = spawned_workers(os.getpid())
+    left = workers_left(os.getpid(), 5.0)  # a stopped pool's workers end within 0.05 s
     assert not left, f"planner workers of this process still running: {left}"
 
 

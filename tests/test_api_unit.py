@@ -654,7 +654,7 @@ def test_a_stopped_process_pool_ends_its_workers(wait: bool) -> None:
     without waiting returns at once (pebble's stop() alone left them running)."""
     import os
 
-    from app.localserver import spawned_workers
+    from app.localserver import spawned_workers, workers_left
     from app.pool import ReplacingProcessPool
 
     me = os.getpid()
@@ -669,11 +669,7 @@ def test_a_stopped_process_pool_ends_its_workers(wait: bool) -> None:
     t0 = time.perf_counter()
     pool.shutdown(wait=wait)
     returned_s = time.perf_counter() - t0
-    for _ in range(100):
-        if not spawned_workers(me):
-            break
-        time.sleep(0.05)
-    assert spawned_workers(me) == []
+    assert workers_left(me, 5.0) == []
     assert returned_s < (5.0 if wait else 0.5)
 
 
