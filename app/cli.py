@@ -81,9 +81,9 @@ def _urdf_robot(urdf_path: str, spec: object) -> dict[str, object]:
     ``spec`` (its ``urdf`` text is taken from the file); raises Problem."""
     from pydantic import ValidationError
 
+    from planner.answer.schemas import UrdfRobotIn, resolve_robot
     from planner.errors import invalid_robot, validation_problem
-    from planner.robot import RobotModelError, robot_to_dict
-    from planner.schemas import UrdfRobotIn, resolve_robot
+    from planner.robot.model import RobotModelError, robot_to_dict
 
     try:
         with open(urdf_path, encoding="utf-8") as f:

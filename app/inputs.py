@@ -11,9 +11,9 @@ from typing import Any
 import orjson
 
 from app.problems import invalid_body, invalid_json
+from planner.answer.schemas import PlanRequest
 from planner.api import parse_request
 from planner.errors import Problem
-from planner.schemas import PlanRequest
 
 
 def load_json(body: bytes) -> Any:

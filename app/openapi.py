@@ -18,9 +18,10 @@ from fastapi.openapi.utils import get_openapi
 
 from app.routes import PLAN_BODY
 from app.settings import Settings
-from planner.document import ProblemDocument
-from planner.robot import builtin_names, get_builtin, robot_to_dict
-from planner.schemas import PlanRequest
+from planner.answer.document import ProblemDocument
+from planner.answer.schemas import PlanRequest
+from planner.robot.builtin import builtin_names, get_builtin
+from planner.robot.model import robot_to_dict
 
 REF = "#/components/schemas/{model}"
 PROBLEM_MEDIA_TYPE = "application/problem+json"
@@ -85,7 +86,7 @@ def plan_examples() -> dict[str, dict[str, Any]]:
             },
         },
         "refined": {
-            "summary": "With the Ipopt refinement (at most 5 s)",
+            "summary": "With the refinement: the optimisation run on the plan (at most 5 s)",
             "value": {**PAPER, "refine": {"enabled": True, "max_wall_time": 5.0}},
         },
         "within_joint_limits": {
@@ -139,7 +140,8 @@ _FALLBACK_DESCRIPTIONS: dict[tuple[str, str], str] = {
     ("PlanRequest", "safety_margin"): "the safety boundary grows the obstacle by `horizontal` on "
     "both vertical faces and by `vertical` on top; no part of a leg may enter it (m)",
     ("PlanRequest", "gait"): "approach gait: step lengths, swing heights and timing (m, s)",
-    ("PlanRequest", "refine"): "optional CasADi/Ipopt refinement of the motion (s)",
+    ("PlanRequest", "refine"): "the second stage's optimisation run once more on the "
+    "returned plan until its cost settles (s)",
     ("GaitIn", "step_times"): "durations of the walking phases (s)",
     ("RobotModelIn", "foot"): "foot geometry: ankle to heel and to toe tip (m)",
     ("RobotModelIn", "links"): "mass (kg), CoM [x, z] in the link frame (m) and sagittal "

@@ -140,9 +140,9 @@ def to_picture(doc: dict[str, Any], fmt: str) -> bytes:
     """``png``/``svg``: the ``stepover plot`` figure; ``gif``: the animated crossing."""
     # Imported here: matplotlib costs a second to load, and JSON/CSV answers never need it.
     if fmt == "gif":
-        from planner.animation import render_gif
+        from planner.answer.animation import render_gif
 
         return render_gif(doc)
-    from planner.figures import render
+    from planner.answer.figures import render
 
     return render(doc, fmt)

@@ -23,9 +23,15 @@ from app.problems import not_ready, unauthorized
 from app.render import to_json
 from app.service import Service
 from app.worker import Outcome
-from planner.document import FeasibilityDocument, PlanDocument, ProblemDocument, RobotDocument
+from planner.answer.document import (
+    FeasibilityDocument,
+    PlanDocument,
+    ProblemDocument,
+    RobotDocument,
+)
 from planner.errors import Problem
-from planner.robot import builtin_names, builtin_robots, robot_to_dict, unavailable_builtins
+from planner.robot.builtin import builtin_names, builtin_robots, unavailable_builtins
+from planner.robot.model import robot_to_dict
 
 # Marks which routes take a PlanRequest body / a batch body; app.openapi fills in the schema.
 PLAN_BODY = "x-stepover-body"

@@ -18,8 +18,8 @@ from app.pool import ExecutorFactory, PlannerPool, Reservation, process_executor
 from app.problems import not_ready, overloaded
 from app.settings import Settings
 from app.worker import Format, Kind, Options, Outcome
+from planner.answer.schemas import PlanRequest
 from planner.errors import Problem
-from planner.schemas import PlanRequest
 
 
 class Service:
@@ -55,7 +55,7 @@ class Service:
         if not self.pool.started:
             self.pool.start()  # apps run without a lifespan (plain ASGI) start on first use
         if not self.pool.serving:
-            # Queueing behind a warm-up (~3 s more with the refinement solver) would mostly
+            # Queueing behind a warm-up (about 25 s: the second stage's solvers) would mostly
             # end in 504s; a 503 with Retry-After sends the client elsewhere now. Once one
             # worker is warm requests are admitted: a replacement for a dead worker warms up
             # while the others serve.

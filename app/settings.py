@@ -67,9 +67,9 @@ class Settings(BaseSettings):
     )
     warm_refine: bool = Field(
         default=False,
-        description="build the Ipopt refinement solver in every worker before it counts as "
-        "ready (about 3 s slower start; otherwise the first refinement in each worker pays "
-        "the build)",
+        description="the refinement runs on the second stage's solvers, which warm_robots "
+        "builds; true: HRP-2's are built before a worker counts as ready even where "
+        "warm_robots leaves HRP-2 out",
     )
     # Each worker builds the second stage's solvers of these built-in robots before it is
     # ready (planner.api.warmup). A robot left out builds them on the first request that
@@ -102,7 +102,7 @@ class Settings(BaseSettings):
     @classmethod
     def _known_robots(cls, v: list[str]) -> list[str]:
         # At start-up, not in a worker: a worker whose warm-up fails stays out of /readyz.
-        from planner.robot import builtin_names, unavailable_builtins
+        from planner.robot.builtin import builtin_names, unavailable_builtins
 
         for name in v:
             if name not in builtin_names():

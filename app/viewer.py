@@ -22,7 +22,7 @@ from fastapi import APIRouter, Request
 from starlette.responses import Response
 
 from app.settings import Settings
-from planner.robot import builtin_robots
+from planner.robot.builtin import builtin_robots
 
 PLACEHOLDER = "__STEPOVER_CONFIG__"
 

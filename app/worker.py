@@ -34,7 +34,7 @@ BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"
 Kind = Literal["plan", "feasibility"]
 Format = Literal["json", "csv", "png", "svg", "gif"]
 
-# The pictures of a plan: media type of each format (rendered by planner.figures/animation).
+# The pictures of a plan: media type of each format (rendered by planner.answer.figures/animation).
 PICTURE_MEDIA = {"png": "image/png", "svg": "image/svg+xml", "gif": "image/gif"}
 
 

@@ -1,5 +1,5 @@
 """The paper's case end to end with the default limits: the analytic chain, then the
-second stage that makes the motion executable (planner.executable).
+second stage that makes the motion executable (planner.optimisation).
 
 Baseline measured in the same run: the chain alone (``limits: report``) on the same
 request. The solver is built once per process (as in a service worker) before the timed
@@ -50,8 +50,10 @@ def main() -> None:
             f"run {i}: chain {chain[-1]:.3f} s, end to end {total[-1]:.3f} s, second stage "
             f"{s['status']} in {s['iterations']} iterations, {s['solve_time']:.3f} s"
         )
-    from planner.executable import ExecOptions, formulation_for
-    from planner.pipeline import check_feasibility, gait_for
+    from planner.chain.delta import check_feasibility
+    from planner.chain.footholds import gait_for
+    from planner.optimisation.grid import ExecOptions
+    from planner.optimisation.nlp import formulation_for
 
     problem = planner.api._problem(planner.api.parse_request(PAPER))
     form, _ = formulation_for(

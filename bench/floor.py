@@ -32,8 +32,7 @@ from typing import Any
 import numpy as np
 
 import planner
-from planner.pipeline import gains_for
-from planner.preview import preview_loop
+from planner.chain.preview import gains_for, preview_loop
 
 REQUEST = {
     "obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0},
@@ -42,15 +41,20 @@ REQUEST = {
 # Where each replayed function is looked up at call time (``from ... import name``).
 USERS = {
     "leg_ik": (
-        "planner.points",
-        "planner.swing",
-        "planner.adapter",
-        "planner.crossing",
-        "planner.motion",
-        "planner.feasibility",
+        "planner.chain.points",
+        "planner.chain.swing",
+        "planner.chain.adapter",
+        "planner.chain.crossing",
+        "planner.chain.motion",
+        "planner.chain.feasibility",
     ),
-    "leg_hits_box": ("planner.points", "planner.swing", "planner.adapter", "planner.feasibility"),
-    "plan_crossings": ("planner.pipeline",),
+    "leg_hits_box": (
+        "planner.chain.points",
+        "planner.chain.swing",
+        "planner.chain.adapter",
+        "planner.chain.feasibility",
+    ),
+    "plan_crossings": ("planner.pipeline.stages",),
 }
 
 

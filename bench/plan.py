@@ -3,7 +3,7 @@
 The plan of the paper's case (obstacle 0.20 m high, 0.05 m wide, 1.0 m ahead, 3 cm margins;
 Verrelst et al. Fig. 3) through ``planner.plan``, median of a few runs after one warm-up
 (the warm-up fills the per-process caches: preview gains, the δ_DS table). In the same
-process, the textbook per-sample preview servo ``planner.preview.preview_loop`` over the
+process, the textbook per-sample preview servo ``planner.chain.preview.preview_loop`` over the
 same horizon (the plan's ``zmp_ref``, one value per sample of its ``t``) with the plan's
 gains: one cart-table preview of the plan's length, the unit a step-over plan is measured
 against. Prints both medians, where the plan's time goes (``diagnostics.timings_ms``,
@@ -20,8 +20,7 @@ import statistics
 import time
 
 import planner
-from planner.pipeline import gains_for
-from planner.preview import preview_loop
+from planner.chain.preview import gains_for, preview_loop
 
 REQUEST = {
     "obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0},

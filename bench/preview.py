@@ -18,7 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from planner.preview import preview, preview_gains, preview_loop
+from planner.chain.preview import preview, preview_gains, preview_loop
 
 T = 0.005
 N = 2000

@@ -1,12 +1,12 @@
-"""Benchmark of the step-over refinement (planner.refine); not a test.
+"""Benchmark of the refinement (planner.optimisation.refine: the second stage's problem run
+on the returned plan); not a test.
 
-For the paper's case (0.20 m high, 0.05 m wide, 3 cm margins, 1.0 m ahead), two larger
-obstacles (the analytic planner refuses them today: they are reported as refused) and
-smaller ones it accepts: the analytic plan's time, the solver build time (first
-refinement in the process), the solve times of later refinements (median of
-``--repeat``), Ipopt's iterations and status, the ratio solve / analytic plan time, the
-before/after margins and, for a plan returned unrefined, the reason.
-The last line is ``solve_median_s: X`` for the paper's case.
+For the paper's case (0.20 m high, 0.05 m wide, 3 cm margins, 1.0 m ahead) and a few grid
+obstacles (analytic and optimised plans; 0.25 x 0.03 m, which the old refinement failed
+on): the plan's time without refinement (the baseline), the refinement's status,
+iterations and solve time (median of ``--repeat``), the ratio refined / plain plan time,
+and the swing soles' apex over the boundary before and after. The solvers are built first
+(as in a worker). The last line is ``solve_median_s: X`` for the paper's case.
 
 Usage: python bench/refine.py [--repeat N] [--budget S]
 """
@@ -18,60 +18,65 @@ import statistics
 import time
 
 import planner
+import planner.api
 from planner.errors import Problem
-from planner.refine import refine_plan
 
-# The paper's case, two larger obstacles (refused by the analytic planner at the time of
-# writing: 0.21 m high, the swing cannot clear the boundary; 0.06 m wide, the trailing
-# leg cannot reach), and smaller ones that it accepts.
 CASES = {
     "paper": (0.20, 0.05),
-    "higher": (0.21, 0.05),
-    "wider": (0.20, 0.06),
-    "narrow": (0.18, 0.02),
-    "lower": (0.15, 0.05),
-    "low": (0.12, 0.05),
-    "lowest": (0.10, 0.05),
+    "tall and thin": (0.25, 0.03),
+    "low": (0.10, 0.05),
+    "wide": (0.05, 0.20),
+    "tall": (0.25, 0.10),
 }
 
 
+def request(h: float, w: float, budget: float | None = None) -> dict:
+    req: dict = {
+        "obstacle": {"height": h, "width": w, "distance": 1.0},
+        "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
+    }
+    if budget is not None:
+        req["refine"] = {"enabled": True, "max_wall_time": budget}
+    return req
+
+
+def apex(doc: dict) -> float:
+    return max(doc["diagnostics"]["swing_sole_apex"].values(), default=0.0)
+
+
+def timed(req: dict) -> tuple[float, dict]:
+    t0 = time.perf_counter()
+    doc = planner.plan(req).document()
+    return time.perf_counter() - t0, doc
+
+
 def main() -> None:
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--budget", type=float, default=30.0)
+    ap.add_argument("--budget", type=float, default=20.0)
     args = ap.parse_args()
+    planner.api.warmup()
     paper_median = float("nan")
     for name, (h, w) in CASES.items():
-        t0 = time.perf_counter()
         try:
-            plan = planner.plan({"obstacle": {"height": h, "width": w, "distance": 1.0}})
+            t_plain, plain = timed(request(h, w))
         except Problem as exc:
-            print(f"{name} ({h} x {w}): analytic planner refuses it: {exc.detail}")
+            print(f"{name} ({h} x {w}): refused: {exc.detail[:120]}")
             continue
-        t_plan = time.perf_counter() - t0
-        first = refine_plan(plan, args.budget)
-        r = first.refinement
+        runs = [timed(request(h, w, args.budget)) for _ in range(max(1, args.repeat))]
+        r = runs[-1][1]["refinement"]
+        solve = statistics.median(d["refinement"]["solve_time"] for _, d in runs)
+        t_ref = statistics.median(t for t, _ in runs)
         print(
-            f"{name} ({h} x {w}): analytic plan {t_plan:.2f} s; build {r['build_time']:.2f} s; "
-            f"first solve {r['solve_time']:.2f} s, {r['iterations']} iterations, "
-            f"{r['status']} ({r.get('ipopt_status')}); grid {r['grid']}"
+            f"{name} ({h} x {w}): {plain['diagnostics']['stage']} plan {t_plain:.2f} s; "
+            f"refinement {r['status']}, {r['iterations']} iterations, {r['rounds']} rounds, "
+            f"solve {solve:.2f} s (median of {len(runs)}), refined plan {t_ref:.2f} s "
+            f"({t_ref / t_plain:.2f}x the plain plan); soles {apex(plain):.3f} -> "
+            f"{apex(runs[-1][1]):.3f} m over the boundary",
+            flush=True,
         )
-        solves, iters = [], []
-        for _ in range(args.repeat):
-            again = refine_plan(plan, args.budget).refinement
-            solves.append(again["solve_time"])
-            iters.append(again["iterations"])
-        med = statistics.median(solves)
-        print(
-            f"  later solves {[round(s, 3) for s in solves]} s (median {med:.3f} s), "
-            f"iterations {iters}, solve / analytic plan time {med / t_plan:.2f}"
-        )
-        print(f"  before {r['before']}")
-        print(f"  after  {r['after']}")
-        if "reason" in r:
-            print(f"  returned unrefined: {r['reason']}")
         if name == "paper":
-            paper_median = med
+            paper_median = solve
     print(f"solve_median_s: {paper_median:.3f}")
 
 

@@ -2,7 +2,10 @@
 
 Entry points (see :mod:`planner.api`): :func:`plan` (request → Plan, whose ``document()``
 is the contract's plan document) and :func:`check_feasibility` (request → report).
-``planner.feasibility`` is the §IV.A module, hence the entry point's longer name.
+The packages, lowest layer first: ``robot`` (the model and its physics), ``problem``,
+``chain`` (the paper's Fig. 8, block by block), ``checks``, ``optimisation`` (the second
+stage), ``answer`` (request and plan document), ``pipeline`` (the stages in order);
+docs/architecture.md has the map.
 """
 
 from planner.api import dumps, parse_request, plan

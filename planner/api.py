@@ -1,7 +1,7 @@
 """The Python entry points shared by the CLI and the HTTP service.
 
 ``plan(request) -> Plan`` and ``feasibility(request) -> FeasibilityReport`` take the
-contract's request (a :class:`~planner.schemas.PlanRequest`, a mapping, or JSON text)
+contract's request (a :class:`~planner.answer.schemas.PlanRequest`, a mapping, or JSON text)
 and raise :class:`~planner.errors.Problem` for anything a client sent wrong.
 """
 
@@ -13,9 +13,9 @@ from typing import Any
 import orjson
 from pydantic import ValidationError
 
+from planner.answer.schemas import PlanRequest, to_problem
 from planner.errors import Problem, invalid_robot, validation_problem
-from planner.robot import RobotModelError
-from planner.schemas import PlanRequest, to_problem
+from planner.robot.model import RobotModelError
 
 RequestLike = PlanRequest | Mapping[str, Any] | bytes | str
 
@@ -41,11 +41,11 @@ def _problem(req: PlanRequest):
 
 
 def plan(request: RequestLike, second_stage_budget_s: float | None = None):
-    """The plan document for a request (see ``planner.pipeline.Plan.document``).
+    """The plan document for a request (see ``planner.answer.plan.Plan.document``).
     ``second_stage_budget_s``: the seconds the second stage may take (default
     ``planner.pipeline.SECOND_STAGE_BUDGET_S``; the service passes what its time budget
     leaves)."""
-    from planner.pipeline import run
+    from planner.pipeline.run import run
 
     req = parse_request(request)
     return run(_problem(req), req, second_stage_budget_s)
@@ -54,7 +54,7 @@ def plan(request: RequestLike, second_stage_budget_s: float | None = None):
 def feasibility(request: RequestLike, second_stage_budget_s: float | None = None):
     """The feasibility answer: the straddle, then the whole plan (see
     ``planner.pipeline.feasibility_report``; ``second_stage_budget_s`` as for :func:`plan`)."""
-    from planner.pipeline import feasibility_report
+    from planner.pipeline.run import feasibility_report
 
     req = parse_request(request)
     return feasibility_report(_problem(req), req, second_stage_budget_s)
@@ -68,33 +68,32 @@ def warmup(refine: bool = False, robots: tuple[str, ...] = ("hrp2",)) -> None:
     """Fill the per-process caches a first request would otherwise pay for: preview
     gains, the δ_DS table, the URDF-based built-in robots (Talos: about a second, when the
     robots extra is installed), the second stage's solvers of the built-in ``robots``
-    (HRP-2's by default), and (``refine``) the CasADi/Ipopt refinement's solver functions
-    (HRP-2's)."""
-    from planner.pipeline import check_feasibility
-    from planner.robot import builtin_robots
+    (HRP-2's by default). The refinement runs the second stage's problem on the same
+    solvers (``refine``: HRP-2's are built even where ``robots`` leaves them out)."""
+    from planner.chain.delta import check_feasibility
+    from planner.robot.builtin import builtin_robots
 
     builtin_robots()
     problem = _problem(parse_request({"obstacle": WARMUP_OBSTACLE}))
     check_feasibility(problem)
     for name in robots:
         _warm_second_stage(name)
-    if refine:
-        from planner.refine import warmup as refine_warmup
-
-        refine_warmup(problem.robot)
+    if refine and "hrp2" not in robots:
+        _warm_second_stage("hrp2")
 
 
 def _warm_second_stage(robot: str) -> None:
     """The second stage's solvers of a built-in robot for the default step times (7-15 s;
     the settled ones of the low swings' start too, 1.6 s each) and for the faster crossing
-    a refused request may try (planner.straddles.CROSSING_TIMES, 7-9 s): built here, a
+    a refused request may try (planner.problem.CROSSING_TIMES, 7-9 s): built here, a
     request never pays for them within its time budget (Talos 0.20 x 0.20 m on a cold
     worker: a 504 at 30 s, then 200 in 21 s)."""
     import planner.problem
-    from planner.executable import ExecOptions, formulation_for
-    from planner.executable.nlp import Formulation
-    from planner.pipeline import check_feasibility, gait_for
-    from planner.straddles import attempts
+    from planner.chain.delta import check_feasibility
+    from planner.chain.footholds import gait_for
+    from planner.optimisation.grid import ExecOptions
+    from planner.optimisation.nlp import Formulation, formulation_for
+    from planner.pipeline.attempts import attempts
 
     def built(p: planner.problem.Problem) -> Formulation:
         gait = gait_for(p, check_feasibility(p))

@@ -1,15 +1,54 @@
 """The planning problem as the core sees it: frozen dataclasses with units.
 
-The request's pydantic model (``planner.schemas``) is converted into these in one place
-(``planner.schemas.to_problem``); nothing below the boundary sees pydantic.
+The request's pydantic model (``planner.answer.schemas``) is converted into these in one place
+(``planner.answer.schemas.to_problem``); nothing below the boundary sees pydantic.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
-from planner.footholds import Side, StepTimes
-from planner.robot import RobotModel
+from planner.robot.collision import Boundary
+from planner.robot.model import RobotModel
+
+Side = Literal["left", "right"]
+
+
+def other(side: Side) -> Side:
+    return "right" if side == "left" else "left"
+
+
+@dataclass(frozen=True)
+class StepTimes:
+    """Durations of the phases (s).
+
+    Step-over steps are the original implementation's (2006: 1.5 s single, 0.04 s
+    double support). Normal steps keep its 0.8 s period but with 0.1 s of double
+    support instead of 0.02 s: a 0.2 m ZMP transfer in 4 samples is not trackable by the
+    cart-table to better than about 5 mm, which would dominate the ZMP error. The robot
+    stands 2 s first because the two loops together look 2 NL samples ahead (paper §III):
+    the second loop's ΔZMP is only constant over its first horizon if the first loop's
+    motion starts after it."""
+
+    normal_single: float = 0.7
+    normal_double: float = 0.1
+    over_single: float = 2.0  # the step before, both crossing steps, the step after
+    over_double: float = 0.04  # the double supports around and between crossing steps
+    start: float = 2.0  # standing still before the first step
+    end: float = 1.5  # standing still after the last step (lets the preview settle)
+
+
+# s: the crossing steps' single-support times (StepTimes.over_single: the step before,
+# both crossing steps and the step after) tried, on the request's straddle, after every
+# straddle at the request's own timing, where the request leaves that time unset. On
+# Talos' grid (3 cm margins), 0.20 x 0.20 and 0.30 x 0.10 m are refused at 2.0 s (an
+# ankle out of reach, at the deadline) and executable at 1.2 s from the low swings (12
+# and 31 iterations, 3 s once its solver is built); 1.5 s rescued only the second, 2.5
+# s neither, 3.0 s the second. HRP-2's one refusal by the second stage (0.30 x 0.10 m)
+# stays refused at 1.2, 1.5, 2.5 and 3.0 s (docs/decisions.md). Each time has a solver of
+# its own: 7-9 s to build, about 0.4 GB (planner.api.warmup builds HRP-2's).
+CROSSING_TIMES = (1.2,)
 
 
 @dataclass(frozen=True)
@@ -23,25 +62,6 @@ class Obstacle:
 class Margin:
     horizontal: float  # m, S_w, on both vertical faces
     vertical: float  # m, S_h, on top
-
-
-@dataclass(frozen=True)
-class Boundary:
-    """The safety boundary o1..o4 (paper Fig. 4): the obstacle grown by the margins.
-
-    o1 = (x0, 0) near foot, o2 = (x0, top) near top, o3 = (x1, top), o4 = (x1, 0)."""
-
-    x0: float  # m, near face
-    x1: float  # m, far face
-    top: float  # m
-
-    @staticmethod
-    def around(ob: Obstacle, mg: Margin) -> Boundary:
-        return Boundary(
-            ob.distance - mg.horizontal,
-            ob.distance + ob.width + mg.horizontal,
-            ob.height + mg.vertical,
-        )
 
 
 @dataclass(frozen=True)
@@ -88,7 +108,7 @@ class Problem:
     refine: RefineOptions = field(default_factory=RefineOptions)
     # "enforce": every returned plan keeps every joint range, speed and torque limit the
     # robot gives (a chain plan that does not is made executable by the second stage,
-    # planner.executable); "report": only the knee and ankle ranges are kept, the rest is
+    # planner.optimisation); "report": only the knee and ankle ranges are kept, the rest is
     # measured and reported (research use: the paper's chain alone).
     limits: str = "enforce"
     # Where the second stage starts the crossing swings: "auto" (the low swings first,
@@ -101,9 +121,18 @@ class Problem:
     enforce_hip_range: bool = False
     # The request leaves the crossing steps' single-support time (gait.times.over_single)
     # unset: where no straddle at that default gives an executable plan, the second stage
-    # may use planner.straddles.CROSSING_TIMES (the plan's step_over.over_single says which).
+    # may use planner.problem.CROSSING_TIMES (the plan's step_over.over_single says which).
     timing_free: bool = False
 
     @property
     def boundary(self) -> Boundary:
-        return Boundary.around(self.obstacle, self.margin)
+        return boundary_around(self.obstacle, self.margin)
+
+
+def boundary_around(ob: Obstacle, mg: Margin) -> Boundary:
+    """The safety boundary o1..o4 (paper Fig. 4): the obstacle grown by the margins."""
+    return Boundary(
+        ob.distance - mg.horizontal,
+        ob.distance + ob.width + mg.horizontal,
+        ob.height + mg.vertical,
+    )

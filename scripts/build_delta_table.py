@@ -2,11 +2,11 @@
 
 "The value of this parameter originates from a previously stored table containing an
 estimate for different step-lengths created by the pattern generator, for which a
-specific step-time has to be chosen." The table is built by ``planner.delta.build_table``
+specific step-time has to be chosen." The table is built by ``planner.chain.delta.build_table``
 (the first preview loop over the step-over gait, one row per step length) for the key of
 the built-in ``hrp2`` robot with every request default: that is the key
-``planner.delta.table_for`` looks for before building a table at run time. The text is
-``planner.delta.table_to_json`` (sorted keys, fixed indent): rebuilding with unchanged
+``planner.chain.delta.table_for`` looks for before building a table at run time. The text is
+``planner.chain.delta.table_to_json`` (sorted keys, fixed indent): rebuilding with unchanged
 code gives the same bytes.
 
 Run from the repository root: ``python scripts/build_delta_table.py [--check]``.
@@ -19,9 +19,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from planner.delta import build_table, table_to_json
-from planner.pipeline import table_key
-from planner.schemas import PlanRequest, to_problem
+from planner.answer.schemas import PlanRequest, to_problem
+from planner.chain.delta import build_table, table_key, table_to_json
 
 OUT = Path(__file__).resolve().parent.parent / "planner" / "data" / "delta_ds.json"
 # Any obstacle: the key depends on the robot, the sample time, the preview weights and

@@ -38,16 +38,16 @@ def _no_stray_workers():
 
 @pytest.fixture(scope="session")
 def paper_plan():
-    import planner
+    from plans import plan_of
 
-    return planner.plan(CHAIN_REQUEST)
+    return plan_of(CHAIN_REQUEST)
 
 
 @pytest.fixture(scope="session")
 def executable_plan():
-    import planner
+    from plans import plan_of
 
-    return planner.plan(PAPER_REQUEST)
+    return plan_of(PAPER_REQUEST)
 
 
 @pytest.fixture(scope="session")
@@ -66,8 +66,8 @@ def paper_crossing(paper_plan):
     height profile without ΔZ_h: (plan, base hip z, CrossingResult)."""
     from dataclasses import replace
 
-    from planner.crossing import plan_crossings
-    from planner.pipeline import hip_height_profile
+    from planner.chain.crossing import plan_crossings
+    from planner.chain.motion import hip_height_profile
 
     p = paper_plan
     base_z = hip_height_profile(p.problem.robot, p.gait, p.t, p.feasibility.hip_height)

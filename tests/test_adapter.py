@@ -1,4 +1,4 @@
-"""The online collision-free trajectory adapter (planner.adapter; paper §IV.C, eqs. 7-9).
+"""The online collision-free trajectory adapter (planner.chain.adapter; paper §IV.C, eqs. 7-9).
 
 Eq. 7: a 6th-order polynomial refitted with position, velocity and acceleration of the
 previous one at t_n and at the phase end and the position P(t_cd) + δp in between; the
@@ -12,15 +12,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner.adapter import EXIT_MARGIN, adapt, ankle_shift, bump
-from planner.collision import leg_segments, segments_hit_box
-from planner.footholds import Step
-from planner.kinematics import leg_ik
-from planner.points import SwingPoint
-from planner.polynomials import Condition, Poly, boundary, fit
-from planner.problem import Boundary
-from planner.robot import get_builtin
-from planner.swing import Swing
+from planner.chain.adapter import EXIT_MARGIN, adapt, ankle_shift, bump
+from planner.chain.footholds import Step
+from planner.chain.points import SwingPoint
+from planner.chain.polynomials import Condition, Poly, boundary, fit
+from planner.chain.swing import Swing
+from planner.robot.builtin import get_builtin
+from planner.robot.collision import Boundary, leg_segments, segments_hit_box
+from planner.robot.kinematics import leg_ik
 
 ROBOT = get_builtin("hrp2")
 B = Boundary(0.97, 1.08, 0.23)  # the paper case's boundary: 0.20 x 0.05 obstacle at 1.0, 3 cm
@@ -222,7 +221,7 @@ def test_the_foot_turns_only_once_its_sole_is_off_the_floor() -> None:
     the ankle is FREE_RISE up, fading in: planned, every sole above the floor, and the
     trailing foot's pitch continuous at lift-off."""
     import planner
-    from planner.limits import sole_height
+    from planner.robot.limits import sole_height
 
     req = {
         "obstacle": {"height": 0.006, "width": 0.1432, "distance": 2.6071},

@@ -23,7 +23,8 @@ import pytest
 
 from app.localserver import LocalServer
 from app.render import CSV_COLUMNS
-from planner.robot import builtin_robots, robot_to_dict
+from planner.robot.builtin import builtin_robots
+from planner.robot.model import robot_to_dict
 
 PAPER = {"obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0}}
 TALL = {"obstacle": {"height": 0.60, "width": 0.30, "distance": 1.0}}
@@ -198,12 +199,14 @@ def test_feasibility(http: httpx.Client) -> None:
 
 
 def test_refined_request_with_shorter_single_supports_is_answered(http: httpx.Client) -> None:
-    # issue 11: HTTP 500 (IndexError in planner/refine/grid.py, an empty clearance span)
+    # issue 11: HTTP 500 (IndexError in the first refinement's grid, an empty clearance
+    # span, at 1.5 s). 1.2 s: the faster crossing, whose solvers a worker builds at warm-up
+    # (the refinement runs the second stage's; another timing would build them here, 30 s).
     req = {
         "obstacle": {"height": 0.20, "width": 0.02, "distance": 1.0},
         "safety_margin": {"horizontal": 0.02, "vertical": 0.02},
         "refine": {"enabled": True},
-        "gait": {"step_times": {"over_single": 1.5}},
+        "gait": {"step_times": {"over_single": 1.2}},
         "limits": "report",  # the chain's plan refined (the second stage: test_executable)
     }
     r = http.post("/v1/feasibility", json=req)
@@ -212,7 +215,7 @@ def test_refined_request_with_shorter_single_supports_is_answered(http: httpx.Cl
     r = http.post("/v1/plan", json=req)
     assert r.status_code == 200, r.text[:300]
     doc = r.json()
-    assert doc["request"]["gait"]["step_times"]["over_single"] == 1.5
+    assert doc["request"]["gait"]["step_times"]["over_single"] == 1.2
     assert doc["refinement"]["status"] in {"solved", "max_time", "infeasible", "failed"}
 
 

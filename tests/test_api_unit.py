@@ -37,8 +37,8 @@ from app.main import create_app
 from app.openapi import batch_examples, dumps_openapi, plan_examples
 from app.render import CSV_COLUMNS
 from app.settings import Settings, defaults
+from planner.answer.schemas import PlanRequest
 from planner.errors import infeasible
-from planner.schemas import PlanRequest
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = {"obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0}}
@@ -471,7 +471,7 @@ def test_the_library_default_budget_is_the_services() -> None:
     # A request gets the same second-stage time from the CLI or the library as from the
     # service with its default budget (the deadline-bound grid obstacles then agree).
     from app import worker
-    from planner.pipeline import SECOND_STAGE_BUDGET_S
+    from planner.pipeline.run import SECOND_STAGE_BUDGET_S
 
     default = Settings.model_fields["time_budget_s"].default
     assert default - worker.RENDER_RESERVE_S == SECOND_STAGE_BUDGET_S == 27.0

@@ -7,8 +7,8 @@ on the chain's own plan of the paper's case). With ``limits: report`` only the k
 ankle ranges are kept — the paper's chain alone — and the rest is measured.
 
 ``enforce_hip_range`` (legacy) holds the chain itself to the hip range: the P1/P2 searches
-(planner.points) keep the hip within it and the adapter corrects samples that leave it
-(planner.adapter). Under ``limits: report`` the checks then refuse what is still out, as
+(planner.chain.points) keep the hip within it and the adapter corrects samples that leave it
+(planner.chain.adapter). Under ``limits: report`` the checks then refuse what is still out, as
 before the second stage existed; the plans made within the range are checked with every
 property of tests/test_pipeline.py, the joint limits included.
 """
@@ -24,10 +24,11 @@ import pytest
 from test_pipeline import CHECKS
 
 import planner
-from planner.checks import _range_reason, verify
+from planner.checks.joints import range_reason
+from planner.checks.verify import verify
 from planner.errors import Problem
-from planner.pipeline import HIP_NOTE
-from planner.robot import JointCaps, JointLimits
+from planner.pipeline.run import HIP_NOTE
+from planner.robot.model import JointCaps, JointLimits
 
 PAPER_REQUEST = {
     "obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0},
@@ -147,16 +148,16 @@ def test_range_reason_names_the_side_the_direction_and_the_peak() -> None:
     t = np.arange(6) * 0.005
     lim = (-1.0, 0.5)
     ext = np.array([0.0, 0.4, 0.6, 0.8, 0.55, 0.2])  # out from t = 0.010, peak 0.8 at 0.015
-    r = _range_reason("left", "hip", ext, lim, (ext < lim[0]) | (ext > lim[1]), t)
+    r = range_reason("left", "hip", ext, lim, (ext < lim[0]) | (ext > lim[1]), t)
     assert r.startswith("the left hip would leave its range [-57, 29] deg from t = 0.010 s")
     assert f"reaching {math.degrees(0.8):.1f} deg at t = 0.015 s" in r
     assert "more hip extension" in r
     flex = np.array([0.0, -1.2, -1.5, -1.1, -0.5, 0.0])  # flexion past the low limit
-    r = _range_reason("right", "hip", flex, lim, (flex < lim[0]) | (flex > lim[1]), t)
+    r = range_reason("right", "hip", flex, lim, (flex < lim[0]) | (flex > lim[1]), t)
     assert "right hip" in r and "more hip flexion" in r
     assert f"reaching {math.degrees(-1.5):.1f} deg at t = 0.010 s" in r
     knee = np.array([0.3, 2.7, 0.3, 0.3, 0.3, 0.3])
-    r = _range_reason("left", "knee", knee, (0.0, 2.6), knee > 2.6, t)
+    r = range_reason("left", "knee", knee, (0.0, 2.6), knee > 2.6, t)
     assert "left knee" in r and "more hip" not in r
     assert r.endswith(f"{math.degrees(0.1):.1f} deg past the limit")
 

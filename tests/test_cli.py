@@ -233,8 +233,8 @@ def _box_stl(path: Path, lo: tuple[float, ...], hi: tuple[float, ...]) -> None:
 
 
 def test_robot_prints_the_reduced_model(capsysbinary: Any, request_file: Any) -> None:
-    from planner.robot import robot_to_dict
-    from planner.urdf import LegJoints, UrdfSpec, reduce_urdf
+    from planner.robot.model import robot_to_dict
+    from planner.robot.urdf import LegJoints, UrdfSpec, reduce_urdf
 
     code, out, err = run_cli(
         capsysbinary, "robot", str(BIPED_PATH), "--legs", request_file(BIPED_LEGS)

@@ -1,4 +1,5 @@
-"""Segment and box geometry of the collision checks (planner.collision; paper §IV.A, eqs. 2-3).
+"""Segment and box geometry of the collision checks (planner.robot.collision; paper §IV.A,
+eqs. 2-3).
 
 Eq. 2: A(a, b, c) = x_a (z_b − z_c) + x_b (z_c − z_a) + x_c (z_a − z_b) (twice the signed
 triangle area, positive counter-clockwise). Eq. 3: segments (l1, l2) and (o1, o2) do not
@@ -15,14 +16,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner.collision import (
+from planner.robot.collision import (
+    Boundary,
     box_corners,
     oriented_area,
     segments_box_distance,
     segments_hit_box,
     segments_intersect,
 )
-from planner.problem import Boundary
 
 P = np.array
 
@@ -253,9 +254,9 @@ def test_segments_hit_box_is_eq3_on_the_three_edges_bit_for_bit() -> None:
 def test_leg_segments_match_frame_point_of_each_outline_point() -> None:
     """The one-expression transform of every outline point equals kinematics.frame_point
     applied link by link (bit for bit), for arrays and scalars."""
-    from planner.collision import leg_segments
-    from planner.kinematics import LegAngles, frame_point, leg_fk
-    from planner.robot import get_builtin
+    from planner.robot.builtin import get_builtin
+    from planner.robot.collision import leg_segments
+    from planner.robot.kinematics import LegAngles, frame_point, leg_fk
 
     robot = get_builtin("hrp2")
     rng = np.random.default_rng(2)
@@ -283,7 +284,7 @@ def test_leg_segments_match_frame_point_of_each_outline_point() -> None:
 
 
 def test_min_segments_box_distance_is_the_minimum_of_the_distances() -> None:
-    from planner.collision import min_segments_box_distance
+    from planner.robot.collision import min_segments_box_distance
 
     rng = np.random.default_rng(8)
     for scale, n in ((0.05, 30), (0.5, 5000), (2.0, 20000)):
@@ -299,8 +300,8 @@ def test_min_segments_box_distance_is_the_minimum_of_the_distances() -> None:
 
 def _random_poses(seed: int, n: int = 2000):
     """HRP-2 and n random leg poses with the hip around a box near x = 1 m."""
-    from planner.kinematics import LegAngles
-    from planner.robot import get_builtin
+    from planner.robot.builtin import get_builtin
+    from planner.robot.kinematics import LegAngles
 
     rng = np.random.default_rng(seed)
     hx, hz = rng.uniform(0.8, 1.2, n), rng.uniform(0.45, 0.7, n)
@@ -312,8 +313,8 @@ def test_leg_hits_box_is_any_segment_hit() -> None:
     """The fused per-pose test (segment axis first) gives exactly
     segments_hit_box(...).any(-1) on leg_segments, for batches, 2-d batches and one pose,
     on boxes placed so that many legs cross them."""
-    from planner.collision import leg_hits_box, leg_segments
-    from planner.kinematics import LegAngles
+    from planner.robot.collision import leg_hits_box, leg_segments
+    from planner.robot.kinematics import LegAngles
 
     robot, hx, hz, leg = _random_poses(4)
     n = hx.size
@@ -334,7 +335,7 @@ def test_leg_hits_box_is_any_segment_hit() -> None:
 def test_leg_hits_box_with_another_box_for_the_foot() -> None:
     """foot_box: the foot's segments against it, the others against the main box, as
     two segments_hit_box calls on leg_segments give."""
-    from planner.collision import leg_hits_box, leg_segments
+    from planner.robot.collision import leg_hits_box, leg_segments
 
     robot, hx, hz, leg = _random_poses(6)
     n = hx.size

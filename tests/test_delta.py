@@ -1,4 +1,4 @@
-"""The δ_DS table (planner.delta; paper §IV.A, eq. 4: X_hDS = δ_DS X_aDS).
+"""The δ_DS table (planner.chain.delta; paper §IV.A, eq. 4: X_hDS = δ_DS X_aDS).
 
 "The value of this parameter originates from a previously stored table containing an
 estimate for different step-lengths created by the pattern generator, for which a specific
@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner import delta
-from planner.footholds import StepTimes
-from planner.pipeline import table_key
-from planner.schemas import PlanRequest, to_problem
+from planner.answer.schemas import PlanRequest, to_problem
+from planner.chain import delta
+from planner.chain.delta import table_key
+from planner.problem import StepTimes
 
 PAPER = {"obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0}}
 
@@ -73,7 +73,7 @@ def test_delta_ds_is_near_one_half_and_smooth_in_the_step_length() -> None:
     t = delta._shipped()
     assert t is not None
     L, d = np.asarray(t.lengths), np.asarray(t.delta)
-    # 0.20 .. 1.20 m on a 2.5 cm grid (planner.delta.LENGTHS)
+    # 0.20 .. 1.20 m on a 2.5 cm grid (planner.chain.delta.LENGTHS)
     assert L[0] == pytest.approx(0.20) and L[-1] == pytest.approx(1.20)
     np.testing.assert_allclose(np.diff(L), 0.025, atol=1e-9)
     # The cart-table CoG is about halfway between the feet in the straddle (the 2006 planner

@@ -1,7 +1,7 @@
 """The plan document's samples are precise enough to recompute from (issue 11).
 
 An integrator recomputes the multibody ZMP from the published positions by second
-differences (as planner.multibody does), and needs joint velocities and accelerations for a
+differences (as planner.robot.multibody does), and needs joint velocities and accelerations for a
 torque controller. Positions rounded to 1 µm made that ZMP wrong by up to 13 mm (rounding
 noise amplified by 4/T²); with 9 decimals it reproduces the published ``zmp`` to well under
 0.1 mm. Everything is read back from the JSON bytes a client receives.
@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 import planner
-from planner.kinematics import LegJoints, Pose, angles_from_joints
-from planner.multibody import multibody
-from planner.schemas import RobotModelIn, resolve_robot
+from planner.answer.schemas import RobotModelIn, resolve_robot
+from planner.robot.kinematics import LegJoints, Pose, angles_from_joints
+from planner.robot.multibody import multibody
 
 SIDES = ("left", "right")
 JOINTS = [f"{s}_{j}" for s in SIDES for j in ("hip", "knee", "ankle")]
@@ -100,7 +100,7 @@ def test_joint_velocities_and_accelerations_are_published(published) -> None:
 
 
 def test_the_document_model_describes_the_new_series() -> None:
-    from planner.document import Trajectory
+    from planner.answer.document import Trajectory
 
     fields = Trajectory.model_fields
     assert "rad/s" in (fields["joint_velocities"].description or "")

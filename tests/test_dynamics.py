@@ -1,10 +1,10 @@
-"""Joint torques by inverse dynamics (planner.dynamics) against independent references.
+"""Joint torques by inverse dynamics (planner.robot.dynamics) against independent references.
 
 References:
 - statics by hand: with every acceleration zero, the torque a leg joint applies is the
   gravity moment of the links below it about the joint, minus the moment of the foot's share
   of the ground reaction (the body weight at the ZMP); the link positions are computed here
-  from the link lengths with sin/cos, not with planner.kinematics;
+  from the link lengths with sin/cos, not with planner.robot.kinematics;
 - pinocchio's RNEA on a planar 7-link model of the same robot built here (composite root
   joint prismatic x, prismatic z, revolute y at the hip carrying the trunk; revolute-y hip,
   knee and ankle per leg), driven by smooth sinusoidal joint trajectories, with the ground
@@ -18,7 +18,7 @@ Pinocchio's revolute-y positive rotation turns +z toward +x (engineering notes),
 of the contract's counter-clockwise φ: θ_pin = −φ for absolute angles, so a pinocchio joint
 coordinate (child θ − parent θ) is the robot's pitch reading (hip = φ_trunk − φ_thigh, ...)
 and RNEA's generalized force of that joint is the torque in the robot convention that
-planner.dynamics returns.
+planner.robot.dynamics returns.
 """
 
 from __future__ import annotations
@@ -31,7 +31,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner.dynamics import (
+from planner.robot.builtin import get_builtin
+from planner.robot.dynamics import (
     JOINTS,
     joint_torques,
     leg_joint_torques,
@@ -39,9 +40,9 @@ from planner.dynamics import (
     support_weight_terms,
     support_weights,
 )
-from planner.kinematics import LegAngles, Pose, link_states
-from planner.multibody import zmp_terms
-from planner.robot import Link, RobotModel, get_builtin
+from planner.robot.kinematics import LegAngles, Pose, link_states
+from planner.robot.model import Link, RobotModel
+from planner.robot.multibody import zmp_terms
 
 G = 9.81
 DEG = math.pi / 180.0
@@ -242,7 +243,7 @@ def sinusoid(robot: RobotModel, seed: int):
 
 
 def fd_accelerations(robot: RobotModel, q_of_t, t: float, h: float = 1e-3):
-    """(ẍ, z̈, φ̈) per link by the 5-point central difference of planner.kinematics (4th
+    """(ẍ, z̈, φ̈) per link by the 5-point central difference of planner.robot.kinematics (4th
     order: truncation ~h^4 f^(6)/90, round-off ~eps/h^2; both below 1e-9 here)."""
     ts = t + h * np.arange(-2, 3)
     links = link_states(robot, to_pose(q_of_t(ts)[0].T))

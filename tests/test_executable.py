@@ -1,4 +1,4 @@
-"""The second stage (planner.executable): the paper's case made executable by HRP-2.
+"""The second stage (planner.optimisation): the paper's case made executable by HRP-2.
 
 The paper's chain alone plans the paper's case with the trailing hip 15.5 deg past HRP-2's
 range and 2.2x its speed limit (tests/test_checks.py); by default the plan that comes back
@@ -15,13 +15,13 @@ import math
 import numpy as np
 import pytest
 from conftest import PAPER_REQUEST
+from plans import plan_of
 from test_pipeline import CHECKS
 
 import planner
-from planner.dynamics import joint_torques
-from planner.executable import ExecOptions
-from planner.executable.grid import nodes_for, spline_for
-from planner.refine.grid import GridOptions, window_for
+from planner.optimisation.grid import ExecOptions, nodes_for, spline_for
+from planner.optimisation.window import WindowOptions, window_for
+from planner.robot.dynamics import joint_torques
 
 SIDES = ("left", "right")
 JOINTS = ("hip", "knee", "ankle")
@@ -211,11 +211,12 @@ def test_legacy_enforce_hip_range_is_accepted() -> None:
 
 def test_nodes_cover_the_window_and_the_double_supports_densely() -> None:
     import planner.api as api
-    from planner.pipeline import check_feasibility, gait_for
+    from planner.chain.delta import check_feasibility
+    from planner.chain.footholds import gait_for
 
     problem = api._problem(api.parse_request(PAPER_REQUEST))
     gait = gait_for(problem, check_feasibility(problem))
-    window = window_for(gait, GridOptions())
+    window = window_for(gait, WindowOptions())
     opts = ExecOptions()
     nodes = nodes_for(window, 0.005, opts)
     t = nodes.limit * 0.005
@@ -268,13 +269,14 @@ def test_the_second_stage_works_on_the_requests_own_window(swings: str) -> None:
     # (the default) the feet, hip height and trunk are the chain's and the hip x is the
     # second loop's on the low swings' own ZMP (0.6 mm from the chain's here).
     import planner.api as api
-    from planner.pipeline import check_feasibility, gait_for
+    from planner.chain.delta import check_feasibility
+    from planner.chain.footholds import gait_for
 
     req = {**_request(0.02, 0.20), "swings": swings}
     problem = api._problem(api.parse_request(req))
-    w = window_for(gait_for(problem, check_feasibility(problem)), GridOptions())
+    w = window_for(gait_for(problem, check_feasibility(problem)), WindowOptions())
     paper = api._problem(api.parse_request(PAPER_REQUEST))
-    w_paper = window_for(gait_for(paper, check_feasibility(paper)), GridOptions())
+    w_paper = window_for(gait_for(paper, check_feasibility(paper)), WindowOptions())
     assert w.structure() == w_paper.structure() and w.t0 > w_paper.t0 + 1.0
     chain = planner.plan({**req, "limits": "report"}).document()["trajectory"]
     doc = planner.plan(req).document()
@@ -336,7 +338,7 @@ GRID_OPTIMISED = {
 @pytest.mark.parametrize(("height", "width"), sorted(GRID_OPTIMISED))
 def test_grid_obstacles_are_made_executable(height: float, width: float) -> None:
     req = _request(height, width)
-    doc = planner.plan(req).document()
+    doc = plan_of(req).document()  # shared with tests/test_golden.py
     assert doc["diagnostics"]["stage"] == "optimised"
     assert doc["second_stage"]["status"] in ("solved", "max_iter", "max_time")
     d = doc["diagnostics"]
@@ -359,7 +361,7 @@ def test_when_the_second_stage_fails_the_refusal_names_the_limit(monkeypatch) ->
     # An optimisation that gives back the chain's own motion (as if Ipopt had stopped at
     # once): the plan is refused by the checks, naming the joint, the limit, the time and
     # by how much, with the chain's refusal and the second stage's report.
-    import planner.executable as ex
+    import planner.optimisation.solve as ex
     from planner.errors import Problem as ProblemError
 
     def no_progress(problem, gait, motion, *_args):  # make_executable's arguments
@@ -386,7 +388,7 @@ def test_a_diverged_last_solve_falls_back_to_the_last_round_that_met_its_rows(
     # refusal is the one that says something.
     from dataclasses import replace
 
-    import planner.executable as ex
+    import planner.optimisation.solve as ex
     from planner.errors import Problem as ProblemError
 
     fallback = [True]
@@ -413,7 +415,7 @@ def _refused_after(
     0.5 m up: no leg reaches the floor) with this outcome, no fallback."""
     from dataclasses import replace
 
-    import planner.executable as ex
+    import planner.optimisation.solve as ex
     from planner.errors import Problem as ProblemError
 
     def outcome(problem, gait, motion, *_args):  # make_executable's arguments
@@ -447,8 +449,8 @@ def test_a_diverged_warm_round_is_solved_again_cold(monkeypatch) -> None:
     # diverge, that round is solved once more from the same start, cold, and the motion
     # meets every row. (On 0.02 x 0.30 m a warm fourth round stalled 0.64 m out after a
     # floor bound was tightened between nodes; cold from the same start it met them.)
-    from planner.executable import ROW_TOL, make_executable
-    from planner.executable.nlp import formulation_for
+    from planner.optimisation.nlp import formulation_for
+    from planner.optimisation.solve import ROW_TOL, make_executable
 
     p = planner.plan(_request(0.15, 0.10, limits="report"))
     form, _ = formulation_for(p.problem.robot, p.gait, p.problem.sample_time, ExecOptions())
@@ -490,7 +492,7 @@ def test_a_failed_kinematic_solve_is_refused_with_the_chains_reason(monkeypatch)
 
 
 def test_neighbour_nodes_of_a_breach() -> None:
-    from planner.executable.solve import _neighbours
+    from planner.optimisation.solve import _neighbours
 
     nodes = np.array([2, 10, 18, 19, 20, 28])
     assert _neighbours(nodes, np.array([14])).tolist() == [1, 2]
@@ -501,13 +503,14 @@ def test_neighbour_nodes_of_a_breach() -> None:
 
 def test_clearance_extras_reach_a_standing_legs_thigh_and_shank_not_its_foot() -> None:
     import planner.api as api
-    from planner.executable.nlp import Formulation
-    from planner.executable.rows import N_POINTS
-    from planner.executable.solve import _Watch
-    from planner.pipeline import check_feasibility, gait_for
+    from planner.chain.delta import check_feasibility
+    from planner.chain.footholds import gait_for
+    from planner.optimisation.nlp import Formulation
+    from planner.optimisation.rows import N_POINTS
+    from planner.optimisation.solve import _Watch
 
     problem = api._problem(api.parse_request(PAPER_REQUEST))
-    window = window_for(gait_for(problem, check_feasibility(problem)), GridOptions())
+    window = window_for(gait_for(problem, check_feasibility(problem)), WindowOptions())
     form = Formulation.__new__(Formulation)  # only window, T and the nodes are read
     form.window, form.T = window, 0.005
     form.nodes = nodes_for(window, 0.005, ExecOptions())
@@ -528,9 +531,10 @@ def test_tightening_never_crosses_a_rows_bounds() -> None:
     # below their lower one, and Ipopt raised on the ill-posed problem (a 500, not a
     # refusal). Whatever the excess, each bound moves at most CROSS_CAP of the row's width.
     import planner.api as api
-    from planner.executable.nlp import formulation_for, limit_bounds
-    from planner.executable.solve import CROSS_CAP, _Watch
-    from planner.pipeline import check_feasibility, gait_for
+    from planner.chain.delta import check_feasibility
+    from planner.chain.footholds import gait_for
+    from planner.optimisation.nlp import formulation_for, limit_bounds
+    from planner.optimisation.solve import CROSS_CAP, _Watch
 
     problem = api._problem(api.parse_request(PAPER_REQUEST))
     gait = gait_for(problem, check_feasibility(problem))
@@ -557,12 +561,13 @@ def test_tightening_never_crosses_a_rows_bounds() -> None:
 
 def test_smoothing_keeps_the_swing_ends_and_removes_a_kink() -> None:
     import planner.api as api
-    from planner.executable.nlp import Formulation
-    from planner.executable.solve import _smoothed_swings
-    from planner.pipeline import check_feasibility, gait_for
+    from planner.chain.delta import check_feasibility
+    from planner.chain.footholds import gait_for
+    from planner.optimisation.nlp import Formulation
+    from planner.optimisation.solve import _smoothed_swings
 
     problem = api._problem(api.parse_request(PAPER_REQUEST))
-    window = window_for(gait_for(problem, check_feasibility(problem)), GridOptions())
+    window = window_for(gait_for(problem, check_feasibility(problem)), WindowOptions())
     form = Formulation.__new__(Formulation)  # only window and T are read
     form.window, form.T = window, 0.005
     k0 = round(window.t0 / 0.005)
@@ -594,7 +599,7 @@ def _refusing_second_stages(monkeypatch, report: dict | None = None) -> list:
     refusal's second-stage report is ``report`` (default: which call it was)."""
     from dataclasses import replace
 
-    import planner.pipeline as pl
+    import planner.pipeline.second_stages as pl
 
     calls: list = []
 
@@ -619,7 +624,7 @@ def test_second_stages_run_straddle_by_straddle_the_first_with_an_iteration_shar
     # first, the chain's motion capped at FIRST_ITERATIONS Ipopt iterations there (a share
     # of the work that does not depend on the machine's speed), then the short straddle
     # (hip tolerance 0) with no cap, then the request's straddle with the crossing steps
-    # at 1.2 s instead of 2.0 (planner.straddles.CROSSING_TIMES: the request leaves them
+    # at 1.2 s instead of 2.0 (planner.problem.CROSSING_TIMES: the request leaves them
     # unset). On each straddle the low swings go first with LOW_FIRST_ITERATIONS of their
     # own, then the chain's motion (swings: auto and low); swings: chain turns that round,
     # and the low swings get what the chain's motion left. The request's 25 deg straddle
@@ -629,7 +634,7 @@ def test_second_stages_run_straddle_by_straddle_the_first_with_an_iteration_shar
     # settles).
     import time
 
-    from planner.straddles import (
+    from planner.pipeline.attempts import (
         FIRST_ITERATIONS,
         LOW_FIRST_ITERATIONS,
         MET_ITERATIONS,
@@ -691,7 +696,7 @@ def test_where_the_chain_overstretches_a_leg_the_low_swings_go_first(monkeypatch
     # swings: chain, 0.25 x 0.05 m: the chain's swing puts an ankle out of reach; the low
     # swings are tried first with LOW_FIRST_ITERATIONS of their own (and LOW_FIRST_GRACE more once
     # their rows are met), then the chain's motion with the straddle's whole share.
-    from planner.straddles import FIRST_ITERATIONS, LOW_FIRST_GRACE, LOW_FIRST_ITERATIONS
+    from planner.pipeline.attempts import FIRST_ITERATIONS, LOW_FIRST_GRACE, LOW_FIRST_ITERATIONS
 
     calls = _refusing_second_stages(monkeypatch)
     with pytest.raises(planner.errors.Problem) as err:
@@ -709,7 +714,7 @@ def test_iterations_a_refused_start_used_are_taken_from_the_next_ones_share(
 ) -> None:
     # The chain's motion first (swings: chain, the paper's case); its second stage refused
     # after 100 iterations leaves the low swings FIRST_ITERATIONS - 100.
-    from planner.straddles import FIRST_ITERATIONS
+    from planner.pipeline.attempts import FIRST_ITERATIONS
 
     calls = _refusing_second_stages(monkeypatch, {"iterations": 100})
     with pytest.raises(planner.errors.Problem):
@@ -735,7 +740,7 @@ def test_without_p1_p2_and_limits_only_reported_the_chains_refusal_stands() -> N
 def test_a_solve_stops_at_its_iteration_cap(paper_plan, executable_document) -> None:
     # The paper's case solves in 11 iterations from the chain's plan; capped at 5 over
     # all rounds, its one solve is stopped there by the iteration callback (max_iter).
-    from planner.executable import make_executable
+    from planner.optimisation.solve import make_executable
 
     p = paper_plan  # the chain's plan (limits: report), the second stage's warm start
     out = make_executable(p.problem, p.gait, p.final, iterations=5)
@@ -750,7 +755,7 @@ def test_a_solve_past_its_cap_goes_on_for_its_grace_only_while_its_rows_are_met(
     # stops at its limit, the second goes on for the grace, and stops then.
     import casadi as ca
 
-    from planner.executable.nlp import GRACE_FLOOR, Deadline
+    from planner.optimisation.nlp import GRACE_FLOOR, Deadline
 
     def run(violation: float, limit: int, grace: int) -> tuple[int, bool]:
         d = Deadline(1, 1)
@@ -775,7 +780,7 @@ def test_a_solve_asked_to_stop_once_met_stops_after_its_rows_stay_met() -> None:
     # not stop it.
     import casadi as ca
 
-    from planner.executable.nlp import MET_FLOOR, Deadline
+    from planner.optimisation.nlp import MET_FLOOR, Deadline
 
     def run(violations: list[float], met_stop: int | None) -> tuple[int, bool]:
         d = Deadline(1, 1)
@@ -796,7 +801,7 @@ def test_a_solve_asked_to_stop_once_met_stops_after_its_rows_stay_met() -> None:
 
 
 def test_a_solve_is_stalled_on_a_plateau_not_while_it_converges() -> None:
-    from planner.executable.nlp import STALL_AFTER, STALL_FLOOR, STALL_WINDOW, is_stalled
+    from planner.optimisation.nlp import STALL_AFTER, STALL_FLOOR, STALL_WINDOW, is_stalled
 
     # Shapes of the largest row violation per iteration seen on the grid: the refused
     # 0.30 x 0.05 m straddle's plateau at 0.30; 0.25 x 0.05 m's kinematic solve (1.7 at 20
@@ -816,7 +821,7 @@ def test_a_solve_is_stalled_on_a_plateau_not_while_it_converges() -> None:
 def test_a_stalled_solve_is_reported_and_its_motion_judged(monkeypatch) -> None:
     # A stall test that stops every solve after three iterations: the round's status says
     # stalled, and the paper's case is refused with what that motion breaks.
-    import planner.executable.nlp as nlp
+    import planner.optimisation.nlp as nlp
 
     monkeypatch.setattr(nlp, "is_stalled", lambda history: len(history) > 3)
     with pytest.raises(planner.errors.Problem) as err:
@@ -834,7 +839,7 @@ def test_rounds_stop_at_the_deadline(monkeypatch) -> None:
     # would have passed it); with less than min_solve_time, no solve at all.
     import time
 
-    import planner.executable as ex
+    import planner.optimisation.solve as ex
 
     real, seen = ex.make_executable, []
     left = [2.5, 0.5 * ExecOptions().min_solve_time]

@@ -1,4 +1,4 @@
-"""Double-support feasibility (planner.feasibility; paper §IV.A, Fig. 4, eqs. 2-4).
+"""Double-support feasibility (planner.chain.feasibility; paper §IV.A, Fig. 4, eqs. 2-4).
 
 The straddle: both feet flat, the front heel at the safety boundary's far face o4 (1 mm
 behind it: eq. 3 counts touching as a collision), the rear ankle X_aDS behind, the hip at
@@ -29,12 +29,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-import planner.feasibility as F
-from planner.collision import segments_hit_box
-from planner.delta import table_for
-from planner.pipeline import check_feasibility, table_key
-from planner.problem import Boundary
-from planner.schemas import PlanRequest, to_problem
+import planner.chain.feasibility as F
+from planner.answer.schemas import PlanRequest, to_problem
+from planner.chain.delta import check_feasibility, table_for, table_key
+from planner.robot.collision import Boundary, segments_hit_box
 
 
 def problem(height=0.20, width=0.05, distance=1.0, **kw):

@@ -1,5 +1,5 @@
-"""Pictures of a plan: the still figure (planner.figures) and the animated GIF
-(planner.animation), drawn from the paper's plan document."""
+"""Pictures of a plan: the still figure (planner.answer.figures) and the animated GIF
+(planner.answer.animation), drawn from the paper's plan document."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from PIL import Image, ImageChops
 
-from planner.animation import frame_samples, render_gif, trunk_line
-from planner.figures import crossing_window, leg_outlines, render
+from planner.answer.animation import frame_samples, render_gif, trunk_line
+from planner.answer.figures import crossing_window, leg_outlines, render
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

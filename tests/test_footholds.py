@@ -1,4 +1,4 @@
-"""Step timing, the ZMP reference and support flags (planner.footholds; paper §IV.D, Fig. 3).
+"""Step timing, the ZMP reference and support flags (planner.chain.footholds; paper §IV.D, Fig. 3).
 
 The ZMP reference is documented as: between the two feet while standing at the start and at
 the end, on the stance sole's centre ((toe - heel) / 2 in front of the ankle) during single
@@ -11,15 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner.footholds import (
-    Gait,
-    Step,
-    StepTimes,
-    build_gait,
-    sample_times,
-    support,
-    zmp_reference,
-)
+from planner.chain.footholds import Gait, Step, build_gait, sample_times, support, zmp_reference
+from planner.problem import StepTimes
 
 OFF = 0.0153  # HRP-2: 0.5 (0.1356 - 0.105) m, sole centre in front of the ankle
 

@@ -1,4 +1,4 @@
-"""Leg kinematics of the 7-link sagittal model (planner.kinematics).
+"""Leg kinematics of the 7-link sagittal model (planner.robot.kinematics).
 
 Reference numbers: HRP-2 half-sitting (jrl-walkgen HRP2Specificities.xml, 2006, and the
 plan contract): joints hip -26 deg, knee +50 deg, ankle -24 deg with thigh = shank = 0.30 m and
@@ -15,7 +15,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from planner.kinematics import (
+from planner.robot.builtin import get_builtin
+from planner.robot.kinematics import (
     KinematicsError,
     LegAngles,
     LegJoints,
@@ -27,7 +28,7 @@ from planner.kinematics import (
     leg_ik,
     link_states,
 )
-from planner.robot import RobotModel, get_builtin
+from planner.robot.model import RobotModel
 
 DEG = math.pi / 180.0
 

@@ -1,11 +1,11 @@
-"""planner.limits: the swing foot turned to keep the ankle within its range, smoothly."""
+"""planner.robot.limits: the swing foot turned to keep the ankle within its range, smoothly."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from planner.limits import ANKLE_MARGIN, FOOT_SMOOTH, foot_within_ankle_limits, sole_height
-from planner.robot import get_builtin
+from planner.robot.builtin import get_builtin
+from planner.robot.limits import ANKLE_MARGIN, FOOT_SMOOTH, foot_within_ankle_limits, sole_height
 
 ROBOT = get_builtin("hrp2")
 T = 0.005

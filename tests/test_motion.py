@@ -1,4 +1,4 @@
-"""planner.motion: the low crossing swings, the second stage's other warm start."""
+"""planner.chain.motion: the low crossing swings, the second stage's other warm start."""
 
 from __future__ import annotations
 
@@ -6,13 +6,14 @@ import numpy as np
 from conftest import PAPER_REQUEST
 
 import planner.api as api
-from planner.motion import LOW_LIFT, LOW_RISE, low_crossing_swings, normal_swing_tracks
-from planner.pipeline import check_feasibility, gait_for
+from planner.chain.delta import check_feasibility
+from planner.chain.footholds import gait_for
+from planner.chain.motion import LOW_LIFT, LOW_RISE, low_crossing_swings, normal_swing_tracks
 
 
 def _base():
-    from planner.footholds import sample_times
-    from planner.motion import Motion
+    from planner.chain.footholds import sample_times
+    from planner.chain.motion import Motion
 
     problem = api._problem(api.parse_request(PAPER_REQUEST))
     gait = gait_for(problem, check_feasibility(problem))

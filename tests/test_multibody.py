@@ -1,4 +1,4 @@
-"""Multibody ZMP (planner.multibody) against an independent rigid-body library: pinocchio.
+"""Multibody ZMP (planner.robot.multibody) against an independent rigid-body library: pinocchio.
 
 The reference is a planar 7-link model of the same robot built here in pinocchio: a composite
 root joint (prismatic x, prismatic z, revolute y) at the hip carrying the trunk, and per leg
@@ -29,9 +29,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner.kinematics import LegAngles, Pose, center_of_mass, leg_fk, link_states
-from planner.multibody import multibody, second_derivative, zmp_terms
-from planner.robot import Link, RobotModel, get_builtin
+from planner.robot.builtin import get_builtin
+from planner.robot.kinematics import LegAngles, Pose, center_of_mass, leg_fk, link_states
+from planner.robot.model import Link, RobotModel
+from planner.robot.multibody import multibody, second_derivative, zmp_terms
 
 G = 9.81
 DEG = math.pi / 180.0
@@ -262,7 +263,7 @@ def test_sign_of_the_inertia_term_with_the_real_trunk(hrp2: RobotModel) -> None:
 
 
 def test_multibody_on_sampled_motion_matches_pinocchio(hrp2: RobotModel, pm: PinModel) -> None:
-    """planner.multibody (finite differences of sampled link motion) on a smooth joint
+    """planner.robot.multibody (finite differences of sampled link motion) on a smooth joint
     trajectory vs pinocchio's exact ZMP: the second-order scheme's error is O(T^2)."""
     T = 0.002
     t = np.arange(200) * T

@@ -205,8 +205,11 @@ def check_contract_fields(doc, request, refined: bool = False):
     assert isinstance(d["adapter_corrections"], int)
     assert set(d["timings_ms"]) >= {"feasibility", "preview", "total"}
     assert all(v >= 0 for v in d["timings_ms"].values())
-    if not refined:
+    asked = bool(request.get("refine", {}).get("enabled"))
+    if not (refined or asked):
         assert doc["refinement"]["status"] == "not_requested"
+    elif asked:
+        assert doc["refinement"]["status"] != "not_requested"
     # the document is JSON (numpy arrays encoded), without NaN or infinity
     back = json.loads(planner.dumps(doc))
     assert back["trajectory"]["t"][:3] == pytest.approx(list(tr["t"][:3]))

@@ -1,4 +1,4 @@
-"""Polynomials through value/derivative conditions (planner.polynomials; paper eqs. 5-7).
+"""Polynomials through value/derivative conditions (planner.chain.polynomials; paper eqs. 5-7).
 
 fit(t0, t1, conds) must return the polynomial of degree len(conds) - 1 that meets every
 condition. The conditions here are Hermite-type (at each node the value, then optionally the
@@ -13,7 +13,7 @@ from math import factorial
 import numpy as np
 import pytest
 
-from planner.polynomials import Condition, boundary, fit
+from planner.chain.polynomials import Condition, boundary, fit
 
 
 def _derivative_at(coef_tau: np.ndarray, t0: float, t1: float, t: float, k: int) -> float:

@@ -1,4 +1,4 @@
-"""Preview control of the ZMP on the cart-table (planner.preview).
+"""Preview control of the ZMP on the cart-table (planner.chain.preview).
 
 Reference gains: Kajita et al., ICRA 2003, "Biped walking pattern generation by using preview
 control of zero-moment point", integral-type servo (Katayama); the g = 9.81 row equals
@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner.preview import PreviewGains, preview, preview_gains, preview_loop
+from planner.chain.preview import PreviewGains, preview, preview_gains, preview_loop
 
 T = 0.005
 ZC = 0.814

@@ -26,12 +26,12 @@ from typing import Any
 
 import pytest
 
-from planner.robot import (
+from planner.robot.builtin import get_builtin
+from planner.robot.model import (
     Foot,
     RobotModel,
     RobotModelError,
     com_height_standing,
-    get_builtin,
     robot_from_dict,
     robot_to_dict,
     standing_angles,

@@ -1,4 +1,4 @@
-"""planner.straddles: which straddles a plan may use, in which order (the second stages'
+"""planner.pipeline.attempts: which straddles a plan may use, in which order (the second stages'
 shares of the budget are tested with them, in tests/test_executable.py)."""
 
 from __future__ import annotations
@@ -9,8 +9,9 @@ from dataclasses import replace
 import pytest
 
 import planner.api as api
-from planner.executable.grid import ExecOptions
-from planner.straddles import CROSSING_TIMES, FIRST_ITERATIONS, SHORT_TOLERANCE, attempts
+from planner.optimisation.grid import ExecOptions
+from planner.pipeline.attempts import FIRST_ITERATIONS, SHORT_TOLERANCE, attempts
+from planner.problem import CROSSING_TIMES
 
 
 def _request(height: float, width: float, **extra) -> dict:
@@ -62,7 +63,8 @@ def test_a_retimed_attempt_changes_only_the_crossing_single_supports() -> None:
     assert (gait.straddle_knee_min, gait.hip_tolerance) == (att.knee, att.tolerance)
     assert att.label() == {"knee_min_deg": 45.0, "hip_tolerance": 0.02, "over_single": 1.2}
     # the crossing steps of its gait take 1.2 s, the normal steps keep theirs
-    from planner.pipeline import check_feasibility, gait_for
+    from planner.chain.delta import check_feasibility
+    from planner.chain.footholds import gait_for
 
     p = replace(problem, gait=gait)
     steps = gait_for(p, check_feasibility(p)).steps
@@ -72,7 +74,7 @@ def test_a_retimed_attempt_changes_only_the_crossing_single_supports() -> None:
 
 def test_short_straddles_are_shorter() -> None:
     # The short straddle is sized for the exact hip: never longer than the request's.
-    from planner.pipeline import check_feasibility
+    from planner.chain.delta import check_feasibility
 
     problem = api._problem(api.parse_request(_request(0.15, 0.05)))
     own = check_feasibility(problem)

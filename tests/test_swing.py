@@ -1,4 +1,4 @@
-"""Crossing-swing polynomials and the hip-height variation (planner.swing; paper §IV.B).
+"""Crossing-swing polynomials and the hip-height variation (planner.chain.swing; paper §IV.B).
 
 Eq. 5: X_a, Z_a and q_a are 7th-order polynomials meeting position, velocity and
 acceleration at lift-off and touch-down (the foot at rest on the floor, flat) and passing
@@ -18,13 +18,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner.collision import segments_hit_box
-from planner.footholds import Step
-from planner.kinematics import LegAngles
-from planner.pipeline import hip_height_profile
-from planner.points import POINT_MARGIN, HipPath
-from planner.problem import Boundary
-from planner.swing import FRAME, hip_variation, lift_needed
+from planner.chain.footholds import Step
+from planner.chain.motion import hip_height_profile
+from planner.chain.points import POINT_MARGIN, HipPath
+from planner.chain.swing import FRAME, hip_variation, lift_needed
+from planner.robot.collision import Boundary, segments_hit_box
+from planner.robot.kinematics import LegAngles
 
 
 @pytest.fixture(scope="module")

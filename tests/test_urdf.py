@@ -1,4 +1,4 @@
-"""planner.urdf: a URDF reduced to the planar 7-link model, checked against pinocchio on the
+"""planner.robot.urdf: a URDF reduced to the planar 7-link model, checked against pinocchio on the
 whole robot (CoM, centroidal pitch inertia), in the reference posture and bent, with the sign
 conventions made explicit; and every refusal a URDF can earn.
 
@@ -16,11 +16,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner.kinematics import LegJoints as JointAngles
-from planner.kinematics import Pose, angles_from_joints, center_of_mass, link_states
-from planner.outline_projection import hull
-from planner.robot import Foot, RobotModelError, get_builtin
-from planner.urdf import LegJoints, UrdfSpec, reduce_urdf
+from planner.robot.builtin import get_builtin
+from planner.robot.kinematics import LegJoints as JointAngles
+from planner.robot.kinematics import Pose, angles_from_joints, center_of_mass, link_states
+from planner.robot.model import Foot, RobotModelError
+from planner.robot.outline import hull
+from planner.robot.urdf import LegJoints, UrdfSpec, reduce_urdf
 
 BIPED = resources.files("planner").joinpath("data/biped.urdf").read_text()
 LEGS = {s: LegJoints(f"{s}_hip_pitch", f"{s}_knee", f"{s}_ankle_pitch") for s in ("left", "right")}
@@ -159,7 +160,7 @@ def test_talos_reduction_agrees_with_pinocchio_and_its_urdf():
         300.0,
         160.0,
     )
-    from planner.urdf_robots import TALOS_SRDF, TALOS_URDF, _half_sitting, _share_dir
+    from planner.robot.builtin import TALOS_SRDF, TALOS_URDF, _half_sitting, _share_dir
 
     share = _share_dir()
     xml = open(f"{share}/{TALOS_URDF}", encoding="utf-8").read()
@@ -299,19 +300,19 @@ def test_hull_of_many_points_is_a_containing_24_gon():
 def test_without_the_robots_extra_talos_is_named_unavailable_not_unknown(monkeypatch):
     import warnings
 
-    import planner.urdf_robots
+    import planner.robot.builtin
     from app.main import create_app
     from app.settings import defaults
+    from planner.answer.schemas import to_problem
     from planner.api import parse_request
     from planner.errors import Problem
-    from planner.schemas import to_problem
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         from fastapi.testclient import TestClient
 
     missing = "needs pip install 'stepover[robots]' (example-robot-data and pin)"
-    monkeypatch.setattr(planner.urdf_robots, "robots_extra_missing", lambda: missing)
+    monkeypatch.setattr(planner.robot.builtin, "robots_extra_missing", lambda: missing)
     api = TestClient(create_app(defaults(workers=1)))
     doc = api.get("/v1/robots").json()
     assert [r["name"] for r in doc["robots"]] == ["hrp2"]

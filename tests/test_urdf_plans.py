@@ -1,4 +1,4 @@
-"""Plans for robots reduced from a URDF (planner.urdf): Talos (example-robot-data) steps over
+"""Plans for robots reduced from a URDF (planner.robot.urdf): Talos (example-robot-data) steps over
 0.10 x 0.05 m at 1.0 m with 3 cm margins with every property of every plan
 (tests/test_pipeline.py CHECKS) and within its own URDF joint ranges; the hip range enforced
 too. Its speed limits (URDF <limit velocity>) are checked against the chain's joint rates:
@@ -15,7 +15,8 @@ from test_executable import assert_executable
 from test_pipeline import CHECKS
 
 import planner
-from planner.robot import get_builtin, robot_to_dict
+from planner.robot.builtin import get_builtin
+from planner.robot.model import robot_to_dict
 
 TALOS_CASE = {
     "obstacle": {"height": 0.10, "width": 0.05, "distance": 1.0},
@@ -100,7 +101,7 @@ def test_talos_steps_over_a_refused_obstacle_with_faster_crossing_steps() -> Non
     """0.20 x 0.20 m: at the request's crossing timing (2.0 s single supports) every
     straddle's second stage is refused (an ankle out of reach); the request leaves that
     timing unset, so the planner tries the crossing steps at 1.2 s
-    (planner.straddles.CROSSING_TIMES), on the request's straddle: executable from the low
+    (planner.problem.CROSSING_TIMES), on the request's straddle: executable from the low
     swings (measured: 12 Ipopt iterations, about 21 s in all, 19 of them the refusals at
     2.0 s). The plan says which timing it used; the footholds keep it."""
     req = {**{k: v for k, v in TALOS_CASE.items() if k != "limits"}}
@@ -123,7 +124,7 @@ def test_talos_steps_over_a_refused_obstacle_with_faster_crossing_steps() -> Non
 
 def test_talos_plan_as_csv_and_picture() -> None:
     from app.render import to_csv
-    from planner.figures import render
+    from planner.answer.figures import render
 
     doc = talos_plan(False)
     png = render(doc, "png")
@@ -134,17 +135,15 @@ def test_talos_plan_as_csv_and_picture() -> None:
 
 
 def test_talos_refinement_solves() -> None:
-    """The CasADi/Ipopt refinement with Talos' outlines (24 points each: thigh, shank, foot)
-    and masses, held to every property test_refine_plans.py holds HRP-2's refined plans to
-    (measured: solved in 20 iterations, 1.5 s, after an 8 s solver build)."""
-    from test_refine_plans import check_outcome, check_properties
-
-    from planner.refine import refine_plan
-
-    plan = planner.plan(TALOS_CASE)
-    refined = refine_plan(plan, 60.0)
-    check_outcome(plan, refined)
-    check_properties(plan, refined)
+    """The refinement (the second stage's problem on the returned plan) with Talos'
+    outlines and masses: solved, and the refined plan keeps every URDF limit."""
+    plan = planner.plan({**TALOS_CASE, "refine": {"enabled": True, "max_wall_time": 20.0}})
+    r = plan.refinement
+    assert r["status"] == "solved" and r["returned"] == "refined plan", r
+    d = plan.document()["diagnostics"]
+    assert not any(d["joint_limit_excess"].values())
+    assert max(p["speed_ratio"] for p in d["joint_peaks"].values()) <= 1.0
+    assert max(p["torque_ratio"] for p in d["joint_peaks"].values()) <= 1.0
 
 
 def test_warmup_builds_talos_second_stage_solvers_when_asked() -> None:
@@ -154,9 +153,11 @@ def test_warmup_builds_talos_second_stage_solvers_when_asked() -> None:
     from dataclasses import replace
 
     import planner.api as api
-    from planner.executable import ExecOptions, formulation_for
-    from planner.pipeline import check_feasibility, gait_for
-    from planner.straddles import CROSSING_TIMES
+    from planner.chain.delta import check_feasibility
+    from planner.chain.footholds import gait_for
+    from planner.optimisation.grid import ExecOptions
+    from planner.optimisation.nlp import formulation_for
+    from planner.problem import CROSSING_TIMES
 
     api.warmup(robots=("talos",))
     req = api.parse_request(

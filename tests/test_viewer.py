@@ -30,7 +30,7 @@ import httpx
 import numpy as np
 import pytest
 
-from planner.robot import builtin_robots
+from planner.robot.builtin import builtin_robots
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")

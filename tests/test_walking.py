@@ -1,4 +1,5 @@
-"""Ordinary walking through both preview loops (planner.walking; Kajita et al., ICRA 2003, Fig. 2).
+"""Ordinary walking through both preview loops (planner.chain.walking; Kajita et al., ICRA
+2003, Fig. 2).
 
 walk(hrp2): 8 steps of 0.2 m at 0.8 s per step, then a closing step. Reference numbers:
 - Kajita 2003 reports, after the second (multibody) loop on HRP-2 walking, a maximum ZMP error of
@@ -16,9 +17,9 @@ import math
 import numpy as np
 import pytest
 
-from planner.kinematics import joints_from_angles
-from planner.robot import get_builtin
-from planner.walking import WalkResult, walk
+from planner.chain.walking import WalkResult, walk
+from planner.robot.builtin import get_builtin
+from planner.robot.kinematics import joints_from_angles
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,6 @@
 """The step-over as an animated GIF: both legs and the trunk over the obstacle, frame by frame.
 
-Drawn from the plan document alone, like :mod:`planner.figures` (the same leg outlines, the
+Drawn from the plan document alone, like :mod:`planner.answer.figures` (the same leg outlines, the
 same obstacle and safety boundary), with matplotlib's Agg backend; the frames are assembled
 by Pillow (matplotlib's own image dependency). Only the crossing (the first leg's lift-off to
 the second leg's touch-down over the obstacle, with a little before and after) is animated,
@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from planner.figures import crossing_window, draw_obstacle, leg_outlines
+from planner.answer.figures import crossing_window, draw_obstacle, leg_outlines
 
 # Colours shared with the browser viewer (app/viewer.html): left leg blue, right leg orange.
 LEFT, RIGHT, TRUNK = "#1f77b4", "#d9600c", "#444444"

@@ -16,7 +16,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from planner.schemas import RobotModelIn
+from planner.answer.schemas import RobotModelIn
 
 _OPEN = ConfigDict(extra="allow")
 
@@ -84,7 +84,7 @@ class JointAccelerations(BaseModel):
 
 
 class JointTorques(BaseModel):
-    """Joint torques by the inverse dynamics of the 7-link model (planner.dynamics): the
+    """Joint torques by the inverse dynamics of the 7-link model (planner.robot.dynamics): the
     torque on the distal link, positive where it increases the joint angle (the robot's
     pitch convention, as ``joints``); the ground reaction acts at the ZMP, split between
     the feet in double support by the ZMP's position between the ankles."""
@@ -231,18 +231,26 @@ class Diagnostics(BaseModel):
 
 
 class Refinement(BaseModel):
-    """Outcome of the optional CasADi/Ipopt refinement."""
+    """Outcome of the refinement a request asked for: the second stage's problem run once
+    more on the returned plan, until its cost settles (planner.optimisation.refine)."""
 
     model_config = _OPEN
     status: Literal["not_requested", "solved", "max_time", "infeasible", "failed"] = _f(
-        "not_requested, or the Ipopt outcome"
+        "not_requested; solved (the plan is the refined one); max_time (out of time: the plan "
+        "as it was); infeasible or failed (no refined motion that passes every check)"
     )
-    iterations: int | None = _f("Ipopt iterations (count)", default=None)
-    solve_time: float | None = _f("Ipopt wall time, s", default=None)
+    iterations: int | None = _f("Ipopt iterations over every solve (count)", default=None)
+    rounds: int | None = _f("solves (separating lines re-chosen between them)", default=None)
+    solve_time: float | None = _f("Ipopt wall time over every solve, s", default=None)
+    build_time: float | None = _f("solver build time, 0 when already built, s", default=None)
+    returned: Literal["refined plan", "the plan as it was"] | None = _f(
+        "which plan the document holds", default=None
+    )
+    reason: str | None = _f("why the plan was not refined", default=None)
 
 
 class SecondStage(BaseModel):
-    """The executable-motion optimisation (planner.executable) after the paper's chain."""
+    """The executable-motion optimisation (planner.optimisation) after the paper's chain."""
 
     model_config = _OPEN
     status: Literal[

@@ -17,7 +17,7 @@ import numpy as np
 
 def leg_outlines(doc: dict[str, Any], side: str, k: int) -> list[np.ndarray]:
     """World outlines of one leg at sample k (thigh, shank, foot), from the document's joint
-    positions; also used by :mod:`planner.animation`."""
+    positions; also used by :mod:`planner.answer.animation`."""
     tr = doc["trajectory"]
     ol = doc["robot"]["outlines"]
     hip = np.array([tr["hip"]["x"][k], tr["hip"]["z"][k]])

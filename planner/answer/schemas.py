@@ -11,10 +11,17 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator
 
-from planner.footholds import StepTimes
-from planner.problem import GaitOptions, Margin, Obstacle, Problem, RefineOptions
-from planner.robot import RobotModel, builtin_names, get_builtin, robot_from_dict
-from planner.straddles import CROSSING_TIMES
+from planner.problem import (
+    CROSSING_TIMES,
+    GaitOptions,
+    Margin,
+    Obstacle,
+    Problem,
+    RefineOptions,
+    StepTimes,
+)
+from planner.robot.builtin import builtin_names, get_builtin
+from planner.robot.model import RobotModel, robot_from_dict
 
 _STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
@@ -38,8 +45,18 @@ class SafetyMarginIn(BaseModel):
 
 class RefineIn(BaseModel):
     model_config = _STRICT
-    enabled: bool = _m("run the CasADi/Ipopt refinement", default=False)
-    max_wall_time: float = _m("Ipopt wall-time limit, s", default=5.0, gt=0.0, le=60.0)
+    enabled: bool = _m(
+        "run the second stage's optimisation once more on the returned plan, until its cost "
+        "settles (lower, smoother swings)",
+        default=False,
+    )
+    max_wall_time: float = _m(
+        "the refinement's solves end within this, s (the plan comes back as it was if they "
+        "do not finish)",
+        default=5.0,
+        gt=0.0,
+        le=60.0,
+    )
 
 
 _t = StepTimes()
@@ -305,15 +322,15 @@ def resolve_robot(
     if isinstance(robot, str):
         return get_builtin(robot)
     if isinstance(robot, UrdfRobotIn):
-        from planner.urdf import reduce_urdf
+        from planner.robot.urdf import reduce_urdf
 
         return reduce_urdf(robot.urdf, urdf_spec(robot), mesh_dirs)
     return robot_from_dict(robot.model_dump(exclude_none=True))
 
 
-def urdf_spec(robot: UrdfRobotIn):  # -> planner.urdf.UrdfSpec (imported lazily)
-    from planner.robot import Foot
-    from planner.urdf import LegJoints, UrdfSpec
+def urdf_spec(robot: UrdfRobotIn):  # -> planner.robot.urdf.UrdfSpec (imported lazily)
+    from planner.robot.model import Foot
+    from planner.robot.urdf import LegJoints, UrdfSpec
 
     legs = {s: LegJoints(**getattr(robot.legs, s).model_dump()) for s in ("left", "right")}
     outlines = {

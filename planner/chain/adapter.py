@@ -21,7 +21,7 @@ folded past the knee limit: the ankle moves along the hip-ankle line) and the so
 the floor (the ankle lifted), and, when the request enforces the hip's range
 (``hip_range``), the hip within it (the thigh turned back, eq. 8b with δQ_k = 0; off by
 default: the trailing leg can need more extension than HRP-2 has, see the README). The
-foot is turned with the shank where the ankle limits need it (planner.limits). The
+foot is turned with the shank where the ankle limits need it (planner.robot.limits). The
 adapter also skips, without evaluating the phase again, samples
 it cannot correct (no room for a bump, no exit, the acceleration budget spent): they
 change nothing, so the violations found ahead of them still stand.
@@ -35,14 +35,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.collision import leg_hits_box, leg_segments
-from planner.feasibility import knee_reach
-from planner.kinematics import LegAngles, leg_ik
-from planner.limits import foot_within_ankle_limits, sole_height, thigh_excess
-from planner.polynomials import Condition, Poly, fit
-from planner.problem import Boundary
-from planner.robot import RobotModel
-from planner.swing import Swing
+from planner.chain.feasibility import knee_reach
+from planner.chain.polynomials import Condition, Poly, fit
+from planner.chain.swing import Swing
+from planner.robot.collision import Boundary, leg_hits_box, leg_segments
+from planner.robot.kinematics import LegAngles, leg_ik
+from planner.robot.limits import foot_within_ankle_limits, sole_height, thigh_excess
+from planner.robot.model import RobotModel
 
 LOOKAHEAD = 0.1  # s, n_cd − n: half the width of a correction
 MIN_HALF = 4  # samples: a narrower correction would need too large accelerations
@@ -180,7 +179,7 @@ def adapt(
     if seed is not None and seed[0].shape == X.shape:
         X, Z = X + seed[0], Z + seed[1]
     X0, Z0 = X.copy(), Z.copy()
-    # The foot may turn (planner.limits) once its sole is off the floor: it rests flat at
+    # The foot may turn (planner.robot.limits) once its sole is off the floor: it rests flat at
     # lift-off and touch-down and leaves and meets the floor vertically (rest conditions).
     free = Z + lift - robot.ankle_height > FREE_RISE
     free[[0, -1]] = False

@@ -1,8 +1,8 @@
 """The foot planner between the two preview loops: B2 and B3 of Fig. 8 (paper §IV.B-D).
 
-For both crossing swings: P1/P2 and the base polynomials (eq. 5, :mod:`planner.swing`),
+For both crossing swings: P1/P2 and the base polynomials (eq. 5, :mod:`planner.chain.swing`),
 the trailing leg's hip-height variation ΔZ_h (eq. 6) where its knee would touch the
-boundary between P1 and P2, and the adapter (eqs. 7-9, :mod:`planner.adapter`). Run once
+boundary between P1 and P2, and the adapter (eqs. 7-9, :mod:`planner.chain.adapter`). Run once
 on the first loop's hip, and again on the hip the second loop corrected, with the first
 run's swings and corrections remembered (§IV.D).
 """
@@ -13,16 +13,16 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from planner.adapter import adapt
+from planner.chain.adapter import adapt
+from planner.chain.feasibility import knee_reach
+from planner.chain.footholds import Gait, Step
+from planner.chain.motion import Motion
+from planner.chain.points import HipPath, Role
+from planner.chain.swing import Swing, hip_variation, lift_needed, plan_swing, violations
 from planner.errors import infeasible
-from planner.feasibility import knee_reach
-from planner.footholds import Gait, Step, other
-from planner.kinematics import leg_ik
-from planner.motion import Motion
-from planner.points import HipPath, Role
-from planner.problem import Problem
-from planner.robot import RobotModel
-from planner.swing import Swing, hip_variation, lift_needed, plan_swing, violations
+from planner.problem import Problem, other
+from planner.robot.kinematics import leg_ik
+from planner.robot.model import RobotModel
 
 KEEP_VIOLATIONS = 40.0  # violation score below which a re-run keeps the earlier swing
 

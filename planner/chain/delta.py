@@ -21,8 +21,11 @@ from importlib import resources
 
 import numpy as np
 
-from planner.footholds import Side, StepTimes, build_gait, other, sample_times, zmp_reference
-from planner.preview import preview, preview_gains
+from planner.chain.feasibility import Feasibility, solve
+from planner.chain.footholds import build_gait, sample_times, zmp_reference
+from planner.chain.motion import standing_cog_offset
+from planner.chain.preview import gains_for, preview, preview_gains
+from planner.problem import Problem, Side, StepTimes, other
 
 LENGTHS = tuple(round(0.20 + 0.025 * i, 4) for i in range(41))  # m, 0.20 .. 1.20
 REAR_X = 0.6  # m, where the table's rear foot stands (δ does not depend on it: linearity)
@@ -100,3 +103,21 @@ def table_for(key: TableKey) -> DeltaTable:
     if shipped is not None and shipped.key == key:
         return shipped
     return build_table(key)
+
+
+def check_feasibility(problem: Problem) -> Feasibility:
+    """§IV.A with the δ_DS table of this robot, step times and preview settings."""
+    return solve(problem, table_for(table_key(problem)))
+
+
+def table_key(problem: Problem) -> TableKey:
+    g, robot = gains_for(problem), problem.robot
+    return TableKey(
+        zc=g.zc,
+        T=g.T,
+        R=g.R,
+        c0=round(standing_cog_offset(robot), 6),
+        zmp_offset=round(0.5 * (robot.foot.toe - robot.foot.heel), 6),
+        roll=problem.gait.zmp_roll,
+        times=problem.gait.times,
+    )

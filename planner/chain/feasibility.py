@@ -3,7 +3,7 @@
 The straddle decides what can be stepped over: both feet flat, the front (first) foot's
 heel at the safety boundary's far face (o4), the rear foot ``X_aDS`` behind it, the hip
 at ``X_hDS = X_r + δ_DS X_aDS`` (eq. 4; δ_DS from the table the pattern generator builds,
-``planner.delta``) and height ``Z_hDS``. A configuration is valid when both leg outlines
+``planner.chain.delta``) and height ``Z_hDS``. A configuration is valid when both leg outlines
 (thigh, shank l1..l7, foot) stay out of the boundary (oriented-area test, eqs. 2-3),
 both knees are bent at least ``q_min``, and every joint is within its limits — for the
 hip anywhere within ``hip_tolerance`` of X_hDS, since the preview loops place it only
@@ -28,10 +28,10 @@ from typing import Any
 
 import numpy as np
 
-from planner.collision import leg_hits_box, leg_segments, segments_box_distance
-from planner.kinematics import leg_ik
-from planner.problem import Boundary, Problem
-from planner.robot import RobotModel
+from planner.problem import Problem
+from planner.robot.collision import Boundary, leg_hits_box, leg_segments, segments_box_distance
+from planner.robot.kinematics import leg_ik
+from planner.robot.model import RobotModel
 
 L_STEP = 0.0025  # m, step-length grid
 Z_STEP = 0.0025  # m, hip-height grid

@@ -22,32 +22,10 @@ from typing import Literal
 
 import numpy as np
 
-Side = Literal["left", "right"]
+from planner.chain.feasibility import Feasibility
+from planner.problem import Problem, Side, StepTimes, other
+
 Kind = Literal["approach", "before", "first_over", "second_over", "after", "closing"]
-
-
-def other(side: Side) -> Side:
-    return "right" if side == "left" else "left"
-
-
-@dataclass(frozen=True)
-class StepTimes:
-    """Durations of the phases (s).
-
-    Step-over steps are the original implementation's (2006: 1.5 s single, 0.04 s
-    double support). Normal steps keep its 0.8 s period but with 0.1 s of double
-    support instead of 0.02 s: a 0.2 m ZMP transfer in 4 samples is not trackable by the
-    cart-table to better than about 5 mm, which would dominate the ZMP error. The robot
-    stands 2 s first because the two loops together look 2 NL samples ahead (paper §III):
-    the second loop's ΔZMP is only constant over its first horizon if the first loop's
-    motion starts after it."""
-
-    normal_single: float = 0.7
-    normal_double: float = 0.1
-    over_single: float = 2.0  # the step before, both crossing steps, the step after
-    over_double: float = 0.04  # the double supports around and between crossing steps
-    start: float = 2.0  # standing still before the first step
-    end: float = 1.5  # standing still after the last step (lets the preview settle)
 
 
 @dataclass(frozen=True)
@@ -157,3 +135,34 @@ def approach_footholds(
         out.append((foot, rear_x * i / n, "approach"))
         foot = other(foot)
     return out
+
+
+# Step-over footholds --------------------------------------------------------------------
+def step_over_footholds(problem: Problem, f: Feasibility) -> list[tuple[Side, float, Kind]]:
+    """Approach steps (at most nominal, evened out), then the step-over sequence."""
+    first: Side = problem.first_leg
+    second = other(first)
+    s_n = problem.gait.nominal_step
+    x_r, x_f = f.rear_ankle_x, f.front_ankle_x
+    n = math.ceil(x_r / s_n - 1e-9) if x_r > 1e-3 else 0
+    holds: list[tuple[Side, float, Kind]] = []
+    foot = first if n % 2 == 1 else second  # the last approach step is the first leg's
+    for k in range(1, n + 1):
+        holds.append((foot, x_r * k / n, "approach"))
+        foot = other(foot)
+    holds += [
+        (second, x_r, "before"),
+        (first, x_f, "first_over"),
+        (second, x_f, "second_over"),
+        (first, x_f + s_n, "after"),
+        (second, x_f + s_n, "closing"),
+    ]
+    return holds
+
+
+def gait_for(problem: Problem, f: Feasibility) -> Gait:
+    """Every step of the plan (approach, step-over sequence) with its times."""
+    robot = problem.robot
+    offset = 0.5 * (robot.foot.toe - robot.foot.heel)
+    holds = step_over_footholds(problem, f)
+    return build_gait(holds, problem.gait.times, offset, roll=problem.gait.zmp_roll)

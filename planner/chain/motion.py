@@ -2,7 +2,7 @@
 
 A :class:`Motion` is what the pattern generator and the foot planner exchange: the hip
 trajectory, the trunk pitch and each foot's ankle track, at the sample time. ``legs``
-turns it into the 7-link :class:`~planner.kinematics.Pose` by leg inverse kinematics
+turns it into the 7-link :class:`~planner.robot.kinematics.Pose` by leg inverse kinematics
 (both legs, vectorised over all samples); :func:`two_loops` is Kajita's scheme: the
 cart-table preview on the ZMP reference (loop 1), the multibody ZMP of the resulting
 motion, and the preview on ΔZMP (loop 2) whose ΔCoG is added to the hip x.
@@ -18,13 +18,15 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from planner.footholds import Gait, Side, support
-from planner.kinematics import KinematicsError, LegAngles, Pose, center_of_mass, leg_ik
-from planner.multibody import MultibodyMotion, multibody, second_loop
-from planner.points import rest_to_rest
-from planner.polynomials import Condition, boundary, fit
-from planner.preview import PreviewGains, preview
-from planner.robot import RobotModel, standing_angles
+from planner.chain.footholds import Gait, support
+from planner.chain.points import rest_to_rest
+from planner.chain.polynomials import Condition, boundary, fit
+from planner.chain.preview import PreviewGains, preview
+from planner.chain.second_loop import second_loop
+from planner.problem import Side
+from planner.robot.kinematics import KinematicsError, LegAngles, Pose, center_of_mass, leg_ik
+from planner.robot.model import RobotModel, standing_angles
+from planner.robot.multibody import MultibodyMotion, multibody
 
 
 @dataclass(frozen=True)
@@ -124,7 +126,7 @@ LOW_RISE = 0.2  # of the swing's duration
 
 def low_crossing_swings(robot: RobotModel, gait: Gait, m: Motion, top: float) -> Motion:
     """``m`` with both crossing swings replaced by plain arcs, a warm start for the second
-    stage (planner.executable) that is not the paper's: the ankle x goes rest to rest
+    stage (planner.optimisation) that is not the paper's: the ankle x goes rest to rest
     from lift-off to touch-down, the sole rises (rest to rest, over the first LOW_RISE of
     the swing) to LOW_LIFT above the boundary's ``top`` (m), stays there and comes down
     the same way, the foot flat. It ignores the legs (the optimisation makes them
@@ -177,3 +179,16 @@ def two_loops(
     pose2 = legs(robot, m2)
     mb2 = multibody(robot, pose2, T)
     return TwoLoops(m1, m2, mb1, mb2, pose2, cog1)
+
+
+def hip_height_profile(robot: RobotModel, gait: Gait, t: np.ndarray, z_ds: float) -> np.ndarray:
+    """Nominal height, to Z_hDS over the step before, back over the step after (quintics
+    at rest at both ends, spread over the whole step so the ZMP is disturbed little)."""
+    zn = robot.hip_height_nominal
+    before = next(s for s in gait.steps if s.kind == "before")
+    after = next(s for s in gait.steps if s.kind == "after")
+    a0, a1 = before.t_lift - before.double, before.t_land
+    b0, b1 = after.t_lift - after.double, after.t_land
+    up = fit(a0, a1, boundary(a0, zn) + boundary(a1, z_ds))
+    down = fit(b0, b1, boundary(b0, z_ds) + boundary(b1, zn))
+    return np.select([t <= a0, t < a1, t <= b0, t < b1], [zn, up(t), z_ds, down(t)], zn)

@@ -27,13 +27,12 @@ from typing import Literal
 
 import numpy as np
 
-from planner.collision import leg_hits_box
-from planner.feasibility import knee_reach
-from planner.footholds import Step
-from planner.kinematics import leg_ik
-from planner.limits import thigh_excess
-from planner.problem import Boundary
-from planner.robot import RobotModel
+from planner.chain.feasibility import knee_reach
+from planner.chain.footholds import Step
+from planner.robot.collision import Boundary, leg_hits_box
+from planner.robot.kinematics import leg_ik
+from planner.robot.limits import thigh_excess
+from planner.robot.model import RobotModel
 
 Role = Literal["leading", "trailing"]
 

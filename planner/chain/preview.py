@@ -30,7 +30,8 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from planner.robot import G
+from planner.problem import Problem
+from planner.robot.model import G
 
 
 @dataclass(frozen=True, eq=False)  # identity hash: instances come from a cache
@@ -201,3 +202,10 @@ def preview_loop(
         u = -gains.Gi * err_sum - gains.Gx @ x - gains.Gd @ padded[k + 1 : k + 1 + nl]
         x = A @ x + B * u
     return PreviewResult(x=out[:, 0], v=out[:, 1], a=out[:, 2], zmp=out @ C)
+
+
+def gains_for(problem: Problem) -> PreviewGains:
+    """The preview gains of this robot's CoG height and the request's preview settings."""
+    pv, T = problem.preview, problem.sample_time
+    zc = round(problem.robot.com_height_nominal(), 6)
+    return preview_gains(zc, T, Qe=pv.Qe, R=pv.R, NL=max(1, round(pv.horizon / T)))

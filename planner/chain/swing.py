@@ -3,7 +3,7 @@
 For each foot crossing the obstacle, three 7th-order polynomials (eq. 5) — ankle X_a,
 Z_a and the foot angle q_a (the sole's pitch relative to the floor) — meet position,
 velocity and acceleration at lift-off and touch-down (the foot at rest, flat) and two
-intermediate collision-free points P1 at t1 and P2 at t2 (:mod:`planner.points`): the
+intermediate collision-free points P1 at t1 and P2 at t2 (:mod:`planner.chain.points`): the
 leading leg's over the boundary to above its landing, the trailing leg's in the "bent
 knee directed downwards" case.
 
@@ -32,14 +32,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.collision import leg_hits_box, leg_segments
-from planner.feasibility import knee_reach
-from planner.footholds import Step
-from planner.kinematics import leg_ik
-from planner.points import HipPath, Role, SwingPoint, candidate_pairs
-from planner.polynomials import Condition, Poly, boundary, fit
-from planner.problem import Boundary
-from planner.robot import RobotModel
+from planner.chain.feasibility import knee_reach
+from planner.chain.footholds import Step
+from planner.chain.points import HipPath, Role, SwingPoint, candidate_pairs
+from planner.chain.polynomials import Condition, Poly, boundary, fit
+from planner.robot.collision import Boundary, leg_hits_box, leg_segments
+from planner.robot.kinematics import leg_ik
+from planner.robot.model import RobotModel
 
 # (t1, t2) as fractions of the swing, tried in order (chord-length retimings are
 # inserted as they are found) until the base polynomials are clean.

@@ -11,10 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.footholds import Gait, Side, StepTimes, build_gait, other, sample_times, zmp_reference
-from planner.motion import Motion, TwoLoops, normal_swing_tracks, two_loops
-from planner.preview import preview_gains
-from planner.robot import RobotModel
+from planner.chain.footholds import Gait, build_gait, sample_times, zmp_reference
+from planner.chain.motion import Motion, TwoLoops, normal_swing_tracks, two_loops
+from planner.chain.preview import preview_gains
+from planner.problem import Side, StepTimes, other
+from planner.robot.model import RobotModel
 
 
 @dataclass(frozen=True)

@@ -8,15 +8,16 @@ crossing is posed again as a nonlinear program (CasADi, Ipopt) whose constraints
 robot's true limits, warm-started from a motion of the chain's plan:
 
 - warm start: plain low swings over the boundary on the chain's hip height
-  (:func:`planner.motion.low_crossing_swings`, :func:`planner.pipeline.low_start`; by
-  default), or the chain's motion (where the low swings fail, or on request), its swings
-  low-pass filtered (the adapter's corrections kink them at single samples, which no
-  smooth correction removes); the order is :mod:`planner.pipeline`'s; where it
-  overstretches a leg, a first solve without the ZMP and torque rows makes it
+  (:func:`planner.chain.motion.low_crossing_swings`,
+  :func:`planner.pipeline.second_stages.low_start`; by default), or the chain's motion
+  (where the low swings fail, or on request), its swings low-pass filtered (the
+  adapter's corrections kink them at single samples, which no smooth correction
+  removes); the order is :mod:`planner.pipeline.second_stages`'; where it overstretches a
+  leg, a first solve without the ZMP and torque rows makes it
   kinematically valid;
 - motion: the chain's nine coordinates y = (hip x, hip z, trunk pitch, and per leg ankle
   x, ankle z, foot angle) *plus a correction* δ(t), a quartic B-spline per coordinate
-  over the window of :func:`planner.refine.grid.window_for` (the step before the
+  over the window of :func:`planner.optimisation.window.window_for` (the step before the
   obstacle to the step after it). Hip and trunk corrections are free inside the window
   (zero with three derivatives at its ends: the motion joins the chain's plan up to the
   jerk); an ankle's only where the basis lies inside that leg's swing over the obstacle,
@@ -33,22 +34,21 @@ robot's true limits, warm-started from a motion of the chain's plan:
 - cost: joint speeds and ankle heights (smoothness, and swing feet no higher than they
   need), plus a small pull to the chain's motion.
 
-Modules: :mod:`~planner.executable.grid` (window, spline, nodes, options),
-:mod:`~planner.executable.rows` (the rows at one node), :mod:`~planner.executable.nlp`
-(the NLP and its derivatives, built once per robot, sample time and phase structure,
-cached, and called again for every request),
-:mod:`~planner.executable.solve` (a request's parameters, the solves, the motion).
+Modules: :mod:`~planner.optimisation.window` (the window and its phases),
+:mod:`~planner.optimisation.grid` (options, spline, nodes), :mod:`~planner.optimisation.rows`
+(the rows at one node), :mod:`~planner.optimisation.nlp` (the NLP and its derivatives, built
+once per robot, sample time and phase structure, cached, and called again for every
+request; the one cache of built solvers), :mod:`~planner.optimisation.callback` (Ipopt's
+iteration callback: deadlines, stalls, met rows), :mod:`~planner.optimisation.solve` (a
+request's parameters, the solves, the motion), :mod:`~planner.optimisation.second_stage`
+(one start's solves and the checks, or the refusal) and :mod:`~planner.optimisation.refine`
+(the same problem run on a returned plan, when the caller asks for it). Nothing here is
+imported before a plan needs it: CasADi loads with the first solve.
 
 After each solve the rows are evaluated at every 5 ms sample of the window, not only at
 the nodes; where one breaks between nodes (or a leg outline touches the boundary), the
 bounds of the nodes around are tightened, the separating lines chosen again, and it is
 solved again from the previous solution, its multipliers included (rounds, see
-:mod:`~planner.executable.solve`). The motion is then checked by
+:mod:`~planner.optimisation.solve`). The motion is then checked by
 the same checks as every plan (:mod:`planner.checks`).
 """
-
-from planner.executable.grid import ExecOptions
-from planner.executable.nlp import formulation_for
-from planner.executable.solve import ROW_TOL, Outcome, make_executable
-
-__all__ = ["ROW_TOL", "ExecOptions", "Outcome", "formulation_for", "make_executable"]

@@ -1,6 +1,5 @@
-"""Ipopt iteration callbacks (CasADi's ``iteration_callback`` option), shared by the
-refinement (:mod:`planner.refine.formulation`) and the second stage
-(:mod:`planner.executable.nlp`).
+"""Ipopt iteration callbacks (CasADi's ``iteration_callback`` option) of the second stage
+(:mod:`planner.optimisation.nlp`; the refinement runs the same solvers).
 
 Ipopt calls one after every iteration with nlpsol's outputs (x, f, g and the
 multipliers); it returns [0] to go on, [1] to stop (``User_Requested_Stop``). Ipopt's own

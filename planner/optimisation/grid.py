@@ -1,6 +1,6 @@
 """The executable-motion problem's options, correction spline and nodes.
 
-Window: :func:`planner.refine.grid.window_for` — the step before the obstacle, both
+Window: :func:`planner.optimisation.window.window_for` — the step before the obstacle, both
 crossing steps and the step after, with the three short double supports between them
 (phases 0..6). Outside it the chain's plan is kept.
 
@@ -29,8 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import BSpline
 
-from planner.refine.grid import Window
-from planner.refine.variables import swinging  # legs numbered first / second, as here
+from planner.optimisation.window import Window, swinging
 
 DEGREE = 4
 TOL = 1e-9  # s, time comparisons
@@ -66,9 +65,9 @@ class ExecOptions:
     # build machine), and 12 s cut it on a loaded one, which refused the obstacle.
     max_wall_time: float = 25.0
     # s: a solve starts only with this much left before the caller's deadline, and
-    # stops there (Ipopt's iteration callback, planner.executable.nlp.Deadline)
+    # stops there (Ipopt's iteration callback, planner.optimisation.nlp.Deadline)
     min_solve_time: float = 2.0
-    kinematic_first: bool = True  # see planner.executable.solve.make_executable
+    kinematic_first: bool = True  # see planner.optimisation.solve.make_executable
 
 
 @dataclass(frozen=True)

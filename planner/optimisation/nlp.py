@@ -1,11 +1,11 @@
 """The executable-motion NLP assembled from node blocks, with derivatives taken per node.
 
 Decision vector: the free control points of the correction spline (see
-:mod:`planner.executable.grid`), then the *lifted* corrections — the correction of every
+:mod:`planner.optimisation.grid`), then the *lifted* corrections — the correction of every
 coordinate that can move at every sample a row reads, tied to the control points by
 linear equality rows V = L c. A node block then reads only its own samples' variables.
 
-One SX graph: the node blocks of :mod:`planner.executable.rows` called on every node
+One SX graph: the node blocks of :mod:`planner.optimisation.rows` called on every node
 (inlined), Ipopt with CasADi's exact Hessian and MUMPS. Building it takes 9-14 s (most of
 it CasADi's derivative graphs), once per worker and phase structure; a second solver for
 warm-started rounds shares the first's derivative functions (1.6 s more). The built
@@ -33,7 +33,9 @@ import casadi as ca
 import numpy as np
 from scipy.sparse import csc_matrix
 
-from planner.executable.grid import (
+from planner.chain.footholds import Gait
+from planner.optimisation.callback import IterationCallback
+from planner.optimisation.grid import (
     ExecOptions,
     Nodes,
     Spline,
@@ -42,17 +44,9 @@ from planner.executable.grid import (
     spline_for,
     swinging,
 )
-from planner.executable.rows import (
-    JOINTS,
-    N_POINTS,
-    clearance_block,
-    floor_block,
-    limit_block,
-)
-from planner.footholds import Gait
-from planner.ipopt_callback import IterationCallback
-from planner.refine.grid import GridOptions, Window, window_for
-from planner.robot import RobotModel
+from planner.optimisation.rows import JOINTS, N_POINTS, clearance_block, floor_block, limit_block
+from planner.optimisation.window import Window, WindowOptions, window_for
+from planner.robot.model import RobotModel
 
 IPOPT: dict[str, Any] = {
     "ipopt.linear_solver": "mumps",  # shipped with the wheel; never an HSL solver
@@ -92,7 +86,7 @@ STALL_FLOOR = 1e-2
 # the cost, and the next rounds' samples between nodes).
 GRACE_FLOOR = 1e-3
 # A solve asked to stop once met (Deadline.watch's ``met_stop``: how many iterations, from
-# planner.straddles.MET_ITERATIONS) ends after its largest row violation has stayed at
+# planner.pipeline.attempts.MET_ITERATIONS) ends after its largest row violation has stayed at
 # most MET_FLOOR for that many iterations.
 MET_FLOOR = 1e-5
 
@@ -190,7 +184,7 @@ class Block:
     """One kind of row, at its nodes: rows ``labels`` per node, node-major in g."""
 
     name: str
-    fun: ca.Function  # (z, p) -> (rows, cost), see planner.executable.rows
+    fun: ca.Function  # (z, p) -> (rows, cost), see planner.optimisation.rows
     labels: list[str]
     samples: np.ndarray  # (n_nodes, n_in // 9) int: window samples each node reads
     row0: int  # first row in g
@@ -432,7 +426,7 @@ def swing_mask(form: Formulation, k: np.ndarray) -> np.ndarray:
 
 # Built formulations, most recently used last. Bounded: the step times (and so the window
 # structure) come from the request, and each entry holds its solver (about 0.4 GB). Four:
-# two robots (HRP-2, Talos) at their request's timing and at planner.straddles'
+# two robots (HRP-2, Talos) at their request's timing and at planner.pipeline.attempts'
 # faster crossing.
 _CACHE: OrderedDict[Any, Formulation] = OrderedDict()
 _CACHE_SIZE = 4
@@ -443,7 +437,7 @@ def formulation_for(
     robot: RobotModel, gait: Gait, T: float, opts: ExecOptions
 ) -> tuple[Formulation, bool]:
     """The cached formulation for this structure; True when this call built it."""
-    window = window_for(gait, GridOptions())
+    window = window_for(gait, WindowOptions())
     key = (robot, window.structure(), T, opts)
     with _CACHE_LOCK:
         f = _CACHE.get(key)

@@ -9,14 +9,14 @@ node *is* the check at that sample:
 - limit rows (:func:`limit_block`, from y[k-1], y[k], y[k+1]): the multibody ZMP of
   §III (numerator − bound · denominator, over m g: rows in metres), the six joint angles,
   their speeds by central differences and their torques by the inverse dynamics of
-  :mod:`planner.dynamics` (as shares of the limits), and each leg's hip-ankle distance²
+  :mod:`planner.robot.dynamics` (as shares of the limits), and each leg's hip-ankle distance²
   (reach); its cost: the joint accelerations² and speeds²;
 - clearance rows (:func:`clearance_block`, from y[k]): n · p − b per chosen outline
   point p and separating line (n, b) of the safety boundary (parameters);
 - floor rows (:func:`floor_block`, from y[k]): the heel and toe heights of both soles.
 
 A block is (z, p) -> (rows, cost): z the coordinates it reads, p its per-node
-parameters; :mod:`planner.executable.nlp` maps it over its nodes and takes its
+parameters; :mod:`planner.optimisation.nlp` maps it over its nodes and takes its
 derivatives once, per node.
 """
 
@@ -26,10 +26,10 @@ from typing import Any
 
 import casadi as ca
 
-from planner.dynamics import leg_joint_torques
-from planner.kinematics import Pose, joints_from_angles, leg_ik, link_states
-from planner.multibody import zmp_terms
-from planner.robot import G, RobotModel
+from planner.robot.dynamics import leg_joint_torques
+from planner.robot.kinematics import Pose, joints_from_angles, leg_ik, link_states
+from planner.robot.model import G, RobotModel
+from planner.robot.multibody import zmp_terms
 
 JOINTS = ("hip", "knee", "ankle")
 # Leg outline parts, and how many of each part's points a clearance row holds per node

@@ -13,7 +13,7 @@ window (the checks' own bounds), the floor under each swinging sole and the legs
 the boundary; where one breaks between nodes, the nodes on either side get a tighter
 bound (the excess and a step), the lines are chosen again from the new motion, and the
 problem is solved again from it. Rounds end when nothing breaks, or at the limits of
-:class:`~planner.executable.grid.ExecOptions` (solves, iterations) or the caller's
+:class:`~planner.optimisation.grid.ExecOptions` (solves, iterations) or the caller's
 deadline.
 
 Rows that nothing can satisfy — a stance foot resting next to the boundary closer than
@@ -32,19 +32,22 @@ from typing import Any
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from planner.checks import FLOOR_TOL, leg_clearances, support_interval
-from planner.dynamics import support_weight_terms
-from planner.executable.grid import ExecOptions
-from planner.executable.nlp import Formulation, formulation_for, limit_bounds, swing_mask
-from planner.executable.rows import N_POINTS, PARTS, POINTS_PER_PART, pose_of
-from planner.footholds import Gait, Side, other
-from planner.kinematics import KinematicsError, link_states
-from planner.limits import sole_height
-from planner.motion import FootTrack, Motion, legs
-from planner.points import rest_to_rest
-from planner.problem import Boundary, Problem
-from planner.refine.grid import GridOptions, window_for
-from planner.robot import RobotModel
+from planner.chain.footholds import Gait
+from planner.chain.motion import FootTrack, Motion, legs
+from planner.chain.points import rest_to_rest
+from planner.checks.clearance import leg_clearances
+from planner.checks.support import support_interval
+from planner.checks.verify import FLOOR_TOL
+from planner.optimisation.grid import ExecOptions
+from planner.optimisation.nlp import Formulation, formulation_for, limit_bounds, swing_mask
+from planner.optimisation.rows import N_POINTS, PARTS, POINTS_PER_PART, pose_of
+from planner.optimisation.window import WindowOptions, window_for
+from planner.problem import Problem, Side, other
+from planner.robot.collision import Boundary
+from planner.robot.dynamics import support_weight_terms
+from planner.robot.kinematics import KinematicsError, link_states
+from planner.robot.limits import sole_height
+from planner.robot.model import RobotModel
 
 
 @dataclass(frozen=True)
@@ -131,7 +134,7 @@ def separating_lines(
 def reaction_shares(m: Motion, first: Side, k: np.ndarray) -> np.ndarray:
     """(4, len(k)) each leg's share of the ground reaction a + b p at plan samples k, legs
     as first / second: the rule of the plan's own torques
-    (:func:`planner.dynamics.support_weight_terms`, before its clipping)."""
+    (:func:`planner.robot.dynamics.support_weight_terms`, before its clipping)."""
     a, b = m.foot(first), m.foot(other(first))
     return np.stack(support_weight_terms(a.x[k], b.x[k], a.support[k], b.support[k]))
 
@@ -309,23 +312,23 @@ def make_executable(
     grace: int = 0,
     met_stop: int | None = None,
 ) -> Outcome:
-    """The chain's ``motion`` made to keep every limit (see :mod:`planner.executable`).
+    """The chain's ``motion`` made to keep every limit (see :mod:`planner.optimisation`).
     Rounds stop at ``opts.rounds``, at ``opts.max_iterations`` Ipopt iterations in all
     (both deterministic), or at ``deadline`` (``time.perf_counter()``; the one limit that
     depends on the machine, so that a request ends within the service's time budget): a
     solve starts only with ``opts.min_solve_time`` left and is stopped at the deadline
     (no solve at all: status ``out_of_time``, no motion). ``iterations`` caps the Ipopt
     iterations over all rounds, within a solve too (status ``max_iter``): a share of the
-    work that does not depend on the machine's speed (planner.straddles). The first solve
+    work that does not depend on the machine's speed (planner.pipeline.attempts). The first solve
     starts cold; the later ones from the previous solve's multipliers
     (``form.warm_solver``). ``settle``: the settled solvers instead, whose cost weighs
-    more and whose stop waits for it to settle (:data:`~planner.executable.nlp.SETTLED`;
+    more and whose stop waits for it to settle (:data:`~planner.optimisation.nlp.SETTLED`;
     every start from the low swings). ``grace``: iterations more than ``iterations`` that a
     solve whose rows are as good as met may take, and the rounds after a round that met
-    them (every start from the low swings: planner.straddles.LOW_FIRST_GRACE).
+    them (every start from the low swings: planner.pipeline.attempts.LOW_FIRST_GRACE).
     ``met_stop``: every solve ends once its rows have been met (within
-    :data:`~planner.executable.nlp.MET_FLOOR`) for that many iterations
-    (planner.straddles.MET_ITERATIONS; status ``solved``); None: when Ipopt stops."""
+    :data:`~planner.optimisation.nlp.MET_FLOOR`) for that many iterations
+    (planner.pipeline.attempts.MET_ITERATIONS; status ``solved``); None: when Ipopt stops."""
     opts = opts or ExecOptions()
     robot, T, first = problem.robot, problem.sample_time, problem.first_leg
     form, built = formulation_for(robot, gait, T, opts)
@@ -333,7 +336,7 @@ def make_executable(
         deadline += form.build_time  # the budget is the solves'
     # The request's own window: a cached formulation serves every gait of the same phase
     # structure, wherever its window lies in time (form.window.t0 is its first request's).
-    k0 = round(window_for(gait, GridOptions()).t0 / T)
+    k0 = round(window_for(gait, WindowOptions()).t0 / T)
     y_plan = _smoothed_swings(form, coordinates(motion, first), k0, opts.smooth)
     n_win = round(form.window.duration / T) + 1
     kl, kc, kf = form.nodes.limit, form.nodes.clear, form.nodes.floor

@@ -1,6 +1,6 @@
 """The straddles a plan may use, in order, and the first second stage's share of the work.
 
-A straddle (§IV.A, :mod:`planner.feasibility`) is sized by two of the gait's options:
+A straddle (§IV.A, :mod:`planner.chain.feasibility`) is sized by two of the gait's options:
 the knee bend it keeps (``straddle_knee_min``) and the hip tolerance it allows for
 (``hip_tolerance``: the preview loops place the double-support hip only approximately).
 The chain (:func:`planner.pipeline.run`) tries the request's tolerance at each knee bend;
@@ -9,7 +9,7 @@ straddle in the order of :func:`attempts`, the *short* straddles among them, and
 the request leaves the crossing steps' timing to the planner, the request's straddle
 with the crossing steps faster (:data:`CROSSING_TIMES`): the straddle length and the
 crossing timing are the second stage's choices, from a short list, each a problem of
-its own (the NLP's phase structure is fixed per solver, planner.executable.nlp).
+its own (the NLP's phase structure is fixed per solver, planner.optimisation.nlp).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from planner.problem import GaitOptions, Problem
+from planner.problem import CROSSING_TIMES, GaitOptions, Problem
 
 # rad: the straddle knee bends tried in order: 45 deg, then 25 deg for wide obstacles
 # (35 and 55 deg were tried too and never rescued a refused case)
@@ -49,7 +49,7 @@ FIRST_ITERATIONS = 165
 LOW_FIRST_ITERATIONS = 40
 # Iterations more that a start from the low swings may take past its cap (the one above,
 # or what the chain's motion left) once its rows are as good as met
-# (planner.executable.nlp.GRACE_FLOOR), in that solve or the rounds after it: a start
+# (planner.optimisation.nlp.GRACE_FLOOR), in that solve or the rounds after it: a start
 # that meets the rows only has the cost and the samples between nodes left. 0.25 x 0.10 m
 # meets them at 40 (the largest violation 2e-6) and ends executable from the low swings
 # at 79 (8-9 s, soles < 1 cm over the boundary) instead of the chain's motion after the
@@ -58,7 +58,7 @@ LOW_FIRST_ITERATIONS = 40
 # end executable at 66 of the 39 it left + 50 (22 s on a loaded machine; refused before).
 LOW_FIRST_GRACE = 50
 # A solve stops once its largest row violation has stayed under
-# planner.executable.nlp.MET_FLOOR (1e-5) for this many iterations: the motion then meets
+# planner.optimisation.nlp.MET_FLOOR (1e-5) for this many iterations: the motion then meets
 # every row, and what Ipopt would do next only lowers the cost (the feet come down by a
 # few centimetres) while it brings its barrier down. Every solve but those from the low
 # swings of ``swings: low`` (they run until the cost settles). On the grid, low swings
@@ -66,16 +66,6 @@ LOW_FIRST_GRACE = 50
 # boundary instead of 2 / 1), every low start in 8-39 instead of 17-79, nothing lost and
 # 0.30 x 0.05 m gained (docs/decisions.md).
 MET_ITERATIONS = 3
-# s: the crossing steps' single-support times (StepTimes.over_single: the step before,
-# both crossing steps and the step after) tried, on the request's straddle, after every
-# straddle at the request's own timing, where the request leaves that time unset. On
-# Talos' grid (3 cm margins), 0.20 x 0.20 and 0.30 x 0.10 m are refused at 2.0 s (an
-# ankle out of reach, at the deadline) and executable at 1.2 s from the low swings (12
-# and 31 iterations, 3 s once its solver is built); 1.5 s rescued only the second, 2.5
-# s neither, 3.0 s the second. HRP-2's one refusal by the second stage (0.30 x 0.10 m)
-# stays refused at 1.2, 1.5, 2.5 and 3.0 s (docs/decisions.md). Each time has a solver of
-# its own: 7-9 s to build, about 0.4 GB (planner.api.warmup builds HRP-2's).
-CROSSING_TIMES = (1.2,)
 # Where a timing attempt waits, the second stages before it end this share of the budget
 # before the request's deadline, so that it has a turn (8.1 s of the default 27): the
 # refusals at 2.0 s ran to the deadline; every grid obstacle made executable at its own

@@ -3,7 +3,7 @@
 That package (PyPI, about 400 MB of URDFs and meshes) and pinocchio are the optional
 ``robots`` extra (``pip install 'stepover[robots]'``): the base install works without them
 and says which built-ins need them (``robots_extra_missing``). A model is reduced by
-planner.urdf once per process (about a second with its meshes).
+planner.robot.urdf once per process (about a second with its meshes).
 
 Talos: ``talos_data/robots/talos_reduced.urdf`` (PAL Robotics, Apache-2.0), the legs'
 ``leg_*_3/4/5_joint`` as hip, knee, ankle pitch; arms, head and torso held at the
@@ -17,8 +17,8 @@ import functools
 import xml.etree.ElementTree as ET
 from dataclasses import replace
 
-from planner.robot import RobotModel, RobotModelError
-from planner.urdf import LegJoints, UrdfSpec, reduce_urdf
+from planner.robot.model import RobotModel, RobotModelError, hrp2
+from planner.robot.urdf import LegJoints, UrdfSpec, reduce_urdf
 
 ROBOTS_EXTRA = "pip install 'stepover[robots]' (example-robot-data and pin)"
 TALOS_URDF = "example-robot-data/robots/talos_data/robots/talos_reduced.urdf"
@@ -78,6 +78,7 @@ def talos() -> RobotModel:
         knee_bend=hs["leg_left_4_joint"],
     )
     model = reduce_urdf(xml, spec, mesh_dirs=[share])
+    # planner.urdf: the name published before issue 25's re-layout (see planner.robot.urdf)
     notes = {
         **model.notes,
         "source": "example-robot-data talos_data/robots/talos_reduced.urdf (PAL Robotics, "
@@ -92,3 +93,39 @@ def cached_builtin(name: str) -> RobotModel:
     if name != "talos":
         raise RobotModelError(("robot",), f"no URDF-based built-in {name!r}")
     return talos()
+
+
+# Built-ins reduced from a URDF shipped by example-robot-data (the ``robots`` extra).
+URDF_BUILTINS = ("talos",)
+
+
+def builtin_names() -> list[str]:
+    """Every built-in name, including those that need the optional ``robots`` extra."""
+    return sorted(("hrp2", *URDF_BUILTINS))
+
+
+def unavailable_builtins() -> dict[str, str]:
+    """Built-ins this install cannot load, with what they need (empty with the extra)."""
+    missing = robots_extra_missing()
+    return {} if missing is None else dict.fromkeys(URDF_BUILTINS, missing)
+
+
+def builtin_robots() -> dict[str, RobotModel]:
+    """The built-in models this install can load, by name (a fresh dict: models are
+    immutable; the URDF-based ones are reduced once per process)."""
+    robots = {"hrp2": hrp2()}
+    for name in URDF_BUILTINS:
+        if name not in unavailable_builtins():
+            robots[name] = cached_builtin(name)
+    return robots
+
+
+def get_builtin(name: str) -> RobotModel:
+    if name == "hrp2":
+        return hrp2()
+    if name not in builtin_names():
+        raise RobotModelError(("robot",), f"unknown robot {name!r}; built-in: {builtin_names()}")
+    why = unavailable_builtins().get(name)
+    if why is not None:
+        raise RobotModelError(("robot",), f"the built-in robot {name!r} {why}")
+    return cached_builtin(name)

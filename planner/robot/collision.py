@@ -23,9 +23,20 @@ from functools import lru_cache
 
 import numpy as np
 
-from planner.kinematics import LegAngles
-from planner.problem import Boundary
-from planner.robot import Outlines, RobotModel
+from planner.robot.kinematics import LegAngles
+from planner.robot.model import Outlines, RobotModel
+
+
+@dataclass(frozen=True)
+class Boundary:
+    """The safety boundary o1..o4 (paper Fig. 4): the obstacle grown by the
+    margins (planner.problem.boundary_around), the box every leg outline must stay out of.
+
+    o1 = (x0, 0) near foot, o2 = (x0, top) near top, o3 = (x1, top), o4 = (x1, 0)."""
+
+    x0: float  # m, near face
+    x1: float  # m, far face
+    top: float  # m
 
 
 def oriented_area(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:

@@ -5,7 +5,7 @@ plans", item 2, so that a plan can be checked against the robot's torque limits.
 
 What it computes: at every sample, the hip, knee and ankle torques of both legs that make
 the 7 links follow the planned motion while the ground pushes back where the plan says, at
-the multibody ZMP of :mod:`planner.multibody`.
+the multibody ZMP of :mod:`planner.robot.multibody`.
 
 Ground reaction. The total ground reaction force on the robot is Newton's
     F = Σ m_i (a_i + g ẑ)          (x and z components, a_i the link CoM accelerations),
@@ -54,7 +54,7 @@ RNEA in tests/test_dynamics.py).
 
 :func:`leg_joint_torques` is written once for floats, numpy arrays (vectorised over
 samples) and CasADi symbols; :func:`joint_torques` evaluates it on a sampled motion with
-the accelerations and the ZMP of :func:`planner.multibody.multibody`.
+the accelerations and the ZMP of :func:`planner.robot.multibody.multibody`.
 """
 
 from __future__ import annotations
@@ -63,9 +63,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from planner.kinematics import LinkState, Num, Pose, backend_for, link_states
-from planner.multibody import second_derivative, zmp_terms
-from planner.robot import G, RobotModel
+from planner.robot.kinematics import LinkState, Num, Pose, backend_for, link_states
+from planner.robot.model import G, RobotModel
+from planner.robot.multibody import second_derivative, zmp_terms
 
 LINKS = (
     "trunk",
@@ -96,7 +96,7 @@ def leg_joint_torques(
     """Hip, knee and ankle torques (N m, robot convention; see the module docstring) of
     both legs.
 
-    ``links``: the 7 :class:`LinkState` of :func:`planner.kinematics.link_states`;
+    ``links``: the 7 :class:`LinkState` of :func:`planner.robot.kinematics.link_states`;
     ``acc[i]`` = (ẍ_i, z̈_i, φ̈_i) of link i's CoM and angle (m/s², rad/s²);
     ``zmp_x``: the ZMP x (m); ``support_weights``: (w_left, w_right), each foot's share of
     the ground reaction. Floats, numpy arrays (broadcast together) or CasADi symbols.
@@ -227,7 +227,7 @@ def link_accelerations(
     links: Sequence[LinkState], T: float
 ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """(ẍ, z̈, φ̈) of every link's CoM and angle, sampled at T, by
-    :func:`planner.multibody.second_derivative` (the multibody ZMP's own scheme)."""
+    :func:`planner.robot.multibody.second_derivative` (the multibody ZMP's own scheme)."""
     coms = [ls.com() for ls in links]
     n = np.shape(coms[0][0])
     stacked = np.stack(
@@ -253,10 +253,10 @@ def joint_torques(
 ) -> dict[str, np.ndarray]:
     """Joint torques (N m, robot convention) of a sampled motion at sample time T (s).
 
-    ``pose``: arrays of one value per sample (e.g. ``planner.motion.legs(robot, motion)``);
+    ``pose``: arrays of one value per sample (e.g. ``planner.chain.motion.legs(robot, motion)``);
     ``left_x``, ``right_x``: ankle x (m); ``left_support``, ``right_support``: bearing
     weight (bool), the foot tracks' ``.x`` and ``.support``. Accelerations and the ZMP are
-    the multibody ones (:mod:`planner.multibody`), the split by :func:`support_weights`."""
+    the multibody ones (:mod:`planner.robot.multibody`), the split by :func:`support_weights`."""
     n = np.shape(pose.hip_x)
     inputs = [pose.hip_x, pose.hip_z, pose.trunk]
     for leg in (pose.left, pose.right):

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from planner.robot import Link, RobotModel
+from planner.robot.model import Link, RobotModel
 
 Num = Any  # float | np.ndarray | casadi.SX | casadi.MX
 

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
-from planner.robot import RobotModel
+from planner.robot.model import RobotModel
 
 ANKLE_MARGIN = 0.02  # rad, kept from the ankle limits when the foot is turned
 FOOT_SMOOTH = 0.1  # s, window that smooths the foot's turn where a limit binds

@@ -262,7 +262,7 @@ HRP2_NOTES = {
 }
 
 
-def _hrp2() -> RobotModel:
+def hrp2() -> RobotModel:
     lu = ll = 0.30
     ankle_h = 0.105
     heel, toe = 0.105, 0.1356
@@ -311,48 +311,6 @@ def _hrp2() -> RobotModel:
     dz = (zc_target - z0) * model.total_mass / m_trunk
     trunk = replace(links.trunk, com=(0.0, round(0.30 + dz, 6)))
     return replace(model, links=replace(links, trunk=trunk))
-
-
-# Built-ins reduced from a URDF shipped by example-robot-data (the ``robots`` extra).
-URDF_BUILTINS = ("talos",)
-
-
-def builtin_names() -> list[str]:
-    """Every built-in name, including those that need the optional ``robots`` extra."""
-    return sorted(("hrp2", *URDF_BUILTINS))
-
-
-def unavailable_builtins() -> dict[str, str]:
-    """Built-ins this install cannot load, with what they need (empty with the extra)."""
-    from planner.urdf_robots import robots_extra_missing
-
-    missing = robots_extra_missing()
-    return {} if missing is None else dict.fromkeys(URDF_BUILTINS, missing)
-
-
-def builtin_robots() -> dict[str, RobotModel]:
-    """The built-in models this install can load, by name (a fresh dict: models are
-    immutable; the URDF-based ones are reduced once per process)."""
-    from planner.urdf_robots import cached_builtin
-
-    robots = {"hrp2": _hrp2()}
-    for name in URDF_BUILTINS:
-        if name not in unavailable_builtins():
-            robots[name] = cached_builtin(name)
-    return robots
-
-
-def get_builtin(name: str) -> RobotModel:
-    if name == "hrp2":
-        return _hrp2()
-    if name not in builtin_names():
-        raise RobotModelError(("robot",), f"unknown robot {name!r}; built-in: {builtin_names()}")
-    why = unavailable_builtins().get(name)
-    if why is not None:
-        raise RobotModelError(("robot",), f"the built-in robot {name!r} {why}")
-    from planner.urdf_robots import cached_builtin
-
-    return cached_builtin(name)
 
 
 # Plain-data conversion (JSON shape of the contract) ---------------------------------
@@ -436,7 +394,7 @@ def robot_from_dict(d: dict[str, Any]) -> RobotModel:
         if not isinstance(pts, list | tuple):
             raise RobotModelError(("outlines", k), "must be a list of [x, z] points")
         outlines[k] = tuple(_pair(("outlines", k, i), p) for i, p in enumerate(pts))
-    jl_src = d.get("joint_limits") or robot_to_dict(_hrp2())["joint_limits"]
+    jl_src = d.get("joint_limits") or robot_to_dict(hrp2())["joint_limits"]
     jl = {
         k: _pair(("joint_limits", k), _get({"joint_limits": jl_src}, ("joint_limits", k)))
         for k in ("hip", "knee", "ankle")

@@ -1,4 +1,4 @@
-"""The 7-link multibody ZMP and the second preview loop (paper §III, Fig. 2; Kajita 2003).
+"""The 7-link multibody ZMP (paper §III, Fig. 2; Kajita 2003).
 
 Multibody ZMP in the sagittal plane, from Newton-Euler about the ground point (p, 0):
     p = [Σ m_i (z̈_i + g) x_i − Σ m_i ẍ_i z_i + Σ I_i φ̈_i] / Σ m_i (z̈_i + g),
@@ -10,10 +10,7 @@ use the well-conditioned row "numerator − p · denominator = 0" (divided by m 
 Second derivatives of sampled link motion: central second differences
 (x[k+1] − 2 x[k] + x[k−1]) / T² inside, second-order one-sided
 (2 x0 − 5 x1 + 4 x2 − x3) / T² at both ends.
-
-The second loop: ΔZMP = ZMP_ref − ZMP_multibody through the same preview controller,
-from rest, gives ΔCoG, which is added to the first-loop hip motion before the legs are
-solved again.
+The second preview loop on ΔZMP is :mod:`planner.chain.second_loop`.
 """
 
 from __future__ import annotations
@@ -23,11 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.kinematics import LinkState, Num, Pose, link_states
-from planner.preview import PreviewGains, preview
-from planner.robot import G, RobotModel
-
-EDGE = 6  # samples at each end where ΔZMP is held (see second_loop)
+from planner.robot.kinematics import LinkState, Num, Pose, link_states
+from planner.robot.model import G, RobotModel
 
 
 def second_derivative(y: np.ndarray, T: float) -> np.ndarray:
@@ -92,16 +86,3 @@ def multibody(robot: RobotModel, pose: Pose, T: float, g: float = G) -> Multibod
     return MultibodyMotion(
         cog_x=np.asarray(cx, float), cog_z=np.asarray(cz, float), zmp=num / den, fz=den
     )
-
-
-def second_loop(gains: PreviewGains, zmp_ref: np.ndarray, zmp_mb: np.ndarray) -> np.ndarray:
-    """ΔCoG x (m) from ΔZMP = ZMP_ref − ZMP_multibody through the preview servo.
-
-    The correction starts at rest, already at ΔZMP(0) (a standing robot's static offset
-    is removed by a shift, not by a jerk of the servo)."""
-    dz = np.asarray(zmp_ref, dtype=float) - np.asarray(zmp_mb, dtype=float)
-    # The robot stands still at both ends; the few one-sided finite-difference samples
-    # there carry round-off of the earlier loops' start, which the servo would chase.
-    dz[:EDGE] = dz[EDGE]
-    dz[-EDGE:] = dz[-EDGE - 1]
-    return preview(gains, dz, np.array([dz[0], 0.0, 0.0])).x

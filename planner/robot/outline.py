@@ -1,6 +1,6 @@
 """Collision shapes projected on the sagittal (x-z) plane, as outlines that contain them.
 
-For planner.urdf's outlines (paper §IV.A checks every leg outline against the safety
+For planner.robot.urdf's outlines (paper §IV.A checks every leg outline against the safety
 boundary, so an outline must contain the link, never cut into it): boxes are projected
 exactly (the convex hull of their 8 corners); spheres, cylinders and capsules through
 regular 16-gons circumscribing their circles (a projection keeps containment, so the hull
@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from planner.robot import Polyline
+from planner.robot.model import Polyline
 
 MAX_POINTS = 24  # hull vertices kept as they are (clearance checks cost grows with them)
 

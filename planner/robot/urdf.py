@@ -35,7 +35,7 @@ caller sets in ``reference_posture``; the six leg pitch joints always at 0):
   φ_parent - q). A joint whose axis is -y reads the opposite angle: its range [lo, hi]
   becomes [-hi, -lo].
 - Geometry: the collision shapes of each segment, placed in the reference posture and
-  projected on the x-z plane by planner.outline_projection (boxes exactly, round shapes and
+  projected on the x-z plane by planner.robot.outline (boxes exactly, round shapes and
   meshes by containing polygons). The foot's sole is the lowest point of the foot's shapes:
   ankle height = depth of that point below the ankle axis; heel and toe (the contract's
   tips) = the foot outline's horizontal extent. The planner's support region runs from heel
@@ -60,8 +60,7 @@ from typing import Any
 
 import numpy as np
 
-from planner.outline_projection import hull, shape_points
-from planner.robot import (
+from planner.robot.model import (
     Foot,
     JointCaps,
     JointLimits,
@@ -73,6 +72,7 @@ from planner.robot import (
     RobotModelError,
     standing_angles,
 )
+from planner.robot.outline import hull, shape_points
 
 AXIS_TOL = 1e-3  # rad: pitch axes parallel to the trunk's y
 POINT_TOL = 1e-3  # m: leg straight, legs alike
@@ -236,6 +236,8 @@ def reduce_urdf(xml: str, spec: UrdfSpec, mesh_dirs: Sequence[str] | None = None
     limits, speed, torque, lim_notes = _limits(model, ids, signs)
     name = spec.name or (root.get("name") or "urdf")[:64]
     hip_h, nominal_note = _nominal(spec, lu, ll, ankle_h)
+    # "planner.urdf": the reduction's name as every URDF robot's plan document has published
+    # it (its module is planner.robot.urdf since issue 25; the documents stay byte-identical).
     notes = {
         "source": f"reduced from the URDF of robot {root.get('name')!r} by planner.urdf "
         "(pinocchio), reference posture: leg pitch joints 0"
