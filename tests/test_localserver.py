@@ -14,14 +14,23 @@ from app.localserver import LocalServer, process_report
 
 def test_process_report_lists_the_group_with_its_cpu_time() -> None:
     child = subprocess.Popen(
-        [sys.executable, "-c", "import time\nwhile True: time.sleep(0.05)"],
+        [
+            sys.executable,
+            "-c",
+            "import time\nprint('up', flush=True)\nwhile True: time.sleep(0.05)",
+        ],
         start_new_session=True,
+        stdout=subprocess.PIPE,
+        text=True,
     )
     try:
+        # Reported once it runs its loop: a child still loading Python was seen in state D
+        # (waiting on the disk) on a busy machine. Any state of a live process will do.
+        assert child.stdout is not None and child.stdout.readline() == "up\n"
         lines = process_report(child.pid).splitlines()
         assert len(lines) == 1
         pid, state, cpu_s, rss_mb, cmd = lines[0].split(" ", 4)
-        assert int(pid) == child.pid and state in "RS"
+        assert int(pid) == child.pid and state in "RSD"
         assert 0.0 <= float(cpu_s) < 5.0 and 1 <= int(rss_mb) < 200
         assert cmd.startswith(sys.executable)
     finally:
