@@ -6,8 +6,10 @@ one line per obstacle (outcome, stage, Ipopt iterations, rounds and start, the c
 steps' time where the planner chose it, the swing soles' highest point over the safety
 boundary, seconds, or the refusal), then both counts;
 last line ``grid_executable: N``. The solver is built once first (as in a worker).
+``--refine``: the default request with the refinement too (20 s), its outcome per line and
+how many of the executable plans it solved.
 
-    python bench/grid.py [--reverse] [--swings low|chain] [--robot talos]
+    python bench/grid.py [--reverse] [--swings low|chain] [--robot talos] [--refine]
     (HRP-2: about 5 min on an idle 2-core machine; Talos: about 10)
 """
 
@@ -41,12 +43,13 @@ def main() -> None:
         "--swings", choices=("auto", "low", "chain"), default="auto", help="request's swings"
     )
     ap.add_argument("--robot", default="hrp2", help="a built-in robot (default hrp2)")
+    ap.add_argument("--refine", action="store_true", help="the refinement on every plan")
     args = ap.parse_args()
     planner.api.warmup()
     cases = [(h, w) for h in HEIGHTS for w in WIDTHS]
     if args.reverse:
         cases.reverse()
-    chain_ok = done = 0
+    chain_ok = done = refined = 0
     for h, w in cases:
         req = {
             "obstacle": {"height": h, "width": w, "distance": 1.0},
@@ -54,8 +57,11 @@ def main() -> None:
             "swings": args.swings,
             "robot": args.robot,
         }
+        if args.refine:
+            req["refine"] = {"enabled": True, "max_wall_time": 20.0}
         try:
-            chain_ok += within_limits(planner.plan({**req, "limits": "report"}).document())
+            chain = {k: v for k, v in req.items() if k != "refine"}
+            chain_ok += within_limits(planner.plan({**chain, "limits": "report"}).document())
         except Problem:
             pass
         t0 = time.perf_counter()
@@ -70,12 +76,18 @@ def main() -> None:
                 what += f", crossing steps at {over:g} s"
             apex = doc["diagnostics"]["swing_sole_apex"].values()
             what += f", soles up to {max(apex, default=0.0):.2f} m over the boundary"
+            if args.refine:
+                r = doc["refinement"]
+                what += f"; refinement {r['status']} ({r.get('iterations')} iterations)"
+                refined += r["status"] == "solved" and within_limits(doc)
             done += 1
         except Problem as exc:
             what = f"refused: {exc.detail[:150]}"
         print(f"{h:.2f} x {w:.2f} m: {what}, {time.perf_counter() - t0:.2f} s", flush=True)
     print(f"chain alone (baseline): {chain_ok} of {len(cases)} within every limit")
     print(f"default: {done} of {len(cases)} executable")
+    if args.refine:
+        print(f"refinement: solved on {refined} of the {done}, every limit kept")
     print(f"grid_executable: {done}")
 
 
