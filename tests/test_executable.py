@@ -645,6 +645,7 @@ def test_second_stages_run_straddle_by_straddle_the_first_with_an_iteration_shar
     t0 = time.perf_counter()
     with pytest.raises(planner.errors.Problem) as err:
         planner.plan({**PAPER_REQUEST, "swings": swings}, second_stage_budget_s=20.0)
+    elapsed = time.perf_counter() - t0
     if swings == "chain":
         expected = [
             (45, 0.02, 2.0, "chain", FIRST_ITERATIONS),
@@ -668,10 +669,12 @@ def test_second_stages_run_straddle_by_straddle_the_first_with_an_iteration_shar
     assert [(c[0], c[1], c[7], c[2], c[3]) for c in calls] == expected
     settled = [None if c[2] == "low" and swings == "low" else MET_ITERATIONS for c in calls]
     assert [c[6] for c in calls] == settled
-    left = [c[4] - t0 for c in calls]  # the budget starts after the chains (< 1.5 s)
+    # The budget starts once the request's own chains have run: after t0, before the call
+    # returned (however long the chains took on this machine).
+    left = [c[4] - t0 for c in calls]
     reserve = TIMING_RESERVE * 20.0  # of the budget
     reserved = 20.0 - reserve
-    assert reserved < left[0] < reserved + 1.5 and all(x == left[0] for x in left[:4])
+    assert reserved < left[0] < reserved + elapsed and all(x == left[0] for x in left[:4])
     assert all(abs(x - left[0] - reserve) < 1e-9 for x in left[4:])
     # The refusal is the chain's motion's on the request's own straddle.
     call = 1 if swings == "chain" else 2
@@ -688,8 +691,9 @@ def test_a_request_that_sets_the_crossing_timing_keeps_it(monkeypatch) -> None:
     t0 = time.perf_counter()
     with pytest.raises(planner.errors.Problem):
         planner.plan(req, second_stage_budget_s=20.0)
+    elapsed = time.perf_counter() - t0  # the chains' time, whatever the machine's speed
     assert len(calls) == 5 and {c[7] for c in calls} == {2.0}
-    assert all(20.0 < c[4] - t0 < 21.5 for c in calls)
+    assert all(20.0 < c[4] - t0 < 20.0 + elapsed for c in calls)
 
 
 def test_where_the_chain_overstretches_a_leg_the_low_swings_go_first(monkeypatch) -> None:
