@@ -4,8 +4,11 @@ tests/golden/plans.json holds a digest of each plan document (every wall-clock f
 out: tests/golden/digests.py) or refusal, recorded on the code before issue 25's re-layout
 and checked since: a change of layout, naming or order of computation must not change a
 single published number. A change that is meant to change plans records new digests
-(``python -m tests.golden.digests --write``) and says why in its commit. Refinement is not
-among the cases (a refined plan may change; tests/test_refine.py).
+(``python -m tests.golden.digests --write``) and says why in its commit (once so far: the
+second stage's NLP built on its structure's canonical window, issue 26, which moved the 20
+optimised plans by at most one unit of their last published digit). Refinement is not
+among the cases (a refined plan may change; tests/test_refine.py). A plan depends on its
+request only, not on which test planned what before it.
 """
 
 from __future__ import annotations
@@ -15,7 +18,6 @@ from golden.digests import cases, digest_of, load, timed_out
 from plans import planned
 
 import planner
-import planner.api
 from planner.errors import Problem
 
 STORED = load()
@@ -24,31 +26,6 @@ CASES = cases()
 # says depends on how far Ipopt got): planned here with this budget (s), and only the
 # refusal compared. `python -m tests.golden.digests` plans them with the default budget.
 DEADLINE_BOUND = {"grid_0.30x0.10": 3.0}
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _recorded_state():
-    """The process state the digests were recorded in: warmed up as a service worker is
-    (planner.api.warmup). A built NLP keeps the exact window of the request that built it
-    (its phases' durations differ from another obstacle's by about 1e-15 s, which can move a
-    solve's last published digits): one built first from another obstacle by an earlier
-    test is dropped and built again as the warm-up builds it. (Found with this test; the
-    service's warm-up always builds from the same request, issue 26 makes it independent.)"""
-    from planner.chain.delta import check_feasibility
-    from planner.chain.footholds import gait_for
-    from planner.optimisation import nlp
-    from planner.optimisation.window import WindowOptions, window_for
-
-    req = planner.api.parse_request({"obstacle": planner.api.WARMUP_OBSTACLE})
-    problem = planner.api._problem(req)
-    warm = window_for(gait_for(problem, check_feasibility(problem)), WindowOptions())
-    with nlp._CACHE_LOCK:
-        for key, form in list(nlp._CACHE.items()):
-            mine = key[0] == problem.robot and form.window.structure() == warm.structure()
-            if mine and form.window != warm:
-                del nlp._CACHE[key]
-    planner.api.warmup()
-    yield
 
 
 def test_every_case_has_a_stored_digest() -> None:

@@ -45,7 +45,7 @@ from planner.optimisation.grid import (
     swinging,
 )
 from planner.optimisation.rows import JOINTS, N_POINTS, clearance_block, floor_block, limit_block
-from planner.optimisation.window import Window, WindowOptions, window_for
+from planner.optimisation.window import Window, WindowOptions, canonical, window_for
 from planner.robot.model import RobotModel
 
 IPOPT: dict[str, Any] = {
@@ -203,7 +203,7 @@ class Formulation:
     """A built executable-motion NLP (one per robot, sample time and window structure)."""
 
     robot: RobotModel
-    window: Window  # phases in window time; its t0 is that of the request it was built for
+    window: Window  # phases in window time, from t = 0 (optimisation.window.canonical)
     opts: ExecOptions
     T: float
     spline: Spline
@@ -444,7 +444,10 @@ def formulation_for(
         if f is not None:
             _CACHE.move_to_end(key)
             return f, False
-        f = build(robot, window, T, opts)
+        # Built on the structure's own window, not the request's: the same NLP whichever
+        # request builds it (a request's window differs from another's by about 1e-15 s,
+        # which moved a solve's last published digits: issue 26).
+        f = build(robot, canonical(window, WindowOptions()), T, opts)
         _CACHE[key] = f
         while len(_CACHE) > _CACHE_SIZE:
             _CACHE.popitem(last=False)

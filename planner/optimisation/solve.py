@@ -335,7 +335,7 @@ def make_executable(
     if built and deadline is not None:
         deadline += form.build_time  # the budget is the solves'
     # The request's own window: a cached formulation serves every gait of the same phase
-    # structure, wherever its window lies in time (form.window.t0 is its first request's).
+    # structure, wherever its window lies in time (form.window starts at 0).
     k0 = round(window_for(gait, WindowOptions()).t0 / T)
     y_plan = _smoothed_swings(form, coordinates(motion, first), k0, opts.smooth)
     n_win = round(form.window.duration / T) + 1

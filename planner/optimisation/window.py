@@ -105,6 +105,17 @@ def phases_for(
     return tuple(out)
 
 
+def canonical(window: Window, opts: WindowOptions) -> Window:
+    """The window its structure alone fixes: from t = 0, each phase's duration rounded to
+    the microsecond (the structure's rounding), its intervals cut from that. A request's
+    own window differs from another's of the same structure by about 1e-15 s (its phases
+    are differences of absolute times); an NLP built on this one is the same whichever
+    request builds it, so that a plan depends on its request only."""
+    durations = [(round(p.end - p.start, 6), p.swing, "") for p in window.phases]
+    phases = phases_for(durations, opts)
+    return Window(0.0, phases[-1].end, phases)
+
+
 def swinging(window: Window, leg: int, t: np.ndarray) -> np.ndarray:
     """True where ``leg`` (0 first, 1 second) swings at local times t (open intervals)."""
     out = np.zeros(np.shape(t), dtype=bool)
