@@ -79,9 +79,16 @@ def first_non_finite(doc: Any, path: str = "") -> str | None:
     return None
 
 
+# The wall-clock fields of the second stage's and the refinement's blocks: those of
+# planner.optimisation.second_stage.WALL_CLOCK (a test holds them equal), named here so that
+# the event loop's process does not import the optimisation's modules (0.7 s).
+WALL_CLOCK = ("solve_time", "build_time")
+
+
 def without_timings(doc: dict[str, Any]) -> dict[str, Any]:
-    """The document with ``diagnostics.timings_ms`` emptied and the second stage's solve and
-    build times left out (a shallow copy, input untouched).
+    """The document with ``diagnostics.timings_ms`` emptied and the second stage's and the
+    refinement's solve and build times left out (a shallow copy, input untouched; they are
+    among the timings too, and so in Server-Timing).
 
     Timings are wall-clock measurements, the one thing that differs between identical
     requests; without them the bytes are a pure function of the request."""
@@ -89,11 +96,10 @@ def without_timings(doc: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(diag, Mapping) or "timings_ms" not in diag:
         return doc
     out = {**doc, "diagnostics": {**diag, "timings_ms": {}}}
-    second = doc.get("second_stage")
-    if isinstance(second, Mapping):
-        out["second_stage"] = {
-            k: v for k, v in second.items() if k not in ("solve_time", "build_time")
-        }
+    for block in ("second_stage", "refinement"):
+        part = doc.get(block)
+        if isinstance(part, Mapping):
+            out[block] = {k: v for k, v in part.items() if k not in WALL_CLOCK}
     return out
 
 

@@ -186,6 +186,32 @@ def test_same_request_same_bytes(http: httpx.Client, paper_http: httpx.Response)
     assert orjson.dumps(full) == a.content
 
 
+def test_two_workers_answer_the_same_bytes(http: httpx.Client) -> None:
+    # Issue 26: every wall-clock figure is among diagnostics.timings_ms (the second stage's
+    # and the refinement's solve and build times too), so ?timings=false answers are a pure
+    # function of the request. Sent at once to the two-worker pool, the two requests run on
+    # two workers; with the refinement too.
+    from concurrent.futures import ThreadPoolExecutor
+
+    refined = {**PAPER, "refine": {"enabled": True, "max_wall_time": 10.0}}
+    for req in (PAPER, refined):
+        with ThreadPoolExecutor(2) as pool:
+            a, b = pool.map(
+                lambda _, r=req: http.post("/v1/plan", json=r, params={"timings": "false"}),
+                range(2),
+            )
+        assert a.status_code == b.status_code == 200, a.text[:300]
+        assert a.content == b.content
+        doc = a.json()
+        assert doc["diagnostics"]["timings_ms"] == {}
+        for block in ("second_stage", "refinement"):
+            assert not {"solve_time", "build_time"} & set(doc[block]), block
+        assert "second_stage_solve" in a.headers["server-timing"]
+        if req is refined:
+            assert doc["refinement"]["status"] == "solved"
+            assert "refine_solve" in a.headers["server-timing"]
+
+
 def test_feasibility(http: httpx.Client) -> None:
     r = http.post("/v1/feasibility", json=PAPER)
     assert r.status_code == 200

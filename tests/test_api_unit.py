@@ -737,3 +737,22 @@ def test_batch_items_lost_with_a_worker_are_retried() -> None:
         r = c.post("/v1/plans", json=[PAPER, PAPER, PAPER])
         assert r.status_code == 200
         assert ["feasible" in x for x in r.json()] == [True, True, True]
+
+
+def test_render_names_the_planners_wall_clock_fields() -> None:
+    # app.render keeps its own copy (the event loop's process does not import the
+    # optimisation's modules); the two must not drift apart.
+    from app import render
+    from planner.optimisation.second_stage import WALL_CLOCK
+
+    assert render.WALL_CLOCK == WALL_CLOCK
+    doc = {
+        "diagnostics": {"timings_ms": {"total": 1.0}},
+        "second_stage": {"status": "solved", "solve_time": 0.5, "build_time": 0.0},
+        "refinement": {"status": "solved", "solve_time": 0.7, "build_time": 0.0, "rounds": 1},
+    }
+    out = render.without_timings(doc)
+    assert out["diagnostics"]["timings_ms"] == {}
+    assert out["second_stage"] == {"status": "solved"}
+    assert out["refinement"] == {"status": "solved", "rounds": 1}
+    assert doc["refinement"]["solve_time"] == 0.7  # the input is left as it was

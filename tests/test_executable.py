@@ -57,6 +57,10 @@ def test_the_paper_case_is_executable(executable_document) -> None:
     doc = executable_document
     assert doc["diagnostics"]["stage"] == "optimised"
     s = doc["second_stage"]
+    # its wall-clock figures are among the timings too (ms), which ?timings=false leaves out
+    t = doc["diagnostics"]["timings_ms"]
+    assert t["second_stage_solve"] == pytest.approx(1000 * s["solve_time"], abs=1e-3)
+    assert t["second_stage_build"] == pytest.approx(1000 * s["build_time"], abs=1e-3)
     assert s["status"] == "solved" and 5 <= s["iterations"] <= 150
     assert s["kinematic_first"] is False  # its chain reaches every foothold
     assert "left hip would leave its range" in s["chain_refusal"]
@@ -868,3 +872,5 @@ def test_rounds_stop_at_the_deadline(monkeypatch) -> None:
         planner.plan(_request(0.30, 0.10))
     assert seen and all(o.rounds == 0 and o.status == "out_of_time" for o in seen)
     assert err.value.extra["second_stage"]["status"] == "out_of_time"
+    # no wall-clock figure in a refusal: the same request, the same problem document
+    assert not {"solve_time", "build_time"} & set(err.value.extra["second_stage"])

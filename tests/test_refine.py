@@ -64,7 +64,9 @@ def test_refinement_solves_wherever_the_second_stage_does(sample, height, width)
     assert refined["footholds"] == plain["footholds"]
     assert refined["diagnostics"]["min_clearance"] > 0.0
     assert refined["diagnostics"]["min_zmp_margin"] > 0.0
-    assert "refine" in refined["diagnostics"]["timings_ms"]
+    t = refined["diagnostics"]["timings_ms"]
+    assert "refine" in t and t["refine_solve"] == pytest.approx(1000 * r["solve_time"], abs=1e-3)
+    assert t["refine_build"] == pytest.approx(1000 * r["build_time"], abs=1e-3)
 
 
 def test_refined_support_feet_stay_still(sample) -> None:

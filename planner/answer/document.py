@@ -225,8 +225,10 @@ class Diagnostics(BaseModel):
         "largest acceleration of each joint over both legs (hip, knee, ankle), rad/s²"
     )
     timings_ms: dict[str, float] = _f(
-        "wall-clock time per planning stage, ms. The only part of a plan that varies between "
-        "identical requests; empty when the request asked for ?timings=false"
+        "wall-clock time per planning stage, ms, with the second stage's and the refinement's "
+        "solve and build times (second_stage_solve, refine_build, ...). With the solve_time and "
+        "build_time fields, the only part of a plan that varies between identical requests; "
+        "empty when the request asked for ?timings=false"
     )
 
 
@@ -241,8 +243,14 @@ class Refinement(BaseModel):
     )
     iterations: int | None = _f("Ipopt iterations over every solve (count)", default=None)
     rounds: int | None = _f("solves (separating lines re-chosen between them)", default=None)
-    solve_time: float | None = _f("Ipopt wall time over every solve, s", default=None)
-    build_time: float | None = _f("solver build time, 0 when already built, s", default=None)
+    solve_time: float | None = _f(
+        "Ipopt wall time over every solve, s (wall clock: left out with ?timings=false)",
+        default=None,
+    )
+    build_time: float | None = _f(
+        "solver build time, 0 when already built, s (wall clock: left out with ?timings=false)",
+        default=None,
+    )
     returned: Literal["refined plan", "the plan as it was"] | None = _f(
         "which plan the document holds", default=None
     )
@@ -260,8 +268,14 @@ class SecondStage(BaseModel):
         "far from its rows, which it no longer approached)"
     )
     iterations: int | None = _f("Ipopt iterations over every solve (count)", default=None)
-    solve_time: float | None = _f("Ipopt wall time over every solve, s", default=None)
-    build_time: float | None = _f("solver build time, 0 when already built, s", default=None)
+    solve_time: float | None = _f(
+        "Ipopt wall time over every solve, s (wall clock: left out with ?timings=false)",
+        default=None,
+    )
+    build_time: float | None = _f(
+        "solver build time, 0 when already built, s (wall clock: left out with ?timings=false)",
+        default=None,
+    )
     rounds: int | None = _f("solves (separating lines re-chosen between them)", default=None)
     kinematic_first: bool | None = _f(
         "the first solve left out the ZMP and torque rows (the chain's motion overstretched a leg)",

@@ -37,6 +37,11 @@ VIOLATION_UNITS = {
 }
 
 
+# The second stage's and the refinement's wall-clock figures (s): in a plan, also in
+# diagnostics.timings_ms (ms), which ?timings=false leaves out with them; never in a refusal.
+WALL_CLOCK = ("solve_time", "build_time")
+
+
 def second_stage(
     problem: Problem,
     gait: Gait,
@@ -87,7 +92,8 @@ def second_stage(
             why = exc.detail
     # The refusal's fields: the chain's (its reason is the detail's) and this stage's.
     extra = {k: v for k, v in chain_refusal.extra.items() if k != "reason"}
-    extra["second_stage"] = info
+    # No wall-clock figure in a refusal: the same request gives the same problem document.
+    extra["second_stage"] = {k: v for k, v in info.items() if k not in WALL_CLOCK}
     rows = {k: v for k, v in out.violations.items() if k != "lift" and v > ROW_TOL}
     kind = max(rows, key=lambda k: rows[k], default=None)
     only_kinematic = out.kinematic_first and out.rounds == 1
