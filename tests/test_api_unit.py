@@ -383,46 +383,52 @@ async def _warm(app: Any) -> None:
 
 
 def test_saturation_answers_503_at_once_with_retry_after() -> None:
-    app = make_app(workers=1, queue_depth=1, test_delay_s=0.5)
+    # "At once": the 503 is answered before either admitted request, each of which holds
+    # the one worker for 1 s (an order of answers, not a clock: a test that wanted the 503
+    # within 0.1 s would fail on a busy machine).
+    app = make_app(workers=1, queue_depth=1, test_delay_s=1.0)
+    done: list[int] = []
 
-    async def scenario() -> list[tuple[int, float, httpx.Response]]:
+    async def scenario() -> list[tuple[int, httpx.Response]]:
         transport = httpx.ASGITransport(app=app)
         async with httpx.AsyncClient(transport=transport, base_url="http://t") as c:
             await _warm(app)
 
-            async def one(delay: float) -> tuple[int, float, httpx.Response]:
+            async def one(delay: float) -> tuple[int, httpx.Response]:
                 await asyncio.sleep(delay)
-                t0 = time.perf_counter()
                 r = await c.post("/v1/feasibility", json=PAPER)
-                return r.status_code, time.perf_counter() - t0, r
+                done.append(r.status_code)
+                return r.status_code, r
 
             return await asyncio.gather(one(0), one(0.05), one(0.1))
 
     results = _run(scenario())
-    statuses = sorted(s for s, _, _ in results)
+    statuses = sorted(s for s, _ in results)
     assert statuses == [200, 200, 503]
-    _, took, r = next(x for x in results if x[0] == 503)
-    assert took < 0.1
+    assert done == [503, 200, 200]
+    r = next(r for s, r in results if s == 503)
     assert r.headers["retry-after"] == "1"
     assert_problem(r, 503, "overloaded")
     app.state.service.pool.shutdown()
 
 
 def test_time_budget_gives_504_and_keeps_the_slot_until_the_worker_is_done() -> None:
-    app = make_app(workers=1, queue_depth=0, test_delay_s=0.6, time_budget_s=0.2)
+    # The worker sleeps 2 s, the budget is 0.2 s: the 504 comes while the worker still
+    # sleeps (its slot still taken), which says it came at the budget, not after the work,
+    # with no clock in the test (one that wanted the answer within 0.5 s failed at 0.52 s
+    # on a busy machine).
+    app = make_app(workers=1, queue_depth=0, test_delay_s=2.0, time_budget_s=0.2)
     pool = app.state.service.pool
 
     async def scenario() -> None:
         transport = httpx.ASGITransport(app=app)
         async with httpx.AsyncClient(transport=transport, base_url="http://t") as c:
             await _warm(app)
-            t0 = time.perf_counter()
             r = await c.post("/v1/plan", json=PAPER)
-            assert time.perf_counter() - t0 < 0.5
             assert_problem(r, 504, "time-budget-exceeded")
             assert pool.in_flight == 1  # the worker is still sleeping: the slot stays taken
             assert (await c.post("/v1/plan", json=PAPER)).status_code == 503
-            for _ in range(100):
+            for _ in range(500):
                 if pool.in_flight == 0:
                     break
                 await asyncio.sleep(0.02)
