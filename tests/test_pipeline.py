@@ -633,3 +633,31 @@ def test_joint_speeds_and_accelerations_are_reported(paper_document) -> None:
         assert d["max_joint_speed"][name] == pytest.approx(speed, abs=1e-3)
         assert d["max_joint_acceleration"][name] == pytest.approx(acc, abs=0.5)
         assert 0.5 < speed < 50.0  # the legs move, and no sample jumps
+
+
+def test_a_standing_start_too_short_names_the_phase_and_the_shortest_that_works() -> None:
+    # Issue 26 (schemathesis): gait.step_times.start 0.2 s was refused with "the ZMP would
+    # leave the support region by 0.629 m at t = 0.000 s" and nothing a caller could act on.
+    def req(start: float) -> dict:
+        return {
+            "obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0},
+            "limits": "report",
+            "gait": {"step_times": {"start": start}},
+        }
+
+    with pytest.raises(Problem) as exc:
+        planner.plan(req(0.2))
+    p = exc.value
+    assert p.status == 422 and p.slug == "obstacle-infeasible"
+    assert p.extra["zmp_exit_t"] < 0.2
+    assert "the robot stands 0.2 s before its first step (gait.step_times.start)" in p.detail
+    shortest = p.extra["shortest_start"]
+    assert 0.2 < shortest <= 2.0
+    assert f"with {shortest:g} s or more it stays inside the soles" in p.detail
+    assert p.extra["reason"] == p.detail
+    # what it names holds: from the shortest start on the robot stands balanced (here the
+    # whole plan passes), a step less and the ZMP leaves the soles while it stands
+    assert planner.plan(req(shortest)).feasibility.feasible
+    with pytest.raises(Problem) as less:
+        planner.plan(req(round(shortest - 0.1, 6)))
+    assert less.value.extra["zmp_exit_t"] < shortest - 0.1

@@ -124,8 +124,10 @@ def verify(
         )
     if margin.min() < 0:
         k = int(np.argmin(margin))
+        # zmp_exit_t: the pipeline tells a standing phase too short from the rest by it
         raise infeasible(
             f"the ZMP would leave the support region by {-margin[k]:.3f} m at t = {m.t[k]:.3f} s",
+            zmp_exit_t=round(float(m.t[k]), 6),
             **diag,
         )
     if refusal is not None and enforce:

@@ -75,6 +75,7 @@ def second_stage(
         "warm_start": start,
     }
     why = chain_refusal.detail
+    exit_t = None  # where the last motion's ZMP left the support region, if that stopped it
     # The last solve's motion first; else the last round that met all its rows at the
     # nodes (a solve that then diverged or ran out of time leaves a last iterate whose
     # refusal says little: "the ZMP would leave the support region by 597 m").
@@ -85,11 +86,11 @@ def second_stage(
             diag = verify(problem, m, pose, mb1, mb, zref)
             return m, pose, mb, diag, {**info, "fallback": i > 0}
         except KinematicsError as exc:
-            why = f"a leg cannot follow the optimised motion: {exc}"
+            why, exit_t = f"a leg cannot follow the optimised motion: {exc}", None
         except ProblemError as exc:
             if exc.slug != "obstacle-infeasible":
                 raise
-            why = exc.detail
+            why, exit_t = exc.detail, exc.extra.get("zmp_exit_t")
     # The refusal's fields: the chain's (its reason is the detail's) and this stage's.
     extra = {k: v for k, v in chain_refusal.extra.items() if k != "reason"}
     # No wall-clock figure in a refusal: the same request gives the same problem document.
@@ -127,5 +128,6 @@ def second_stage(
         f"{why} ({chain} "
         f"and the executable-motion optimisation ended {out.status} after "
         f"{out.iterations} iterations without a motion that keeps every limit)",
-        **extra,
+        **{k: v for k, v in extra.items() if k != "zmp_exit_t"},
+        **({} if exit_t is None else {"zmp_exit_t": exit_t}),
     )

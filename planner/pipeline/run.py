@@ -28,7 +28,7 @@ from planner.optimisation.second_stage import WALL_CLOCK
 from planner.pipeline.attempts import FIRST_ITERATIONS, TIMING_RESERVE, Attempt, attempts
 from planner.pipeline.second_stages import finish
 from planner.pipeline.stages import Pending, chain_plan
-from planner.problem import Problem
+from planner.problem import Problem, StepTimes
 
 # s: by default (the library, the CLI) the second stages of one request end within this,
 # what the service gives them by default (its 30 s budget less 3 s for the document,
@@ -40,6 +40,7 @@ from planner.problem import Problem
 # took 33-42 s before any deadline: a 504 from the service instead of the 422.
 SECOND_STAGE_BUDGET_S = 27.0
 # Appended to a chain refusal under enforce_hip_range: the refusal may be due to it.
+START_STEP = 0.1  # s, the resolution of the shortest standing start a refusal names
 HIP_NOTE = (
     " (planned with the hip kept within its range, as enforce_hip_range asks; without it a "
     "plan may exist, with the hip's excess reported)"
@@ -116,7 +117,7 @@ def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -
     else:
         found = second_stages(tried, SECOND_STAGE_BUDGET_S if budget_s is None else budget_s)
     if found is None:
-        raise tried.error()
+        raise too_short_a_start(problem, request, tried.error())
     plan, used = found
     if problem.refine.enabled:
         plan = refined(plan, problem.refine.max_wall_time)
@@ -159,6 +160,49 @@ def second_stages(tried: Attempts, budget: float) -> tuple[Plan, Attempt] | None
         tried.refused.remove(att)
         return plan, att
     return None
+
+
+def too_short_a_start(problem: Problem, request: PlanRequest, error: ProblemError) -> ProblemError:
+    """A refusal whose ZMP left the support region while the robot still stood before its
+    first step names that phase (``gait.step_times.start``) and the shortest start with
+    which the ZMP stays inside the soles there (``shortest_start``, to START_STEP s; None
+    when even the default start does not): the preview (§II) starts the CoG at rest and
+    looks ``preview.horizon`` ahead, so a first step nearer than that asks the CoG to move
+    at once (tried as a new user would, 0.2 s gave "by 0.629 m at t = 0.000 s" and no
+    more). Probed by bisection over the chain alone (``limits: report``, no second stage:
+    about 0.2 s a probe)."""
+    times = problem.gait.times
+    exit_t = error.extra.get("zmp_exit_t")
+    if exit_t is None or exit_t >= times.start:
+        return error
+
+    def stands(n: int) -> bool:  # the ZMP stays inside the soles before the first step
+        start = round(n * START_STEP, 6)
+        gait = replace(problem.gait, times=replace(times, start=start))
+        try:
+            chain_plan(replace(problem, gait=gait, limits="report"), request)
+        except ProblemError as exc:
+            t = exc.extra.get("zmp_exit_t")
+            return t is None or t >= start
+        return True
+
+    lo = math.floor(times.start / START_STEP + 1e-9)  # its start (or just below) fails
+    hi = max(lo + 1, math.ceil(StepTimes().start / START_STEP - 1e-9))
+    shortest = None
+    if stands(hi):
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            lo, hi = (lo, mid) if stands(mid) else (mid, hi)
+        shortest = round(hi * START_STEP, 6)
+    reason = (
+        f"{error.detail}; the robot stands {times.start:g} s before its first step "
+        f"(gait.step_times.start): too short for the preview to get its CoG moving (it looks "
+        f"{problem.preview.horizon:g} s ahead and starts at rest)"
+    )
+    if shortest is not None:
+        reason += f"; with {shortest:g} s or more it stays inside the soles while the robot stands"
+    extra = {**error.extra, "reason": reason, "shortest_start": shortest}
+    return replace(error, detail=reason, extra=extra)
 
 
 def refined(plan: Plan, max_wall_time: float) -> Plan:
