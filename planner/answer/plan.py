@@ -15,11 +15,7 @@ import numpy as np
 from planner.answer.schemas import PlanRequest, filled_request
 from planner.chain.feasibility import Feasibility
 from planner.chain.footholds import Gait, Step
-from planner.chain.motion import (
-    FootTrack,
-    Motion,
-)
-from planner.checks.support import support_interval as support_interval
+from planner.chain.motion import FootTrack, Motion
 from planner.problem import Problem
 from planner.robot.dynamics import joint_torques
 from planner.robot.kinematics import LegAngles, Pose, joints_from_angles, leg_fk
@@ -53,8 +49,6 @@ class Plan:
 # recomputes the ZMP from them by second differences over T = 5 ms amplifies rounding by
 # 4/T² (1e-6 gave up to ±3 mm of ZMP noise; 1e-9 gives a few µm). Everything else to 1e-6.
 POSITION_DECIMALS = 9
-
-
 DECIMALS = 6
 
 

@@ -13,11 +13,7 @@ from typing import Any
 import numpy as np
 
 from planner.chain.footholds import Gait
-from planner.chain.motion import (
-    Motion,
-    legs,
-)
-from planner.checks.support import support_interval as support_interval
+from planner.chain.motion import Motion, legs
 from planner.checks.verify import verify
 from planner.errors import Problem as ProblemError
 from planner.errors import infeasible

@@ -228,10 +228,11 @@ def extra_loops(
     # kept. A repetition can make the error worse before the next one makes it better
     # (its own new corrections): stopping at the first that does not improve left
     # 0.05 x 0.20 m at 12.4 mm (3.7x below the first loop) instead of 2.7 mm.
-    best = (float(np.abs(mb2.zmp - fo.zref).max()), r2, pose, mb2, 0)
+    err = float(np.abs(mb2.zmp - fo.zref).max())  # the latest repetition's ZMP error
+    best = (err, r2, pose, mb2, 0)
     last, mb_last = r2, mb2
     for i in range(EXTRA_LOOPS):
-        if float(np.abs(mb_last.zmp - fo.zref).max()) <= EXTRA_LOOP_ABOVE:
+        if err <= EXTRA_LOOP_ABOVE:
             break
         hip_x = hip_x + second_loop(fo.gains, fo.zref, mb_last.zmp)
         try:
