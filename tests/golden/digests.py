@@ -1,8 +1,8 @@
 """Digests of plan documents (wall-clock figures left out) for the golden test.
 
-A plan's digest is the SHA-256 of its canonical JSON with every wall-clock figure removed
-(``diagnostics.timings_ms``, the second stage's and the refinement's ``solve_time`` and
-``build_time``); a refusal's is that of its problem document. Two runs of the same code on
+A plan's digest is the SHA-256 of its canonical JSON as the service sends it with
+``?timings=false`` (``app.render.without_timings``: every wall-clock figure left out); a
+refusal's is that of its problem document, which has none. Two runs of the same code on
 the same machine give the same digests; any change to a plan changes its digest.
 
     python -m tests.golden.digests --write    # record tests/golden/plans.json
@@ -21,6 +21,7 @@ import orjson
 
 import planner
 import planner.api
+from app.render import without_timings
 from planner.errors import Problem
 
 HERE = Path(__file__).parent
@@ -33,7 +34,6 @@ PAPER = {
     "obstacle": {"height": 0.2, "width": 0.05, "distance": 1.0},
     "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
 }
-WALL_CLOCK = ("solve_time", "build_time")
 
 
 def grid_request(h: float, w: float) -> dict[str, Any]:
@@ -60,31 +60,12 @@ def cases() -> dict[str, dict[str, Any]]:
     return out
 
 
-def strip(doc: dict[str, Any]) -> dict[str, Any]:
-    """The document without its wall-clock figures (a copy)."""
-    doc = dict(doc)
-    doc["diagnostics"] = {k: v for k, v in doc["diagnostics"].items() if k != "timings_ms"}
-    for block in ("second_stage", "refinement"):
-        if isinstance(doc.get(block), dict):
-            doc[block] = {k: v for k, v in doc[block].items() if k not in WALL_CLOCK}
-            # a refusal's second stage rides in its extra fields too
-    return doc
-
-
-def _strip_refusal(doc: dict[str, Any]) -> dict[str, Any]:
-    doc = dict(doc)
-    s = doc.get("second_stage")
-    if isinstance(s, dict):
-        doc["second_stage"] = {k: v for k, v in s.items() if k not in WALL_CLOCK}
-    return doc
-
-
 def digest_of(outcome: Any) -> str:
     """``plan:<sha>`` for a Plan, ``refused:<sha>`` for the Problem of a refusal."""
-    if isinstance(outcome, Problem):
-        doc, kind = _strip_refusal(outcome.document()), "refused"
-    else:
-        doc, kind = strip(outcome.document()), "plan"
+    if isinstance(outcome, Problem):  # a refusal carries no wall-clock figure
+        doc, kind = outcome.document(), "refused"
+    else:  # the plan as ?timings=false sends it
+        doc, kind = without_timings(outcome.document()), "plan"
     blob = orjson.dumps(doc, option=orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_SORT_KEYS)
     return f"{kind}:{hashlib.sha256(blob).hexdigest()}"
 
