@@ -38,6 +38,15 @@ VIOLATION_UNITS = {
 WALL_CLOCK = ("solve_time", "build_time")
 
 
+def wall_clock_ms(block: dict[str, Any], prefix: str) -> dict[str, float]:
+    """A block's wall-clock figures as timings: ``{prefix}_solve`` and ``{prefix}_build``, ms."""
+    return {
+        f"{prefix}_{key.removesuffix('_time')}": round(block[key] * 1000, 3)
+        for key in WALL_CLOCK
+        if block.get(key) is not None
+    }
+
+
 def second_stage(
     problem: Problem,
     gait: Gait,

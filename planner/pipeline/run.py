@@ -24,7 +24,7 @@ from planner.answer.schemas import PlanRequest
 from planner.chain.delta import check_feasibility
 from planner.errors import Problem as ProblemError
 from planner.optimisation.refine import refine
-from planner.optimisation.second_stage import WALL_CLOCK
+from planner.optimisation.second_stage import wall_clock_ms
 from planner.pipeline.attempts import FIRST_ITERATIONS, TIMING_RESERVE, Attempt, attempts
 from planner.pipeline.second_stages import finish
 from planner.pipeline.stages import Pending, chain_plan
@@ -210,10 +210,9 @@ def refined(plan: Plan, max_wall_time: float) -> Plan:
     its checks), or the plan itself with the reason, in ``refinement``."""
     out = refine(plan.problem, plan.gait, plan.final, plan.mb_first, plan.zmp_ref, max_wall_time)
     diag = {**plan.diagnostics, **out.diagnostics}
+    # every wall-clock figure among the timings (so in Server-Timing too)
     timings = {**plan.diagnostics["timings_ms"], "refine": out.elapsed_ms}
-    for key in WALL_CLOCK:  # every wall-clock figure among the timings (Server-Timing too)
-        timings[f"refine_{key[:-5]}"] = round(out.info[key] * 1000, 3)
-    diag["timings_ms"] = timings
+    diag["timings_ms"] = {**timings, **wall_clock_ms(out.info, "refine")}
     if out.motion is None or out.pose is None or out.mb is None:
         return replace(plan, diagnostics=diag, refinement=out.info)
     return replace(

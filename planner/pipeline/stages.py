@@ -44,7 +44,7 @@ from planner.chain.second_loop import second_loop
 from planner.checks.verify import verify
 from planner.errors import Problem as ProblemError
 from planner.errors import infeasible
-from planner.optimisation.second_stage import WALL_CLOCK
+from planner.optimisation.second_stage import wall_clock_ms
 from planner.problem import Problem
 from planner.robot.kinematics import KinematicsError, Pose
 from planner.robot.multibody import MultibodyMotion, multibody
@@ -283,9 +283,8 @@ def assemble(chain: Chain, out: ChainPlan, diag: dict[str, Any], second: dict[st
     diag["hip_lift_second_leg"] = round(last.lift, 6)
     chain.laps.lap("checks" if second["status"] == "not_needed" else "second_stage")
     diag["timings_ms"] = chain.laps.total()
-    for key in WALL_CLOCK:  # every wall-clock figure among the timings (Server-Timing too)
-        if second.get(key) is not None:
-            diag["timings_ms"][f"second_stage_{key[:-5]}"] = round(second[key] * 1000, 3)
+    # every wall-clock figure among the timings (so in Server-Timing too)
+    diag["timings_ms"].update(wall_clock_ms(second, "second_stage"))
     diag["stage"] = "analytic" if second["status"] == "not_needed" else "optimised"
     return Plan(
         chain.problem,
