@@ -14,24 +14,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from plans import plan_of
+from test_executable import _request as request
 from test_executable import assert_executable
 
 import planner
 from planner.errors import Problem
 
-MARGINS = {"horizontal": 0.03, "vertical": 0.03}
 # A sample of the grid's executable obstacles (docs/performance.md): analytic plans
 # (0.10 x 0.05, 0.05 x 0.20 m) and optimised ones from the low swings (0.20 x 0.05 m, the
 # paper's case; 0.25 x 0.03 m, the obstacle the old refinement failed on).
 SAMPLE = [(0.10, 0.05), (0.05, 0.20), (0.20, 0.05), (0.25, 0.03)]
-
-
-def request(height: float, width: float, **extra) -> dict:
-    return {
-        "obstacle": {"height": height, "width": width, "distance": 1.0},
-        "safety_margin": MARGINS,
-        **extra,
-    }
 
 
 def refined_request(height: float, width: float) -> dict:
