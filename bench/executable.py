@@ -56,9 +56,7 @@ def main() -> None:
     from planner.optimisation.nlp import formulation_for
 
     problem = planner.api._problem(planner.api.parse_request(PAPER))
-    form, _ = formulation_for(
-        problem.robot, gait_for(problem, check_feasibility(problem)), 0.005, ExecOptions()
-    )
+    form, _ = formulation_for(gait_for(problem, check_feasibility(problem)), 0.005, ExecOptions())
     p50 = statistics.median(total)
     print(f"chain alone (baseline) median: {statistics.median(chain):.3f} s")
     print(f"ratio end to end / chain alone: {p50 / statistics.median(chain):.1f}")

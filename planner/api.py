@@ -67,13 +67,17 @@ WARMUP_OBSTACLE = {"height": 0.2, "width": 0.05, "distance": 1.0}
 def warmup(refine: bool = False, robots: tuple[str, ...] = ("hrp2",)) -> None:
     """Fill the per-process caches a first request would otherwise pay for: preview
     gains, the δ_DS table, the URDF-based built-in robots (Talos: about a second, when the
-    robots extra is installed), the second stage's solvers of the built-in ``robots``
-    (HRP-2's by default). The refinement runs the second stage's problem on the same
-    solvers (``refine``: HRP-2's are built even where ``robots`` leaves them out)."""
+    robots extra is installed), the second stage's compiled node functions (from the disk
+    cache; compiled into it first when it has none, 5-7 s) and its NLPs for the default
+    step times of the built-in ``robots``. The NLPs serve every robot (the robot's numbers
+    are parameters), so ``robots`` adds only each robot's own gains, table and step times;
+    ``refine`` is accepted for the settings' sake (the refinement runs on the same NLPs)."""
     from planner.chain.delta import check_feasibility
+    from planner.optimisation.kernels import kernels
     from planner.robot.builtin import builtin_robots
 
     builtin_robots()
+    kernels()
     problem = _problem(parse_request({"obstacle": WARMUP_OBSTACLE}))
     check_feasibility(problem)
     for name in robots:
@@ -83,11 +87,10 @@ def warmup(refine: bool = False, robots: tuple[str, ...] = ("hrp2",)) -> None:
 
 
 def _warm_second_stage(robot: str) -> None:
-    """The second stage's solvers of a built-in robot for the default step times (7-15 s;
-    the settled ones of the low swings' start too, 1.6 s each) and for the faster crossing
-    a refused request may try (planner.problem.CROSSING_TIMES, 7-9 s): built here, a
-    request never pays for them within its time budget (Talos 0.20 x 0.20 m on a cold
-    worker: a 504 at 30 s, then 200 in 21 s)."""
+    """The second stage's NLPs for a built-in robot's default step times, with the settled
+    solvers of the low swings' start, and for the faster crossing a refused request may
+    try (planner.problem.CROSSING_TIMES): about 0.2 s each, shared with every robot whose
+    step times have the same phase structure."""
     import planner.problem
     from planner.chain.delta import check_feasibility
     from planner.chain.footholds import gait_for
@@ -97,7 +100,7 @@ def _warm_second_stage(robot: str) -> None:
 
     def built(p: planner.problem.Problem) -> Formulation:
         gait = gait_for(p, check_feasibility(p))
-        return formulation_for(p.robot, gait, p.sample_time, ExecOptions())[0]
+        return formulation_for(gait, p.sample_time, ExecOptions())[0]
 
     problem = _problem(parse_request({"obstacle": WARMUP_OBSTACLE, "robot": robot}))
     default = built(problem)

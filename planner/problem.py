@@ -46,8 +46,9 @@ class StepTimes:
 # ankle out of reach, at the deadline) and executable at 1.2 s from the low swings (12
 # and 31 iterations, 3 s once its solver is built); 1.5 s rescued only the second, 2.5
 # s neither, 3.0 s the second. HRP-2's one refusal by the second stage (0.30 x 0.10 m)
-# stays refused at 1.2, 1.5, 2.5 and 3.0 s (docs/decisions.md). Each time has a solver of
-# its own: 7-9 s to build, about 0.4 GB (planner.api.warmup builds HRP-2's).
+# stays refused at 1.2, 1.5, 2.5 and 3.0 s (docs/decisions.md). Each time has an NLP of
+# its own (its phase structure), assembled in about 0.2 s from the shared compiled node
+# functions (planner.optimisation.kernels); planner.api.warmup assembles both.
 CROSSING_TIMES = (1.2,)
 
 

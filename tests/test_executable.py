@@ -457,7 +457,7 @@ def test_a_diverged_warm_round_is_solved_again_cold(monkeypatch) -> None:
     from planner.optimisation.solve import ROW_TOL, make_executable
 
     p = planner.plan(_request(0.15, 0.10, limits="report"))
-    form, _ = formulation_for(p.problem.robot, p.gait, p.problem.sample_time, ExecOptions())
+    form, _ = formulation_for(p.gait, p.problem.sample_time, ExecOptions())
     real, calls = form.warm_solver, []
 
     class DivergedOnce:
@@ -542,11 +542,12 @@ def test_tightening_never_crosses_a_rows_bounds() -> None:
 
     problem = api._problem(api.parse_request(PAPER_REQUEST))
     gait = gait_for(problem, check_feasibility(problem))
-    form, _ = formulation_for(problem.robot, gait, 0.005, ExecOptions())
+    form, _ = formulation_for(gait, 0.005, ExecOptions())
     labels = form.block("limit").labels
     kl = form.nodes.limit
     watch = _Watch.__new__(_Watch)
     watch.form, watch.samples = form, np.arange(2, kl.max() + 2)
+    watch.robot = problem.robot
     watch.lo_extra = np.zeros((len(labels), kl.size))
     watch.hi_extra = np.zeros((len(labels), kl.size))
     watch.floor_extra = np.zeros(form.nodes.floor.size)
@@ -840,32 +841,38 @@ def test_a_stalled_solve_is_reported_and_its_motion_judged(monkeypatch) -> None:
 
 def test_rounds_stop_at_the_deadline(monkeypatch) -> None:
     # 0.30 x 0.10 m: no start gives an executable motion (each solve runs to its stall or
-    # the deadline; 0.30 x 0.02 and 0.25 x 0.10 m, used before, now pass every check from
-    # the low swings in 23-33 iterations, within this deadline). A solve starts only with
-    # min_solve_time left before the deadline, and Ipopt's iteration callback stops it
-    # there: with 2.5 s left, one solve that ends by the deadline (plus the iteration that
-    # would have passed it); with less than min_solve_time, no solve at all.
-    import time
-
+    # the deadline). A solve starts only with min_solve_time left before the deadline,
+    # and Ipopt's iteration callback stops it there. On an injected clock that advances
+    # 0.05 s each time it is read (once a round, once an iteration), the machine's speed
+    # does not matter: with 2.5 s left, one solve of at most 48 iterations, stopped by the
+    # deadline; with less than min_solve_time, no solve at all.
     import planner.optimisation.solve as ex
+    from planner.optimisation.callback import IterationCallback
 
+    class Clock:
+        now = 0.0
+
+        def __call__(self) -> float:
+            self.now += 0.05
+            return self.now
+
+    clock = Clock()
+    monkeypatch.setattr(IterationCallback, "clock", staticmethod(clock))
     real, seen = ex.make_executable, []
     left = [2.5, 0.5 * ExecOptions().min_solve_time]
 
     def spy(problem, gait, motion, opts, deadline, iterations, settle, *_rest):
-        seen.append(real(problem, gait, motion, opts, time.perf_counter() + left[0], None, settle))
+        seen.append(real(problem, gait, motion, opts, clock() + left[0], None, settle))
         return seen[-1]
 
     monkeypatch.setattr(ex, "make_executable", spy)
     with pytest.raises(planner.errors.Problem):
         planner.plan(_request(0.30, 0.10))
-    got = [(o.rounds, o.status, o.iterations, o.solve_time) for o in seen]
-    # (a solve that stalls first is stopped as stalled: the faster crossing's low start
-    # does, where a machine fits about 50 iterations in 2.5 s)
-    stopped = [o.status in ("max_time", "stalled") for o in seen]
-    assert seen and all(stopped) and all(o.rounds == 1 for o in seen), got
-    assert any(o.status == "max_time" for o in seen), got
-    assert all(0.5 * left[0] < o.solve_time < left[0] + 0.5 for o in seen)
+    got = [(o.rounds, o.status, o.iterations) for o in seen]
+    # (48 iterations of the clock fit before the deadline; fewer where Ipopt's restoration
+    # phase read it too)
+    assert seen and all(g[:2] == (1, "max_time") and g[2] <= 48 for g in got), got
+    assert max(g[2] for g in got) == 48, got
     seen.clear()
     left.pop(0)
     with pytest.raises(planner.errors.Problem) as err:

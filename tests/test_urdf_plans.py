@@ -167,7 +167,5 @@ def test_warmup_builds_talos_second_stage_solvers_when_asked() -> None:
     for over in (problem.gait.times.over_single, *CROSSING_TIMES):
         times = replace(problem.gait.times, over_single=over)
         p = replace(problem, gait=replace(problem.gait, times=times))
-        _, built = formulation_for(
-            p.robot, gait_for(p, check_feasibility(p)), p.sample_time, ExecOptions()
-        )
+        _, built = formulation_for(gait_for(p, check_feasibility(p)), p.sample_time, ExecOptions())
         assert not built, over

@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<!-- A small test biped for planner.urdf: primitive collision shapes only, hip yaw/roll and
+<!-- A small test biped for planner.robot.urdf: primitive collision shapes only, hip yaw/roll and
      ankle roll joints, rotated inertias, arms, and a right knee turning about -y. -->
 <robot name="biped">
   <link name="pelvis">

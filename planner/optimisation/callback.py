@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from typing import Any
 
 import casadi as ca
@@ -23,10 +24,14 @@ class IterationCallback(ca.Callback):  # type: ignore[misc]
     """The signature of an nlpsol iteration callback, and a deadline: subclasses set
     their state, call ``construct`` and implement ``eval``."""
 
+    # The clock deadlines are read on: a test injects one of its own, so that how many
+    # iterations fit before a deadline does not depend on the machine's speed.
+    clock: Callable[[], float] = staticmethod(time.perf_counter)
+
     def __init__(self, nx: int, ng: int) -> None:
         ca.Callback.__init__(self)
         self.nx, self.ng = nx, ng
-        self.deadline = math.inf  # time.perf_counter() value; past it Ipopt is stopped
+        self.deadline = math.inf  # a value of ``clock``; past it Ipopt is stopped
         self.last: float | None = None  # time of the previous callback
 
     def arm(self, deadline: float | None) -> None:
@@ -37,7 +42,7 @@ class IterationCallback(ca.Callback):  # type: ignore[misc]
     def out_of_time(self) -> bool:
         """True when the next iteration, as long as the last one, would end past the
         deadline: the budget is then kept instead of overrun by one iteration."""
-        now = time.perf_counter()
+        now = self.clock()
         step = now - self.last if self.last is not None else 0.0
         self.last = now
         return now + step > self.deadline

@@ -5,19 +5,24 @@ Decision vector: the free control points of the correction spline (see
 coordinate that can move at every sample a row reads, tied to the control points by
 linear equality rows V = L c. A node block then reads only its own samples' variables.
 
-One SX graph: the node blocks of :mod:`planner.optimisation.rows` called on every node
-(inlined), Ipopt with CasADi's exact Hessian and MUMPS. Building it takes 9-14 s (most of
-it CasADi's derivative graphs), once per worker and phase structure; a second solver for
-warm-started rounds shares the first's derivative functions (1.6 s more). The built
-solvers are then called for every request (the same request gives the same bits
-whatever came before: docs/decisions.md); the paper's case takes 9 iterations of about
-0.08 s from the low swings. They stop at the request's deadline, at their iteration
+Parameters: the chain's coordinates at the samples the rows read, each block's per-node
+parameters, and r, the robot's numbers (:func:`planner.optimisation.rows.numbers`): one
+built formulation per sample time, options and phase structure serves every robot.
+
+Derivatives (issue 26): the node functions of :mod:`planner.optimisation.kernels` (each
+block's rows, their Jacobian and the Hessian of the Lagrangian at one node, compiled C)
+mapped over the nodes, and scattered into the NLP's sparse gradient, Jacobian and upper
+triangle of the Hessian by constant index maps (:class:`Scatter`; a Hessian entry that
+several nodes share is their sum, one sparse product), given to Ipopt as ``grad_f``,
+``jac_g`` and ``hess_lag``. They equal CasADi's own derivatives of the same NLP to
+1e-16 relative (tests/test_nlp.py), and a request gives the same bits every time. Building
+a formulation this way takes 0.15-0.25 s and a few MB; the one SX graph it replaces (every
+node's rows inlined, CasADi's derivatives of the whole) took 9-14 s and 0.4 GB, its
+Hessian alone 3.0 M instructions (docs/decisions.md).
+
+Ipopt with MUMPS; the built solvers are called for every request; the paper's case takes
+9 iterations from the low swings. They stop at the request's deadline, at their iteration
 limits, on a stall or once their rows are met, through an iteration callback.
-Tried and not kept: the blocks' Jacobians and Hessians taken once per block and
-scattered into the global matrices (build 0.7 s, derivatives checked against CasADi's own
-to 1e-11), given to Ipopt as jac_g / hess_lag / grad_f: the same request then gave
-different iterates from one solve to the next (14 to 60 iterations, some ending at the
-wall-time limit), which the SX graph never did; the cause was not found.
 """
 
 from __future__ import annotations
@@ -44,7 +49,8 @@ from planner.optimisation.grid import (
     spline_for,
     swinging,
 )
-from planner.optimisation.rows import JOINTS, N_POINTS, clearance_block, floor_block, limit_block
+from planner.optimisation.kernels import Kernel, kernels
+from planner.optimisation.rows import JOINTS, N_NUMBERS, N_POINTS, numbers
 from planner.optimisation.window import Window, WindowOptions, canonical, window_for
 from planner.robot.model import RobotModel
 
@@ -184,10 +190,17 @@ class Block:
     """One kind of row, at its nodes: rows ``labels`` per node, node-major in g."""
 
     name: str
-    fun: ca.Function  # (z, p) -> (rows, cost), see planner.optimisation.rows
-    labels: list[str]
+    kernel: Kernel  # its node functions (z, p, r) -> (rows, cost) and their derivatives
     samples: np.ndarray  # (n_nodes, n_in // 9) int: window samples each node reads
     row0: int  # first row in g
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        return self.kernel.labels
+
+    @property
+    def fun(self) -> ca.Function:
+        return self.kernel.rows
 
     @property
     def n_nodes(self) -> int:
@@ -200,9 +213,9 @@ class Block:
 
 @dataclass
 class Formulation:
-    """A built executable-motion NLP (one per robot, sample time and window structure)."""
+    """A built executable-motion NLP: one per sample time, options and phase structure,
+    for every robot (the robot's numbers are parameters: :func:`parameters`)."""
 
-    robot: RobotModel
     window: Window  # phases in window time, from t = 0 (optimisation.window.canonical)
     opts: ExecOptions
     T: float
@@ -215,12 +228,12 @@ class Formulation:
     lift: csc_matrix  # (n_x - n_c, n_c): the lifted corrections from the control points
     blocks: list[Block]
     n_g: int
-    lbg: np.ndarray
-    ubg: np.ndarray
+    n_p: int
     solver: ca.Function  # Ipopt, called again for every request (see make_executable)
     warm_solver: ca.Function  # the same, started from given multipliers (later rounds)
     build_time: float  # s
     deadline: Deadline  # the solver's iteration callback (armed before each solve)
+    compiled: bool  # the node functions are compiled C (planner.optimisation.kernels)
     # What the settled solvers are built from, on first use (settled_solver): the NLP,
     # and the warm solver's options (the derivative functions shared with the first)
     nlp: dict[str, Any]
@@ -232,8 +245,7 @@ class Formulation:
 
     def settled_solver(self, warm: bool) -> ca.Function:
         """The solver (cold or warm) whose cost weighs 100x and that stops only once the
-        cost has settled (SETTLED), built on first use (warmup builds the default
-        formulation's) from the same derivative functions (1.6 s each)."""
+        cost has settled (SETTLED), built on first use from the same derivative functions."""
         if warm not in self.settled:
             opts = {**self.warm_options, **{f"ipopt.{k}": v for k, v in SETTLED.items()}}
             if not warm:
@@ -249,6 +261,27 @@ class Formulation:
     def rows(self, name: str) -> slice:
         b = self.block(name)
         return slice(b.row0, b.row0 + b.n_rows)
+
+    def bounds(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
+        """lbg, ubg: every row's bounds for ``robot`` (the limit rows' from its ranges)."""
+        lo, hi = [], []
+        for b in self.blocks:
+            m = len(b.labels)
+            if b.name == "limit":
+                lb, ub = limit_bounds(robot, self.opts, list(b.labels))
+            elif b.name == "clearance":
+                lb, ub = np.full(m, self.opts.clearance), np.full(m, np.inf)
+            else:
+                lb, ub = np.full(m, self.opts.floor), np.full(m, np.inf)
+            lo.append(np.tile(lb, b.n_nodes))
+            hi.append(np.tile(ub, b.n_nodes))
+        n_v = self.n_x - self.n_c  # the lift rows: V - L c = 0
+        return np.concatenate([*lo, np.zeros(n_v)]), np.concatenate([*hi, np.zeros(n_v)])
+
+    def numbers(self, robot: RobotModel) -> np.ndarray:
+        """r, the robot's part of the parameters (planner.optimisation.rows.numbers)."""
+        o = self.opts
+        return numbers(robot, self.T, o.w_speed, o.w_lift, o.zmp_spacing)
 
     def correction(self, x: np.ndarray, t: np.ndarray) -> np.ndarray:
         """δ (len(t), 9) at local times t from the decision vector."""
@@ -273,7 +306,9 @@ class Formulation:
         return out
 
 
-def limit_bounds(robot: RobotModel, opts: ExecOptions, labels: list[str]) -> tuple[Any, Any]:
+def limit_bounds(
+    robot: RobotModel, opts: ExecOptions, labels: list[str] | tuple[str, ...]
+) -> tuple[Any, Any]:
     lo, hi = [], []
     jl = robot.joint_limits
     j = 0
@@ -299,27 +334,63 @@ def limit_bounds(robot: RobotModel, opts: ExecOptions, labels: list[str]) -> tup
     return np.array(lo), np.array(hi)
 
 
-def build(robot: RobotModel, window: Window, T: float, opts: ExecOptions) -> Formulation:
-    t0 = time.perf_counter()
-    spl = spline_for(window, opts)
-    free = free_points(window, spl)
-    nodes = nodes_for(window, T, opts)
+@dataclass(frozen=True)
+class Scatter:
+    """Where one block's node derivatives go in the NLP's: for the Jacobian, the global
+    (row, column) of each kept node nonzero and its index among the block's; for the
+    Hessian and the gradient, the same with duplicates summed (nodes share variables)."""
+
+    jac: tuple[np.ndarray, np.ndarray, np.ndarray]  # rows, cols, source index
+    hess: tuple[np.ndarray, np.ndarray, np.ndarray]  # upper triangle: rows <= cols
+    grad: tuple[np.ndarray, np.ndarray]  # variable, source index
+
+
+def scatter(kernel: Kernel, vidx: np.ndarray, row0: int) -> Scatter:
+    """``vidx`` (nodes, n_in): the variable each node input is (-1: a parameter only)."""
+    n_nodes, _ = vidx.shape
+    m = len(kernel.labels)
+    node = np.arange(n_nodes)[:, None]
+    sp_j = kernel.jac.sparsity_out(2)
+    jr, jc = (np.asarray(a) for a in sp_j.get_triplet())
+    cols = vidx[:, jc]
+    keep = cols >= 0
+    rows = row0 + node * m + jr[None, :]
+    src = node * jr.size + np.arange(jr.size)[None, :]
+    sp_h = kernel.hess.sparsity_out(0)
+    hr, hc = (np.asarray(a) for a in sp_h.get_triplet())
+    va, vb = vidx[:, hr], vidx[:, hc]
+    keep_h = (va >= 0) & (vb >= 0)
+    h_src = node * hr.size + np.arange(hr.size)[None, :]
+    sp_g = kernel.jac.sparsity_out(3)
+    gr = np.asarray(sp_g.get_triplet()[0])
+    vg = vidx[:, gr]
+    keep_g = vg >= 0
+    g_src = node * gr.size + np.arange(gr.size)[None, :]
+    return Scatter(
+        (rows[keep], cols[keep], src[keep]),
+        (np.minimum(va, vb)[keep_h], np.maximum(va, vb)[keep_h], h_src[keep_h]),
+        (vg[keep_g], g_src[keep_g]),
+    )
+
+
+def _pattern(n_row: int, n_col: int, r: np.ndarray, c: np.ndarray) -> tuple[ca.Sparsity, Any]:
+    """The sparsity of the entries (r, c) (duplicates merged) and, per entry, its nonzero."""
+    key = c.astype(np.int64) * n_row + r
+    uniq, where = np.unique(key, return_inverse=True)
+    ur, uc = uniq % n_row, uniq // n_row
+    colind = np.searchsorted(uc, np.arange(n_col + 1))
+    return ca.Sparsity(n_row, n_col, colind.tolist(), ur.tolist()), where
+
+
+def lifted(
+    spl: Spline, free: list[np.ndarray], used: np.ndarray, T: float
+) -> tuple[np.ndarray, csc_matrix]:
+    """The lifted corrections: (9, used samples) the index into x of each coordinate's
+    correction at each used sample where some free control point acts (-1: none), and L,
+    the lift rows' matrix (V = L c)."""
     n_c = int(sum(f.size for f in free))
-    kl, kc, kf = nodes.limit, nodes.clear, nodes.floor
-    f_lim, lab_lim = limit_block(robot, T, opts.w_speed, opts.w_lift, opts.zmp_spacing)
-    f_clr, lab_clr = clearance_block(robot)
-    f_flr, lab_flr = floor_block(robot)
-    specs = [
-        ("limit", f_lim, lab_lim, np.stack([kl - 1, kl, kl + 1], axis=1)),
-        ("clearance", f_clr, lab_clr, kc[:, None]),
-        ("floor", f_flr, lab_flr, kf[:, None]),
-    ]
-    used = np.unique(np.concatenate([s[3].ravel() for s in specs]))
-    pos = np.full(int(used.max()) + 1, -1)
-    pos[used] = np.arange(used.size)
-    # Lifted corrections: (coordinate, used sample) where some free control point acts.
     B = spl.basis(used * T)
-    var = np.full((9, used.size), -1)  # index into x of each lifted correction
+    var = np.full((9, used.size), -1)
     lift_r, lift_c, lift_v = [], [], []
     n_v = 0
     offs = np.concatenate([[0], np.cumsum([f.size for f in free])])
@@ -332,69 +403,115 @@ def build(robot: RobotModel, window: Window, T: float, opts: ExecOptions) -> For
             lift_c += list(offs[c] + nz)
             lift_v += list(Bc[i, nz])
             n_v += 1
-    n_x = n_c + n_v
-    L = csc_matrix((lift_v, (lift_r, lift_c)), shape=(n_v, n_c))
+    return var, csc_matrix((lift_v, (lift_r, lift_c)), shape=(n_v, n_c))
 
-    X = ca.SX.sym("x", n_x)
-    P_y = ca.SX.sym("py", 9, used.size)  # the chain's coordinates at the used samples
-    n_par = {"limit": 6, "clearance": 5 * N_POINTS, "floor": 0}
-    P_b = {sp[0]: ca.SX.sym(f"p_{sp[0]}", n_par[sp[0]], sp[3].shape[0]) for sp in specs}
-    P = ca.vertcat(ca.vec(P_y), *[ca.vec(P_b[sp[0]]) for sp in specs])
-    Xv = ca.vertcat(ca.SX.zeros(1), X)  # index 0: "no variable"
 
-    blocks: list[Block] = []
-    g_parts: list[Any] = []
-    lb_parts: list[np.ndarray] = []
-    ub_parts: list[np.ndarray] = []
+@dataclass
+class _Parts:
+    """What the blocks contribute to the NLP, collected block by block (build)."""
+
+    lam_f: Any  # MX symbols: the multipliers hess_lag takes
+    lam_g: Any
+    g: list[Any] = field(default_factory=list)
     cost: Any = 0
-    row0 = 0
-    for name, fun, labels, samples in specs:
+    jac: list[Any] = field(default_factory=list)  # per block, its nodes' Jacobian nonzeros
+    hess: list[Any] = field(default_factory=list)
+    grad: list[Any] = field(default_factory=list)
+    cuts: list[Scatter] = field(default_factory=list)  # source indices over all blocks
+    sources: tuple[int, int, int] = (0, 0, 0)  # Jacobian, Hessian, gradient nonzeros so far
+
+    def add(self, kernel: Kernel, vidx: np.ndarray, row0: int, args: list[Any]) -> None:
+        """One block at its nodes: ``args`` (Z, P, r) its inputs, a column per node."""
+        n, m = vidx.shape[0], len(kernel.labels)
+        shared = [False, False, True]  # r is the same at every node
+        rows, cost = kernel.symbolic_rows.map(n, shared, [False, True])(*args)
+        self.g.append(ca.vec(rows))
+        self.cost = self.cost + cost
+        _, _, J, gc = kernel.jac.map(n, shared, [False, True, False, False])(*args)
+        lam = ca.reshape(self.lam_g[row0 : row0 + m * n], m, n)
+        H = kernel.hess.map(n, [*shared, False, True], [False])(*args, lam, self.lam_f)
+        self.jac.append(J.nz[:])
+        self.grad.append(gc.nz[:])
+        self.hess.append(H.nz[:])
+        cut, (j0, h0, g0) = scatter(kernel, vidx, row0), self.sources
+        self.cuts.append(
+            Scatter(
+                (cut.jac[0], cut.jac[1], cut.jac[2] + j0),
+                (cut.hess[0], cut.hess[1], cut.hess[2] + h0),
+                (cut.grad[0], cut.grad[1] + g0),
+            )
+        )
+        self.sources = (j0 + J.nnz(), h0 + H.nnz(), g0 + gc.nnz())
+
+
+def build(window: Window, T: float, opts: ExecOptions) -> Formulation:
+    t0 = time.perf_counter()
+    kern = kernels()
+    spl = spline_for(window, opts)
+    free = free_points(window, spl)
+    nodes = nodes_for(window, T, opts)
+    n_c = int(sum(f.size for f in free))
+    specs = [
+        ("limit", np.stack([nodes.limit - 1, nodes.limit, nodes.limit + 1], axis=1)),
+        ("clearance", nodes.clear[:, None]),
+        ("floor", nodes.floor[:, None]),
+    ]
+    used = np.unique(np.concatenate([s[1].ravel() for s in specs]))
+    pos = np.full(int(used.max()) + 1, -1)
+    pos[used] = np.arange(used.size)
+    var, L = lifted(spl, free, used, T)
+    n_v = L.shape[0]
+    n_x = n_c + n_v
+    X = ca.MX.sym("x", n_x)
+    n_y = 9 * used.size  # the chain's coordinates at the used samples
+    n_par = {"limit": 6, "clearance": 5 * N_POINTS, "floor": 0}
+    n_p = n_y + sum(n_par[name] * s.shape[0] for name, s in specs) + N_NUMBERS
+    P = ca.MX.sym("p", n_p)
+    P_y = ca.reshape(P[:n_y], 9, used.size)
+    R = P[n_p - N_NUMBERS :]
+    Xv = ca.vertcat(ca.MX.zeros(1), X)  # index 0: "no variable"
+    blocks: list[Block] = []
+    n_g = n_v + sum(len(kern.block(name).labels) * s.shape[0] for name, s in specs)
+    parts = _Parts(ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g))
+    row0, p0 = 0, n_y
+    for name, samples in specs:
+        k = kern.block(name)
         n_nodes, n_in = samples.shape[0], 9 * samples.shape[1]
-        m = len(labels)
-        blocks.append(Block(name, fun, labels, samples, row0))
+        blocks.append(Block(name, k, samples, row0))
         cols = pos[samples]  # (n_nodes, samples per node)
         # z per node: the chain's coordinates plus the lifted corrections (or 0)
         vidx = np.stack([var[:, cols[:, d]] for d in range(samples.shape[1])], axis=1)
         vidx = vidx.transpose(2, 1, 0).reshape(n_nodes, n_in)  # (node, 9 * d + c)
         Zp = ca.vertcat(*[P_y[:, cols[:, d].tolist()] for d in range(samples.shape[1])])
         Zv = ca.reshape(Xv[(vidx.T + 1).ravel(order="F").tolist()], n_in, n_nodes)
-        rows, node_cost = fun.map(n_nodes)(Zp + Zv, P_b[name])
-        g_parts.append(ca.vec(rows))
-        if name == "limit":
-            lo, hi = limit_bounds(robot, opts, labels)
-        elif name == "clearance":
-            lo, hi = np.full(m, opts.clearance), np.full(m, np.inf)
-        else:
-            lo, hi = np.full(m, opts.floor), np.full(m, np.inf)
-        lb_parts.append(np.tile(lo, n_nodes))
-        ub_parts.append(np.tile(hi, n_nodes))
-        cost = cost + ca.sum2(node_cost)
-        row0 += m * n_nodes
+        Pb = ca.reshape(P[p0 : p0 + n_par[name] * n_nodes], n_par[name], n_nodes)
+        p0 += n_par[name] * n_nodes
+        parts.add(k, vidx, row0, [Zp + Zv, Pb, R])
+        row0 += len(k.labels) * n_nodes
     # Lift rows: V - L c = 0 (linear).
-    g_parts.append(X[n_c:] - ca.mtimes(ca.DM(L), X[:n_c]))
-    lb_parts.append(np.zeros(n_v))
-    ub_parts.append(np.zeros(n_v))
-    n_g = row0 + n_v
-    f = cost + opts.w_pull * ca.sumsqr(X[:n_c])
+    parts.g.append(X[n_c:] - ca.mtimes(ca.DM(L), X[:n_c]))
+    f = parts.cost + opts.w_pull * ca.sumsqr(X[:n_c])
+    nlp = {"x": X, "p": P, "f": f, "g": ca.vertcat(*parts.g)}
+    derivatives = _derivatives(nlp, parts, L, n_c, row0, opts.w_pull)
     ipopt = dict(IPOPT)
     ipopt.update({"ipopt.max_iter": opts.max_iter, "ipopt.max_wall_time": opts.max_wall_time})
     stop = Deadline(n_x, n_g)
     ipopt["iteration_callback"] = stop
-    nlp = {"x": X, "p": P, "f": f, "g": ca.vertcat(*g_parts)}
+    ipopt.update(derivatives)
+    # CasADi would otherwise recompute f, g and the multipliers at the solution by its own
+    # derivatives of the NLP (Ipopt's own are the same numbers), and the parameters'
+    # multipliers (nothing reads them).
+    ipopt.update({f"calc_{k}": False for k in ("f", "g", "lam_x", "lam_p")})
     solver = ca.nlpsol("executable", "ipopt", nlp, ipopt)
     # The rounds after a solve start from its primal and dual solution. Ipopt's warm start
-    # is an option of the solver, so a second one, given the first's derivative functions
-    # (1.6 s instead of 10 to build): a round after tightened bounds took 100-120
-    # iterations from a cold start (0.30 x 0.02 m), 21 from the duals. The first solve
-    # stays cold: a warm start from zero multipliers took 9 -> 30 iterations on
-    # 0.02 x 0.20 m and lost two grid obstacles.
+    # is an option of the solver, so a second one on the same functions: a round after
+    # tightened bounds took 100-120 iterations from a cold start (0.30 x 0.02 m), 21 from
+    # the duals. The first solve stays cold: a warm start from zero multipliers took
+    # 9 -> 30 iterations on 0.02 x 0.20 m and lost two grid obstacles.
     warm = dict(ipopt)
     warm.update({f"ipopt.{k}": v for k, v in WARM_START.items()})
-    shared = {"hess_lag": "nlp_hess_l", "jac_g": "nlp_jac_g", "grad_f": "nlp_grad_f"}
-    warm.update({option: solver.get_function(name) for option, name in shared.items()})
     warm_solver = ca.nlpsol("executable_warm", "ipopt", nlp, warm)
     return Formulation(
-        robot,
         window,
         opts,
         T,
@@ -407,15 +524,58 @@ def build(robot: RobotModel, window: Window, T: float, opts: ExecOptions) -> For
         L,
         blocks,
         n_g,
-        np.concatenate(lb_parts),
-        np.concatenate(ub_parts),
+        n_p,
         solver,
         warm_solver,
         time.perf_counter() - t0,
         stop,
+        kern.compiled,
         nlp,
         warm,
     )
+
+
+def _derivatives(
+    nlp: dict[str, Any], parts: _Parts, L: csc_matrix, n_c: int, row0: int, w_pull: float
+) -> dict[str, ca.Function]:
+    """Ipopt's grad_f, jac_g and hess_lag: the blocks' node derivatives scattered into the
+    NLP's (each Jacobian entry has one source; a Hessian or gradient entry is the sum of
+    its sources, one constant sparse product), the pull term's and the lift rows' own."""
+    X, P, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
+    n_x, n_g, n_v = X.shape[0], g.shape[0], L.shape[0]
+    cuts, (n_jac, n_hess, n_grad) = parts.cuts, parts.sources
+    Lc = L.tocoo()
+    jr = np.concatenate([c.jac[0] for c in cuts] + [row0 + np.arange(n_v), row0 + Lc.row])
+    jc = np.concatenate([c.jac[1] for c in cuts] + [n_c + np.arange(n_v), Lc.col])
+    js = np.concatenate([c.jac[2] for c in cuts] + [n_jac + np.arange(n_v + Lc.nnz)])
+    sp_j, where = _pattern(n_g, n_x, jr, jc)
+    if sp_j.nnz() != js.size:
+        raise AssertionError("two sources for one Jacobian entry")
+    order = np.empty(js.size, dtype=np.int64)
+    order[where] = js
+    lift = ca.DM(np.concatenate([np.ones(n_v), -Lc.data]))
+    jac = ca.MX(sp_j, ca.vertcat(*parts.jac, lift)[order.tolist()])
+
+    hr = np.concatenate([c.hess[0] for c in cuts] + [np.arange(n_c)])
+    hc = np.concatenate([c.hess[1] for c in cuts] + [np.arange(n_c)])
+    hs = np.concatenate([c.hess[2] for c in cuts] + [np.full(n_c, n_hess)])
+    sp_h, where_h = _pattern(n_x, n_x, hr, hc)
+    total = csc_matrix((np.ones(hs.size), (where_h, hs)), shape=(sp_h.nnz(), n_hess + 1))
+    hess = ca.MX(sp_h, ca.mtimes(ca.DM(total), ca.vertcat(*parts.hess, 2 * w_pull * parts.lam_f)))
+
+    gv = np.concatenate([c.grad[0] for c in cuts])
+    gs = np.concatenate([c.grad[1] for c in cuts])
+    total_g = csc_matrix((np.ones(gs.size), (gv, gs)), shape=(n_x, n_grad))
+    pull = ca.vertcat(2 * w_pull * X[:n_c], ca.MX.zeros(n_v))
+    grad = ca.mtimes(ca.DM(total_g), ca.vertcat(*parts.grad)) + pull
+    names = ["x", "p", "lam_f", "lam_g"]
+    return {
+        "grad_f": ca.Function("nlp_grad_f", [X, P], [f, grad], names[:2], ["f", "grad_f_x"]),
+        "jac_g": ca.Function("nlp_jac_g", [X, P], [g, jac], names[:2], ["g", "jac_g_x"]),
+        "hess_lag": ca.Function(
+            "nlp_hess_l", [X, P, parts.lam_f, parts.lam_g], [hess], names, ["triu_hess_gamma_x_x"]
+        ),
+    }
 
 
 def swing_mask(form: Formulation, k: np.ndarray) -> np.ndarray:
@@ -425,20 +585,18 @@ def swing_mask(form: Formulation, k: np.ndarray) -> np.ndarray:
 
 
 # Built formulations, most recently used last. Bounded: the step times (and so the window
-# structure) come from the request, and each entry holds its solver (about 0.4 GB). Four:
-# two robots (HRP-2, Talos) at their request's timing and at planner.pipeline.attempts'
-# faster crossing.
+# structure) come from the request. Each entry is small now (its node functions are the
+# shared kernels; Ipopt's and MUMPS's memory is allocated per solve).
 _CACHE: OrderedDict[Any, Formulation] = OrderedDict()
-_CACHE_SIZE = 4
+_CACHE_SIZE = 8
 _CACHE_LOCK = threading.Lock()
 
 
-def formulation_for(
-    robot: RobotModel, gait: Gait, T: float, opts: ExecOptions
-) -> tuple[Formulation, bool]:
-    """The cached formulation for this structure; True when this call built it."""
+def formulation_for(gait: Gait, T: float, opts: ExecOptions) -> tuple[Formulation, bool]:
+    """The cached formulation for this phase structure; True when this call built it.
+    Any robot: its numbers are parameters (:meth:`Formulation.numbers`)."""
     window = window_for(gait, WindowOptions())
-    key = (robot, window.structure(), T, opts)
+    key = (window.structure(), T, opts)
     with _CACHE_LOCK:
         f = _CACHE.get(key)
         if f is not None:
@@ -447,7 +605,7 @@ def formulation_for(
         # Built on the structure's own window, not the request's: the same NLP whichever
         # request builds it (a request's window differs from another's by about 1e-15 s,
         # which moved a solve's last published digits: issue 26).
-        f = build(robot, canonical(window, WindowOptions()), T, opts)
+        f = build(canonical(window, WindowOptions()), T, opts)
         _CACHE[key] = f
         while len(_CACHE) > _CACHE_SIZE:
             _CACHE.popitem(last=False)

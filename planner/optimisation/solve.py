@@ -190,6 +190,8 @@ class _Watch:
     either side get a tighter bound for the next round (by the excess and a bump)."""
 
     form: Formulation
+    robot: RobotModel
+    r: np.ndarray  # the robot's numbers (Formulation.numbers)
     samples: np.ndarray  # window samples with limit rows possible (all but the ends)
     p: np.ndarray  # (6, len(samples)): the limit block's parameters there
     true_lo: np.ndarray  # (rows,) the checks' bounds
@@ -213,6 +215,8 @@ class _Watch:
         shape = (len(labels), form.nodes.limit.size)
         return cls(
             form,
+            robot,
+            form.numbers(robot),
             ks,
             p,
             t_lo,
@@ -240,7 +244,8 @@ class _Watch:
         bounds of each limit row at every sample (negative: inside)."""
         ks, blk = self.samples, self.form.block("limit")
         z = np.hstack([y[ks - 1], y[ks], y[ks + 1]]).T
-        rows = np.asarray(blk.fun.map(ks.size)(z, self.p)[0])
+        fun = blk.fun.map(ks.size, [False, False, True], [False, True])
+        rows = np.asarray(fun(z, self.p, self.r)[0])
         return self.true_lo[:, None] - rows, rows - self.true_hi[:, None]
 
     def tighten(self, y: np.ndarray) -> bool:
@@ -251,7 +256,7 @@ class _Watch:
         ok = True
         kl = self.form.nodes.limit
         spacing = np.diff(kl).max(initial=1)  # a breach tightens the nodes this close
-        lo, hi = limit_bounds(self.form.robot, self.form.opts, blk.labels)
+        lo, hi = limit_bounds(self.robot, self.form.opts, blk.labels)
         # A bound is never moved past CROSS_CAP of its row's width: a joint speed 2.2x its
         # limit between nodes (0.15 x 0.10 m on a shorter straddle) tightened its upper
         # bound below the lower one, and Ipopt refused the ill-posed problem (an error).
@@ -268,7 +273,7 @@ class _Watch:
         kf = self.form.nodes.floor
         for leg in (0, 1):
             c = 3 + 3 * leg
-            low = sole_height(self.form.robot, y[ks, c], y[ks, c + 1], y[ks, c + 2])
+            low = sole_height(self.robot, y[ks, c], y[ks, c + 1], y[ks, c + 2])
             bad = np.flatnonzero(self.swing[leg] & (low < -FLOOR_TOL))
             if bad.size:
                 ok = False
@@ -331,9 +336,10 @@ def make_executable(
     (planner.pipeline.attempts.MET_ITERATIONS; status ``solved``); None: when Ipopt stops."""
     opts = opts or ExecOptions()
     robot, T, first = problem.robot, problem.sample_time, problem.first_leg
-    form, built = formulation_for(robot, gait, T, opts)
-    if built and deadline is not None:
-        deadline += form.build_time  # the budget is the solves'
+    form, built = formulation_for(gait, T, opts)
+    bounds = form.bounds(robot)
+    # A new phase structure's NLP is assembled from the compiled node functions within
+    # the request (0.15-0.25 s, planner.optimisation.kernels): it counts in the budget.
     # The request's own window: a cached formulation serves every gait of the same phase
     # structure, wherever its window lies in time (form.window starts at 0).
     k0 = round(window_for(gait, WindowOptions()).t0 / T)
@@ -364,7 +370,7 @@ def make_executable(
     met: Motion | None = None  # the latest full round's motion that met every row
     retried = False  # a diverged warm round was solved again cold
     for rounds in range(1, opts.rounds + 1):
-        left = math.inf if deadline is None else deadline - time.perf_counter()
+        left = math.inf if deadline is None else deadline - form.deadline.clock()
         if left < opts.min_solve_time and rounds == 1:
             status, rounds = "out_of_time", 0
             break
@@ -375,7 +381,7 @@ def make_executable(
             break
         y_now = y_plan[k0 : k0 + n_win] + form.correction(x, t_win)
         p_clear, dist = separating_lines(robot, y_now[kc], problem.boundary)
-        lbg, ubg = form.lbg.copy(), form.ubg.copy()
+        lbg, ubg = bounds[0].copy(), bounds[1].copy()
         lbg[form.rows("clearance")] = (
             np.where(dist >= 0.0, np.minimum(opts.clearance, dist - 1e-5), opts.clearance).reshape(
                 -1, order="F"
@@ -394,7 +400,8 @@ def make_executable(
             sl = form.rows("limit")
             lbg[sl] = np.where(mask, -np.inf, lbg[sl])
             ubg[sl] = np.where(mask, np.inf, ubg[sl])
-        p = np.concatenate([a.reshape(-1, order="F") for a in (p_plan, p_limit, p_clear)])
+        parts = (p_plan, p_limit, p_clear, watch.r)
+        p = np.concatenate([a.reshape(-1, order="F") for a in parts])
         x_start = x
         t1 = time.perf_counter()
         with form.lock:

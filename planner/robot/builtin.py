@@ -78,11 +78,10 @@ def talos() -> RobotModel:
         knee_bend=hs["leg_left_4_joint"],
     )
     model = reduce_urdf(xml, spec, mesh_dirs=[share])
-    # planner.urdf: the name published before issue 25's re-layout (see planner.robot.urdf)
     notes = {
         **model.notes,
         "source": "example-robot-data talos_data/robots/talos_reduced.urdf (PAL Robotics, "
-        "Apache-2.0), reduced by planner.urdf; arms, head, torso at talos.srdf half_sitting",
+        "Apache-2.0), reduced by planner.robot.urdf; arms, head, torso at talos.srdf half_sitting",
     }
     return replace(model, notes=notes)
 

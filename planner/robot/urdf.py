@@ -236,10 +236,8 @@ def reduce_urdf(xml: str, spec: UrdfSpec, mesh_dirs: Sequence[str] | None = None
     limits, speed, torque, lim_notes = _limits(model, ids, signs)
     name = spec.name or (root.get("name") or "urdf")[:64]
     hip_h, nominal_note = _nominal(spec, lu, ll, ankle_h)
-    # "planner.urdf": the reduction's name as every URDF robot's plan document has published
-    # it (its module is planner.robot.urdf since issue 25; the documents stay byte-identical).
     notes = {
-        "source": f"reduced from the URDF of robot {root.get('name')!r} by planner.urdf "
+        "source": f"reduced from the URDF of robot {root.get('name')!r} by planner.robot.urdf "
         "(pinocchio), reference posture: leg pitch joints 0"
         + (f", {dict(spec.reference_posture)}" if spec.reference_posture else ""),
         "thigh_length, shank_length": "hip-knee and knee-ankle pitch-axis distances in the "
