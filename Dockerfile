@@ -12,7 +12,8 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
     OMP_NUM_THREADS=1 \
     MKL_NUM_THREADS=1
 
-# A fixed, unprivileged user: the service needs no root and writes nothing.
+# A fixed, unprivileged user: the service needs no root and writes nothing (the cache
+# below is filled at build time and only read).
 RUN useradd --create-home --uid 10001 --user-group stepover
 
 WORKDIR /opt/stepover
@@ -20,7 +21,15 @@ COPY pyproject.toml README.md ./
 COPY planner ./planner
 COPY app ./app
 ARG EXTRAS=
-RUN pip install ".${EXTRAS:+[$EXTRAS]}" && rm -rf /root/.cache
+# The second stage's node functions are compiled here, once, into the image's cache
+# (planner.optimisation.kernels): a worker then loads them in milliseconds and needs no
+# compiler. gcc is installed for this step only and removed in the same layer.
+ENV STEPOVER_CACHE_DIR=/opt/stepover-cache
+RUN pip install ".${EXTRAS:+[$EXTRAS]}" && rm -rf /root/.cache \
+    && apt-get update -qq && apt-get install -y -qq --no-install-recommends gcc libc6-dev >/dev/null \
+    && python -c "from planner.optimisation.kernels import kernels; k = kernels(); print(k.note); assert k.compiled" \
+    && apt-get purge -y -qq gcc libc6-dev && apt-get autoremove -y -qq && rm -rf /var/lib/apt/lists/* \
+    && chmod -R a+rX /opt/stepover-cache
 
 USER stepover
 EXPOSE 8000

@@ -165,6 +165,7 @@ class PlannerPool:
         self._factory = factory
         self._executor: Executor | None = None
         self._ready: Any = None
+        self._interpreted: Any = None  # ready workers without compiled node functions
         self._in_flight = 0
         self._loop: asyncio.AbstractEventLoop | None = None
         self.restarts = 0  # whole-executor restarts
@@ -178,7 +179,8 @@ class PlannerPool:
             return
         self._loop = asyncio.get_running_loop()
         self._ready = _CTX.Value("i", 0)
-        args = (self._ready, self.warm_refine, self.warm_robots)
+        self._interpreted = _CTX.Value("i", 0)
+        args = (self._ready, self.warm_refine, self.warm_robots, self._interpreted)
         self._executor = self._factory(self.workers, init_worker, args)
         # Executors spawn processes on demand: start all of them now, so warm-up happens
         # before traffic instead of on the first requests. Elsewhere (tests' executors) one
@@ -221,6 +223,12 @@ class PlannerPool:
         # A replacement worker counts itself when warm; the dead one was taken off when its
         # task was lost (a worker that dies idle is not seen: hence the cap).
         return 0 if self._ready is None else min(int(self._ready.value), self.workers)
+
+    @property
+    def interpreted_workers(self) -> int:
+        """Ready workers whose second-stage node functions are interpreted, not compiled
+        (planner.optimisation.kernels: no C compiler and no cache entry; slower solves)."""
+        return 0 if self._interpreted is None else int(self._interpreted.value)
 
     @property
     def serving(self) -> bool:

@@ -9,6 +9,7 @@ behind a load balancer.
 from __future__ import annotations
 
 import asyncio
+import os
 import time
 from typing import Any
 
@@ -26,6 +27,14 @@ class Service:
     def __init__(self, settings: Settings, executor_factory: ExecutorFactory | None = None):
         self.settings = settings
         self.metrics = Metrics()
+        # The workers (spawned processes) read these from their environment, as the CLI
+        # does (planner.optimisation.cache and .kernels never see the settings object).
+        for var, value in (
+            ("STEPOVER_CACHE_DIR", settings.cache_dir),
+            ("STEPOVER_COMPILER", settings.compiler),
+        ):
+            if value:
+                os.environ[var] = value
         self.pool = PlannerPool(
             settings.workers,
             settings.capacity,
@@ -55,8 +64,9 @@ class Service:
         if not self.pool.started:
             self.pool.start()  # apps run without a lifespan (plain ASGI) start on first use
         if not self.pool.serving:
-            # Queueing behind a warm-up (about 25 s: the second stage's solvers) would mostly
-            # end in 504s; a 503 with Retry-After sends the client elsewhere now. Once one
+            # Queueing behind a warm-up (1.5-3 s from a filled cache; 7-10 s while the
+            # first worker compiles the node functions into it) could end in 504s; a 503
+            # with Retry-After sends the client elsewhere now. Once one
             # worker is warm requests are admitted: a replacement for a dead worker warms up
             # while the others serve.
             s = self.settings
@@ -113,4 +123,5 @@ class Service:
             "lost_tasks": self.pool.lost_tasks,
             "retried": self.pool.retried,
             "restarts": self.pool.restarts,
+            "interpreted_workers": self.pool.interpreted_workers,
         }

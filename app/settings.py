@@ -67,20 +67,31 @@ class Settings(BaseSettings):
     )
     warm_refine: bool = Field(
         default=False,
-        description="the refinement runs on the second stage's solvers, which warm_robots "
-        "builds; true: HRP-2's are built before a worker counts as ready even where "
+        description="the refinement runs on the second stage's NLPs, which every worker "
+        "assembles at warm-up; true: HRP-2's default step times are warmed even where "
         "warm_robots leaves HRP-2 out",
     )
-    # Each worker builds the second stage's solvers of these built-in robots before it is
-    # ready (planner.api.warmup). A robot left out builds them on the first request that
-    # needs them, inside that request's time budget: Talos' two (its default crossing
-    # timing and the faster one) take 18 s, and a cold worker's first Talos 0.20 x 0.20 m
-    # took 30 s (a 504).
+    # Each worker assembles the second stage's NLPs for these built-in robots' default step
+    # times before it is ready (planner.api.warmup). The NLPs serve every robot (HRP-2,
+    # Talos and a URDF robot share them: the robot's numbers are parameters), so a robot
+    # left out costs its first request only its own gains and δ_DS table, and an NLP of a
+    # phase structure not seen yet about 0.2 s (issue 26).
     warm_robots: Annotated[list[str], NoDecode] = Field(
         default_factory=lambda: ["hrp2"],
-        description="built-in robots whose second-stage solvers every worker builds before "
-        "it counts as ready, comma-separated (default hrp2; talos adds about 29 s of start-up "
-        "and 1.1 GB per worker)",
+        description="built-in robots whose gains, δ_DS table and default step times every "
+        "worker prepares before it counts as ready, comma-separated (default hrp2; talos "
+        "adds about 1 s)",
+    )
+    cache_dir: str | None = Field(
+        default=None,
+        description="the disk cache of the second stage's compiled node functions "
+        "(planner.optimisation.cache; default: $XDG_CACHE_HOME/stepover or "
+        "~/.cache/stepover); filled once, then loaded by every worker in milliseconds",
+    )
+    compiler: str | None = Field(
+        default=None,
+        description="the C compiler that fills the cache (default: cc, gcc or clang on the "
+        "PATH; 'none': the node functions are interpreted, each iteration about 4x slower)",
     )
     retry_after_s: int = Field(default=1, ge=1, le=3600, description="Retry-After sent with 503, s")
     test_delay_s: float = Field(

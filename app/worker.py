@@ -73,12 +73,17 @@ def pin_blas_threads() -> None:
 
 
 def init_worker(
-    ready: Any, warm_refine: bool = False, warm_robots: tuple[str, ...] = ("hrp2",)
+    ready: Any,
+    warm_refine: bool = False,
+    warm_robots: tuple[str, ...] = ("hrp2",),
+    interpreted: Any = None,
 ) -> None:
     """Pool initializer: pin BLAS threads, warm the planner up, then count this worker ready.
 
     ``ready`` is a shared ``multiprocessing.Value('i')``. A failed warm-up is logged and the
-    worker stays out of the count, so /readyz keeps a broken deployment out of rotation."""
+    worker stays out of the count, so /readyz keeps a broken deployment out of rotation.
+    ``interpreted`` (another shared counter) counts the ready workers whose second-stage
+    node functions are not compiled (no C compiler and no cache entry: slower, /readyz)."""
     pin_blas_threads()
     # A spawned worker starts with logging unconfigured; no-op where a handler exists.
     logging.basicConfig(format="%(asctime)s %(levelname)s %(name)s[%(process)d]: %(message)s")
@@ -98,11 +103,23 @@ def init_worker(
             # plan() imports the pipeline lazily, which takes seconds; do it here, not on the
             # first request this worker gets.
             importlib.import_module("planner.pipeline")
+        slow = interpreted is not None and not _compiled()
     except Exception:
         log.exception("planner warm-up failed in worker %d", os.getpid())
         return
+    if slow:
+        with interpreted.get_lock():
+            interpreted.value += 1
     with ready.get_lock():
         ready.value += 1
+
+
+def _compiled() -> bool:
+    """Whether this process's second-stage node functions are compiled (the kernels log
+    why not, as a warning, when they are not)."""
+    from planner.optimisation.kernels import kernels
+
+    return kernels().compiled
 
 
 def ping(ready: Any, workers: int, timeout_s: float = 60.0) -> int:

@@ -552,3 +552,42 @@ def test_saturation_503_budget_504_and_fast_health(tight: LocalServer) -> None:
         text = c.get("/metrics").text
         assert "stepover_rejected_saturated_total 2.0" in text
         assert 'route="/v1/feasibility",status="504"' in text
+
+
+def test_a_request_while_the_cache_fills_is_a_503_then_planned(tmp_path) -> None:
+    """Issue 26, item 5: a worker whose cache of compiled node functions is being filled
+    (by another process: this test holds the entry's lock) is not ready, and a request has
+    a 503 with Retry-After at once, never a solver build inside its budget; once the lock
+    is released the worker compiles them (or reads what the other process wrote), warms up
+    and plans."""
+    from planner.optimisation.cache import locked
+    from planner.optimisation.kernels import entry_for
+
+    env = {"STEPOVER_WORKERS": "1", "STEPOVER_CACHE_DIR": str(tmp_path / "cache")}
+    lock = locked(tmp_path / "cache", entry_for(tmp_path / "cache").payload.name)
+    lock.__enter__()
+    held = True
+    try:
+        with (
+            LocalServer(env, wait_ready=False) as server,
+            httpx.Client(base_url=server.url, timeout=60.0) as c,
+        ):
+            r = c.post("/v1/plan", json=PAPER)
+            assert_problem(r, 503, "not-ready")
+            assert r.headers["retry-after"] == "1"
+            ready = c.get("/readyz")
+            assert ready.status_code == 503 and ready.json()["ready_workers"] == 0
+            lock.__exit__(None, None, None)
+            held = False
+            end = time.monotonic() + 180.0  # a compile on a busy 2-core machine: 5-20 s
+            while c.get("/readyz").status_code != 200 and time.monotonic() < end:
+                time.sleep(0.1)
+            state = c.get("/readyz").json()
+            assert state["ready_workers"] == 1 and state["interpreted_workers"] == 0, state
+            r = c.post("/v1/plan", json=PAPER)
+            assert r.status_code == 200, r.text[:300]
+            assert r.json()["second_stage"]["build_time"] == 0.0  # built at warm-up
+    finally:
+        if held:
+            lock.__exit__(None, None, None)
+    assert list((tmp_path / "cache").glob("kernels-*.so"))

@@ -141,6 +141,8 @@ def _dockerfile() -> dict[str, Any]:
             found["healthcheck"] = json.loads(rest.split(" CMD ", 1)[1])
         elif word in ("FROM", "USER"):
             found[word.lower()] = rest.strip()
+        elif word == "RUN":
+            found["run"] = found.get("run", "") + rest + "\n"
     return found
 
 
@@ -152,6 +154,10 @@ def test_dockerfile_shape() -> None:
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         assert d["env"][var] == "1"
     assert d["healthcheck"][0] == "python" and "/healthz" in d["healthcheck"][-1]
+    # The image compiles the second stage's node functions into its own cache at build
+    # time (issue 26), so that a worker starts in seconds and needs no compiler.
+    assert d["env"]["STEPOVER_CACHE_DIR"] == "/opt/stepover-cache"
+    assert "kernels(); print(k.note); assert k.compiled" in d["run"]
     ignored = (ROOT / ".dockerignore").read_text().split()
     assert ".venv" in ignored and ".git" in ignored
 

@@ -39,11 +39,18 @@ def test_process_report_lists_the_group_with_its_cpu_time() -> None:
     assert process_report(child.pid) == "(none)"
 
 
-def test_a_server_not_ready_in_time_reports_its_state() -> None:
+def test_a_server_not_ready_in_time_reports_its_state(tmp_path) -> None:
     """/readyz is 503 while the worker warms up; past the timeout the error gives that
-    answer, the server's processes (the warming worker among them) and its log."""
-    server = LocalServer({"STEPOVER_WORKERS": "1"}, timeout_s=4.0)
-    with pytest.raises(TimeoutError) as err:
+    answer, the server's processes (the warming worker among them) and its log. The worker
+    is held in its warm-up, deterministically: its cache of compiled node functions is
+    empty and another process (this test) holds the lock of the one filling it."""
+    from planner.optimisation.cache import locked
+    from planner.optimisation.kernels import entry_for
+
+    entry = entry_for(tmp_path)
+    env = {"STEPOVER_WORKERS": "1", "STEPOVER_CACHE_DIR": str(tmp_path)}
+    server = LocalServer(env, timeout_s=4.0)
+    with locked(tmp_path, entry.payload.name), pytest.raises(TimeoutError) as err:
         server.__enter__()
     text = str(err.value)
     assert "not ready after 4.0 s; last /readyz: " in text
