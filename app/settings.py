@@ -85,7 +85,7 @@ class Settings(BaseSettings):
     cache_dir: str | None = Field(
         default=None,
         description="the disk cache of the second stage's compiled node functions "
-        "(planner.optimisation.cache; default: $XDG_CACHE_HOME/stepover or "
+        "(planner.cache; default: $XDG_CACHE_HOME/stepover or "
         "~/.cache/stepover); filled once, then loaded by every worker in milliseconds",
     )
     compiler: str | None = Field(

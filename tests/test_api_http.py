@@ -564,7 +564,7 @@ def test_a_request_while_the_cache_fills_is_a_503_then_planned(tmp_path) -> None
     a 503 with Retry-After at once, never a solver build inside its budget; once the lock
     is released the worker compiles them (or reads what the other process wrote), warms up
     and plans."""
-    from planner.optimisation.cache import locked
+    from planner.cache import locked
     from planner.optimisation.kernels import entry_for
 
     env = {"STEPOVER_WORKERS": "1", "STEPOVER_CACHE_DIR": str(tmp_path / "cache")}

@@ -17,6 +17,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 LAYERS = (
     "planner.errors",
+    "planner.cache",
     "planner.robot",
     "planner.problem",
     "planner.chain",

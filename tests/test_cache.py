@@ -1,4 +1,4 @@
-"""The disk cache (planner.optimisation.cache): where it lives, an entry used only when its
+"""The disk cache (planner.cache): where it lives, an entry used only when its
 manifest names this package, this CasADi, the same source and the payload's own digest, and
 two processes filling one directory at once (one builds, the other waits and reads it;
 a reader never sees half a file)."""
@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from planner.optimisation import cache
-from planner.optimisation.cache import Entry, locked
+from planner import cache
+from planner.cache import Entry, locked
 
 
 def _write(entry: Entry, data: bytes) -> None:

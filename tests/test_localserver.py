@@ -44,7 +44,7 @@ def test_a_server_not_ready_in_time_reports_its_state(tmp_path) -> None:
     answer, the server's processes (the warming worker among them) and its log. The worker
     is held in its warm-up, deterministically: its cache of compiled node functions is
     empty and another process (this test) holds the lock of the one filling it."""
-    from planner.optimisation.cache import locked
+    from planner.cache import locked
     from planner.optimisation.kernels import entry_for
 
     entry = entry_for(tmp_path)

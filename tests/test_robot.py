@@ -349,3 +349,40 @@ def test_known_validation_gaps(
     with pytest.raises(RobotModelError) as ei:
         robot_from_dict(d)
     assert ei.value.loc == loc
+
+
+@pytest.mark.skipif(
+    __import__("planner.robot.builtin", fromlist=["x"]).robots_extra_missing() is not None,
+    reason="needs the robots extra",
+)
+def test_talos_is_reduced_once_into_the_disk_cache(tmp_path) -> None:
+    """The first process reduces Talos' URDF with pinocchio and writes the model to the
+    cache; the next reads it, without importing pinocchio (80 MB and a second per worker),
+    and gets the same model, notes included. A corrupt entry is reduced again."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import json, sys\n"
+        "from planner.robot.builtin import talos\n"
+        "from planner.robot.model import robot_to_dict\n"
+        "m = talos()\n"
+        "print(json.dumps({'pin': 'pinocchio' in sys.modules, 'robot': robot_to_dict(m)}))\n"
+    )
+    env = {**os.environ, "STEPOVER_CACHE_DIR": str(tmp_path)}
+
+    def run() -> dict:
+        out = subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+        )
+        return json.loads(out.stdout)
+
+    first, second = run(), run()
+    assert first["pin"] and not second["pin"]
+    assert first["robot"] == second["robot"]
+    (entry,) = tmp_path.glob("talos-*[0-9a-f].json")
+    entry.write_text(entry.read_text()[:100])
+    third = run()
+    assert third["pin"] and third["robot"] == first["robot"]

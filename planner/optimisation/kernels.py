@@ -13,7 +13,7 @@ for every robot, phase structure and request (all of those are inputs). Built as
 0.3 s, generated as C (0.1 s, 0.66 MB of source) and compiled by the machine's C compiler
 into one shared library (5-7 s with ``-O1`` on 2 cores), they evaluate about ten times
 faster than CasADi's SX virtual machine (the Hessian over 700 limit nodes: 6 ms against
-60 ms). The library goes into the disk cache (:mod:`planner.optimisation.cache`), keyed
+60 ms). The library goes into the disk cache (:mod:`planner.cache`), keyed
 by the package and CasADi versions and the digest of its C source, and is loaded from
 there by every later process (milliseconds).
 
@@ -37,7 +37,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from planner.optimisation.cache import Entry, cache_dir, locked
+from planner.cache import Entry, cache_dir, locked
 from planner.optimisation.rows import clearance_block, floor_block, limit_block
 
 log = logging.getLogger(__name__)

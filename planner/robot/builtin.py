@@ -3,7 +3,9 @@
 That package (PyPI, about 400 MB of URDFs and meshes) and pinocchio are the optional
 ``robots`` extra (``pip install 'stepover[robots]'``): the base install works without them
 and says which built-ins need them (``robots_extra_missing``). A model is reduced by
-planner.robot.urdf once per process (about a second with its meshes).
+planner.robot.urdf (about a second with its meshes, and pinocchio's 80 MB in the process)
+once, into the disk cache (:mod:`planner.cache`, keyed by the URDF, the SRDF and the
+versions of example-robot-data and pinocchio); every later process reads its JSON.
 
 Talos: ``talos_data/robots/talos_reduced.urdf`` (PAL Robotics, Apache-2.0), the legs'
 ``leg_*_3/4/5_joint`` as hip, knee, ankle pitch; arms, head and torso held at the
@@ -14,10 +16,17 @@ posture's knee (0.859395 rad).
 from __future__ import annotations
 
 import functools
+import hashlib
+import importlib.metadata
+import json
+import os
+import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import replace
+from pathlib import Path
 
-from planner.robot.model import RobotModel, RobotModelError, hrp2
+from planner.cache import Entry, cache_dir, locked
+from planner.robot.model import RobotModel, RobotModelError, hrp2, robot_from_dict, robot_to_dict
 from planner.robot.urdf import LegJoints, UrdfSpec, reduce_urdf
 
 ROBOTS_EXTRA = "pip install 'stepover[robots]' (example-robot-data and pin)"
@@ -63,12 +72,31 @@ def _half_sitting(srdf: str) -> dict[str, float]:
 def talos() -> RobotModel:
     """PAL Robotics' Talos (example-robot-data ``talos_reduced.urdf``, Apache-2.0): arms,
     head and torso held at the SRDF's half-sitting, legs straight; walking height from the
-    half-sitting knee (0.859395 rad)."""
-    import os
-
+    half-sitting knee (0.859395 rad). From the disk cache when it holds this reduction."""
     share = _share_dir()
     with open(os.path.join(share, TALOS_URDF), encoding="utf-8") as f:
         xml = f.read()
+    with open(os.path.join(share, TALOS_SRDF), encoding="utf-8") as f:
+        srdf = f.read()
+    h = hashlib.sha256((xml + srdf).encode())
+    for dist in ("example-robot-data", "pin"):
+        h.update(importlib.metadata.version(dist).encode())
+    entry = Entry(cache_dir() / f"talos-{h.hexdigest()[:16]}.json", h.hexdigest())
+    if entry.why_not() is None:
+        return robot_from_dict(json.loads(entry.payload.read_text()))
+    model = _reduce_talos(share, xml)
+    try:
+        with locked(entry.payload.parent, entry.payload.name):
+            fd, tmp = tempfile.mkstemp(dir=entry.payload.parent, suffix=".tmp")
+            with os.fdopen(fd, "w") as f:
+                json.dump(robot_to_dict(model), f)
+            entry.commit(Path(tmp), {})
+    except OSError:
+        pass  # a cache directory not writable: reduced again by the next process
+    return model
+
+
+def _reduce_talos(share: str, xml: str) -> RobotModel:
     hs = _half_sitting(os.path.join(share, TALOS_SRDF))
     spec = UrdfSpec(
         left=LegJoints("leg_left_3_joint", "leg_left_4_joint", "leg_left_5_joint"),

@@ -1,9 +1,10 @@
-"""The disk cache of built solver parts: one directory, files written whole or not at all.
+"""The disk cache of what the planner builds once: one directory, files whole or absent.
 
-Not a block of the paper: issue 26 ("start in seconds"). What the second stage builds
-once (:mod:`planner.optimisation.kernels`: the node functions compiled to a shared
-library) is written here and loaded by every later process, so a worker, the CLI or a
-robot seen for the first time does not pay for it again.
+Not a block of the paper: issue 26 ("start in seconds"). What is costly to build and
+the same for every process is written here and loaded by every later process, so a
+worker or the CLI does not pay for it again: the second stage's node functions compiled
+to a shared library (:mod:`planner.optimisation.kernels`), and the built-in robots
+reduced from their URDFs (:mod:`planner.robot.builtin`: no pinocchio in a worker).
 
 - Where: ``STEPOVER_CACHE_DIR``, else ``$XDG_CACHE_HOME/stepover``, else
   ``~/.cache/stepover`` (the Docker image fills ``/opt/stepover-cache`` at build time).
@@ -31,8 +32,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import casadi as ca
-
 ENV = "STEPOVER_CACHE_DIR"
 
 
@@ -46,12 +45,15 @@ def cache_dir() -> Path:
 
 
 def versions() -> dict[str, str]:
-    """What an entry must have been built by: this package's and CasADi's versions."""
-    try:
-        package = importlib.metadata.version("stepover")
-    except importlib.metadata.PackageNotFoundError:  # a source tree not installed
-        package = "0+unknown"
-    return {"stepover": package, "casadi": str(ca.CasadiMeta.version())}
+    """What an entry must have been built by: this package's and CasADi's versions (read
+    from the installed distributions: CasADi itself is not imported here)."""
+    out = {}
+    for dist in ("stepover", "casadi"):
+        try:
+            out[dist] = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:  # a source tree not installed
+            out[dist] = "0+unknown"
+    return out
 
 
 def sha256(path: Path) -> str:
