@@ -138,6 +138,9 @@ def _compute(args: argparse.Namespace, kind: str) -> int:
     except Problem as p:
         out = Outcome.of_problem(p)
     else:
+        import planner.api
+
+        planner.api.keep_freed_memory()  # one plan too reuses what it frees (0.3 s of 1)
         fmt: Format = "csv" if getattr(args, "format", "json") == "csv" else "json"
         timings = not getattr(args, "no_timings", False)
         out = compute("plan" if kind == "plan" else "feasibility", req, Options(fmt, timings))

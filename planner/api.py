@@ -76,6 +76,7 @@ def warmup(refine: bool = False, robots: tuple[str, ...] = ("hrp2",)) -> None:
     from planner.optimisation.kernels import kernels
     from planner.robot.builtin import builtin_robots
 
+    keep_freed_memory()
     builtin_robots()
     kernels()
     problem = _problem(parse_request({"obstacle": WARMUP_OBSTACLE}))
@@ -84,6 +85,31 @@ def warmup(refine: bool = False, robots: tuple[str, ...] = ("hrp2",)) -> None:
         _warm_second_stage(name)
     if refine and "hrp2" not in robots:
         _warm_second_stage("hrp2")
+
+
+# glibc's mallopt parameter: allocations from this size on are mmapped (and unmapped on
+# free) instead of served from the heap.
+M_MMAP_THRESHOLD = -3
+
+
+def keep_freed_memory() -> bool:
+    """Have glibc serve large blocks from the heap and keep them for reuse (mallopt), in a
+    process that plans again and again; False where there is no glibc.
+
+    By default glibc maps every block above a threshold freshly from the kernel and
+    returns it on free, so the next plan's arrays (and Ipopt's and MUMPS's work space) are
+    faulted in, page by page, zeroed, again. Measured on the paper's case once its NLP
+    no longer held a gigabyte (bench/executable.py, 2 cores): the chain alone 0.19 s with
+    the default, 0.12 s with a threshold of 1 GB; end to end 0.94 s against 0.57 s; the
+    resident set of a worker after six plans 228 MB against 216 MB (what is kept is reused,
+    not added to)."""
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+    except OSError:
+        return False
+    return bool(libc.mallopt(M_MMAP_THRESHOLD, 1 << 30))
 
 
 def _warm_second_stage(robot: str) -> None:
@@ -116,4 +142,12 @@ def dumps(doc: Any) -> bytes:
     return orjson.dumps(doc, option=orjson.OPT_SERIALIZE_NUMPY)
 
 
-__all__ = ["Problem", "dumps", "feasibility", "parse_request", "plan", "warmup"]
+__all__ = [
+    "Problem",
+    "dumps",
+    "feasibility",
+    "keep_freed_memory",
+    "parse_request",
+    "plan",
+    "warmup",
+]

@@ -73,7 +73,7 @@ def test_without_a_compiler_the_sx_functions_serve_with_the_same_numbers(
     assert not interpreted.compiled and interpreted.note.startswith("interpreted: no C compiler")
     _, compiled = filled
     for a, b in zip(interpreted.blocks, compiled.blocks, strict=True):
-        for fa, fb in ((a.rows, b.rows), (a.jac, b.jac), (a.hess, b.hess)):
+        for fa, fb in ((a.rows, b.rows), (a.jac, b.jac), (a.grad, b.grad), (a.hess, b.hess)):
             args = _inputs(fa, 7)
             for oa, ob in zip(fa.call(args), fb.call(args), strict=True):
                 np.testing.assert_array_equal(np.asarray(ca.DM(oa)), np.asarray(ca.DM(ob)))
@@ -95,7 +95,7 @@ def test_derivatives_are_those_of_the_rows(tmp_path: Path) -> None:
     zv, pv, rv, lv = args[0], args[1], args[2], args[3]
     jac_ref, hess_ref = ref(zv, pv, rv, lv)
     np.testing.assert_allclose(
-        np.asarray(ca.densify(k.jac(zv, pv, rv)[2])),
+        np.asarray(ca.densify(k.jac(zv, pv, rv)[1])),
         np.asarray(ca.densify(jac_ref)),
         rtol=1e-9,
         atol=1e-9,
@@ -137,3 +137,29 @@ def test_a_filled_cache_serves_a_machine_without_a_compiler(filled: tuple[Path, 
     directory, _ = filled
     k = obtain(directory, None)
     assert k.compiled and k.note.startswith("compiled, loaded from")
+
+
+def test_a_machine_without_a_compiler_plans_the_same_bytes(tmp_path: Path) -> None:
+    # The interpreted node functions compute what the compiled ones do, bit for bit: the
+    # paper's case planned in a process without a compiler (an empty cache) is the golden
+    # plan (tests/golden/plans.json, recorded with the compiled ones).
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import json\n"
+        "from planner.optimisation.kernels import kernels\n"
+        "from tests.golden.digests import cases, digest\n"
+        "d = digest(cases()['paper'])\n"
+        "print(json.dumps([kernels().compiled, d]))\n"
+    )
+    env = {**os.environ, "STEPOVER_COMPILER": "none", "STEPOVER_CACHE_DIR": str(tmp_path)}
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, cwd=root, capture_output=True, text=True, check=True
+    )
+    compiled, digest = json.loads(out.stdout.strip().splitlines()[-1])
+    stored = json.loads((root / "tests" / "golden" / "plans.json").read_text())
+    assert not compiled and digest == stored["paper"]

@@ -5,7 +5,8 @@ Not a block of the paper: issue 26 ("start in seconds"). The second stage's NLP
 mapped over their nodes. Here, per block, three functions of one node:
 
 - ``rows``: (z, p, r) -> rows, cost (the block itself);
-- ``jac``: (z, p, r) -> rows, cost, ∂rows/∂z (sparse), ∂cost/∂z;
+- ``jac``: (z, p, r) -> rows, ∂rows/∂z (sparse);
+- ``grad``: (z, p, r) -> cost, ∂cost/∂z (only the limit block has a cost: ``has_cost``);
 - ``hess``: (z, p, r, λ, σ) -> the upper triangle of ∂²(σ cost + λ · rows)/∂z².
 
 They are small (the limit node's Hessian: 19 k instructions, 378 nonzeros) and the same
@@ -14,8 +15,8 @@ for every robot, phase structure and request (all of those are inputs). Built as
 into one shared library (5-7 s with ``-O1`` on 2 cores), they evaluate about ten times
 faster than CasADi's SX virtual machine (the Hessian over 700 limit nodes: 6 ms against
 60 ms). The library goes into the disk cache (:mod:`planner.cache`), keyed
-by the package and CasADi versions and the digest of its C source, and is loaded from
-there by every later process (milliseconds).
+by the package and CasADi versions and the digest of the modules it is generated from
+(:func:`recipe`), and is loaded from there by every later process (milliseconds).
 
 Without a C compiler (``STEPOVER_COMPILER=none``, or none on the PATH) the SX functions
 are used as they are: everything works, each Ipopt iteration is slower, and
@@ -38,6 +39,7 @@ from pathlib import Path
 import casadi as ca
 
 from planner.cache import Entry, cache_dir, locked
+from planner.optimisation import rows
 from planner.optimisation.rows import clearance_block, floor_block, limit_block
 
 log = logging.getLogger(__name__)
@@ -46,6 +48,7 @@ COMPILER_ENV = "STEPOVER_COMPILER"
 # on the limit node's Hessian mapped over 700 nodes).
 FLAGS = ("-shared", "-fPIC", "-O1")
 BLOCKS = (("limit", limit_block), ("clearance", clearance_block), ("floor", floor_block))
+DERIVED = ("jac", "grad", "hess")  # each block's derivative functions: <block>_<what>
 
 
 @dataclass(frozen=True)
@@ -56,10 +59,9 @@ class Kernel:
     labels: tuple[str, ...]
     rows: ca.Function
     jac: ca.Function
+    grad: ca.Function
     hess: ca.Function
-    # The rows as SX, for the NLP's own expression: CasADi derives from it at the solver's
-    # construction (a compiled function has no derivatives of its own to offer).
-    symbolic_rows: ca.Function
+    has_cost: bool  # False: the block's cost is 0 (its rows are constraints only)
 
 
 @dataclass(frozen=True)
@@ -85,19 +87,16 @@ def symbolic() -> tuple[Kernel, ...]:
         lam, sigma = ca.SX.sym("lam", rows.shape[0]), ca.SX.sym("sigma")
         lagrangian = sigma * cost + ca.dot(lam, rows)
         hess = ca.triu(ca.hessian(lagrangian, z)[0])
+        cse = {"cse": True}
         out.append(
             Kernel(
                 name,
                 tuple(labels),
                 fun,
-                ca.Function(
-                    f"{name}_jac",
-                    [z, p, r],
-                    [rows, cost, ca.jacobian(rows, z), ca.gradient(cost, z)],
-                    {"cse": True},
-                ),
-                ca.Function(f"{name}_hess", [z, p, r, lam, sigma], [hess], {"cse": True}),
-                fun,
+                ca.Function(f"{name}_jac", [z, p, r], [rows, ca.jacobian(rows, z)], cse),
+                ca.Function(f"{name}_grad", [z, p, r], [cost, ca.gradient(cost, z)], cse),
+                ca.Function(f"{name}_hess", [z, p, r, lam, sigma], [hess], cse),
+                not ca.SX(cost).is_zero(),
             )
         )
     return tuple(out)
@@ -115,26 +114,50 @@ def c_source(blocks: tuple[Kernel, ...], directory: Path) -> Path:
     """Every node function as one C file in ``directory`` (CasADi's code generation)."""
     gen = ca.CodeGenerator("stepover_kernels.c", {"with_header": False})
     for k in blocks:
-        for f in (k.rows, k.jac, k.hess):
+        for f in (k.rows, k.jac, k.grad, k.hess):
             gen.add(f)
     gen.generate(str(directory) + os.sep)
     return directory / "stepover_kernels.c"
 
 
-def load(blocks: tuple[Kernel, ...], library: Path) -> tuple[Kernel, ...]:
-    """The same functions, evaluated by the compiled ``library``."""
+def load(library: Path) -> tuple[Kernel, ...]:
+    """The node functions, evaluated by the compiled ``library`` (their names, labels and
+    whether they have a cost from the rows, 0.04 s: no derivatives are built)."""
     lib = ca.Importer(str(library), "dll")
-    return tuple(
-        Kernel(
-            k.name,
-            k.labels,
-            ca.external(k.rows.name(), lib),
-            ca.external(k.jac.name(), lib),
-            ca.external(k.hess.name(), lib),
-            k.symbolic_rows,
-        )
-        for k in blocks
-    )
+    out = []
+    for name, make in BLOCKS:
+        fun, labels = make()
+        syms = [ca.SX.sym("a", fun.sparsity_in(i)) for i in range(fun.n_in())]
+        has_cost = not ca.SX(fun(*syms)[1]).is_zero()
+        f, j, g, h = (ca.external(n, lib) for n in (fun.name(), *(f"{name}_{d}" for d in DERIVED)))
+        out.append(Kernel(name, tuple(labels), f, j, g, h, has_cost))
+    return tuple(out)
+
+
+def recipe() -> str:
+    """The digest of what the compiled library is made from: the modules the node
+    functions are written with (their rows, and the robot's kinematics, multibody ZMP and
+    inverse dynamics they call) and the compiler flags; the cache entry also names the
+    package and CasADi versions. Read from the files, not from the generated C: a process
+    that finds its entry builds nothing (0.25 s saved at every start)."""
+    import planner.robot.dynamics
+    import planner.robot.kinematics
+    import planner.robot.model
+    import planner.robot.multibody
+
+    h = hashlib.sha256(" ".join(FLAGS).encode())
+    for mod in (planner.robot.model, planner.robot.kinematics, planner.robot.multibody):
+        h.update(Path(str(mod.__file__)).read_bytes())
+    for path in (planner.robot.dynamics.__file__, rows.__file__, __file__):
+        h.update(Path(str(path)).read_bytes())
+    return h.hexdigest()
+
+
+def entry_for(directory: Path) -> Entry:
+    """The cache entry of this package's node functions in ``directory`` (its name is
+    that of the lock a filling process holds)."""
+    digest = recipe()
+    return Entry(directory / f"kernels-{digest[:16]}.so", digest)
 
 
 def _compile(cc: str, source: Path, directory: Path) -> Path:
@@ -162,46 +185,32 @@ def _fill(entry: Entry, cc: str, source: Path) -> str:
         return f"compiled into {entry.payload} in {took:.1f} s (the cache entry was {why})"
 
 
-def _entry(source: Path, directory: Path) -> Entry:
-    digest = hashlib.sha256(source.read_bytes() + " ".join(FLAGS).encode()).hexdigest()
-    return Entry(directory / f"kernels-{digest[:16]}.so", digest)
-
-
-def entry_for(directory: Path) -> Entry:
-    """The cache entry this package's node functions have in ``directory`` (its name is
-    that of the lock a filling process holds)."""
-    with tempfile.TemporaryDirectory() as tmp:
-        return _entry(c_source(symbolic(), Path(tmp)), directory)
-
-
 def obtain(directory: Path, cc: str | None) -> Kernels:
     """The node functions: compiled, from the cache in ``directory`` (filled first when
     its entry is missing, stale or corrupt and a compiler is at hand), or else the SX ones.
     A valid entry is used whether or not this machine has a compiler (a Docker image
     ships the library its build compiled)."""
     t0 = time.perf_counter()
-    blocks = symbolic()
-    with tempfile.TemporaryDirectory() as tmp:
-        source = c_source(blocks, Path(tmp))
-        entry = _entry(source, directory)
-        why = entry.why_not()
-        if why is None:
-            note = f"compiled, loaded from {entry.payload}"
-        elif cc is None:
-            note = f"interpreted: no C compiler (STEPOVER_COMPILER) and the cache entry was {why}"
-        else:
+    entry = entry_for(directory)
+    why = entry.why_not()
+    if why is None:
+        note = f"compiled, loaded from {entry.payload}"
+    elif cc is None:
+        note = f"interpreted: no C compiler (STEPOVER_COMPILER) and the cache entry was {why}"
+    else:
+        with tempfile.TemporaryDirectory() as tmp:
             try:
-                note = _fill(entry, cc, source)
+                note = _fill(entry, cc, c_source(symbolic(), Path(tmp)))
             except (OSError, subprocess.CalledProcessError) as exc:
                 err = getattr(exc, "stderr", b"") or b""
                 note = f"interpreted: compiling into {directory} failed ({exc} {err[:200]!r})"
-        compiled = note.startswith("compiled")
-        loaded = load(blocks, entry.payload) if compiled else blocks
+    compiled = note.startswith("compiled")
+    blocks = load(entry.payload) if compiled else symbolic()
     if compiled:
         log.info("second-stage node functions %s", note)
     else:
         log.warning("second-stage node functions %s; each iteration is slower", note)
-    return Kernels(loaded, compiled, note, time.perf_counter() - t0)
+    return Kernels(blocks, compiled, note, time.perf_counter() - t0)
 
 
 @lru_cache(maxsize=4)

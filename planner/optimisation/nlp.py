@@ -49,7 +49,7 @@ from planner.optimisation.grid import (
     spline_for,
     swinging,
 )
-from planner.optimisation.kernels import Kernel, kernels
+from planner.optimisation.kernels import Kernel, Kernels, kernels
 from planner.optimisation.rows import JOINTS, N_NUMBERS, N_POINTS, numbers
 from planner.optimisation.window import Window, WindowOptions, canonical, window_for
 from planner.robot.model import RobotModel
@@ -350,7 +350,7 @@ def scatter(kernel: Kernel, vidx: np.ndarray, row0: int) -> Scatter:
     n_nodes, _ = vidx.shape
     m = len(kernel.labels)
     node = np.arange(n_nodes)[:, None]
-    sp_j = kernel.jac.sparsity_out(2)
+    sp_j = kernel.jac.sparsity_out(1)
     jr, jc = (np.asarray(a) for a in sp_j.get_triplet())
     cols = vidx[:, jc]
     keep = cols >= 0
@@ -361,8 +361,8 @@ def scatter(kernel: Kernel, vidx: np.ndarray, row0: int) -> Scatter:
     va, vb = vidx[:, hr], vidx[:, hc]
     keep_h = (va >= 0) & (vb >= 0)
     h_src = node * hr.size + np.arange(hr.size)[None, :]
-    sp_g = kernel.jac.sparsity_out(3)
-    gr = np.asarray(sp_g.get_triplet()[0])
+    sp_g = kernel.grad.sparsity_out(1) if kernel.has_cost else ca.Sparsity(vidx.shape[1], 1)
+    gr = np.asarray(sp_g.get_triplet()[0], dtype=int)
     vg = vidx[:, gr]
     keep_g = vg >= 0
     g_src = node * gr.size + np.arange(gr.size)[None, :]
@@ -424,15 +424,19 @@ class _Parts:
         """One block at its nodes: ``args`` (Z, P, r) its inputs, a column per node."""
         n, m = vidx.shape[0], len(kernel.labels)
         shared = [False, False, True]  # r is the same at every node
-        rows, cost = kernel.symbolic_rows.map(n, shared, [False, True])(*args)
+        rows, cost = kernel.rows.map(n, shared, [False, True])(*args)
         self.g.append(ca.vec(rows))
-        self.cost = self.cost + cost
-        _, _, J, gc = kernel.jac.map(n, shared, [False, True, False, False])(*args)
+        _, J = kernel.jac.map(n, shared, [False, False])(*args)
         lam = ca.reshape(self.lam_g[row0 : row0 + m * n], m, n)
         H = kernel.hess.map(n, [*shared, False, True], [False])(*args, lam, self.lam_f)
         self.jac.append(J.nz[:])
-        self.grad.append(gc.nz[:])
         self.hess.append(H.nz[:])
+        gc = ca.MX(ca.Sparsity(vidx.shape[1], n))  # no cost: no gradient
+        if kernel.has_cost:
+            # (a block without a cost is left out of f: its rows are not computed for it)
+            cost, gc = kernel.grad.map(n, shared, [True, False])(*args)
+            self.cost = self.cost + cost
+            self.grad.append(gc.nz[:])
         cut, (j0, h0, g0) = scatter(kernel, vidx, row0), self.sources
         self.cuts.append(
             Scatter(
@@ -444,9 +448,10 @@ class _Parts:
         self.sources = (j0 + J.nnz(), h0 + H.nnz(), g0 + gc.nnz())
 
 
-def build(window: Window, T: float, opts: ExecOptions) -> Formulation:
+def build(window: Window, T: float, opts: ExecOptions, kern: Kernels | None = None) -> Formulation:
+    """The NLP of this window (``kern``: the node functions, this process's by default)."""
     t0 = time.perf_counter()
-    kern = kernels()
+    kern = kern or kernels()
     spl = spline_for(window, opts)
     free = free_points(window, spl)
     nodes = nodes_for(window, T, opts)
@@ -502,6 +507,7 @@ def build(window: Window, T: float, opts: ExecOptions) -> Formulation:
     # derivatives of the NLP (Ipopt's own are the same numbers), and the parameters'
     # multipliers (nothing reads them).
     ipopt.update({f"calc_{k}": False for k in ("f", "g", "lam_x", "lam_p")})
+    ipopt["no_nlp_grad"] = True
     solver = ca.nlpsol("executable", "ipopt", nlp, ipopt)
     # The rounds after a solve start from its primal and dual solution. Ipopt's warm start
     # is an option of the solver, so a second one on the same functions: a round after
