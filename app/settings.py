@@ -91,7 +91,7 @@ class Settings(BaseSettings):
     compiler: str | None = Field(
         default=None,
         description="the C compiler that fills the cache (default: cc, gcc or clang on the "
-        "PATH; 'none': the node functions are interpreted, each iteration about 4x slower)",
+        "PATH; 'none': the node functions are interpreted, plans up to 2x slower)",
     )
     retry_after_s: int = Field(default=1, ge=1, le=3600, description="Retry-After sent with 503, s")
     test_delay_s: float = Field(

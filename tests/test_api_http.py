@@ -558,6 +558,10 @@ def test_saturation_503_budget_504_and_fast_health(tight: LocalServer) -> None:
         assert 'route="/v1/feasibility",status="504"' in text
 
 
+@pytest.mark.skipif(
+    __import__("planner.optimisation.kernels", fromlist=["x"]).compiler() is None,
+    reason="no C compiler: a worker does not wait for a cache it cannot fill",
+)
 def test_a_request_while_the_cache_fills_is_a_503_then_planned(tmp_path) -> None:
     """Issue 26, item 5: a worker whose cache of compiled node functions is being filled
     (by another process: this test holds the entry's lock) is not ready, and a request has

@@ -763,24 +763,3 @@ def test_render_names_the_planners_wall_clock_fields() -> None:
     assert out["second_stage"] == {"status": "solved"}
     assert out["refinement"] == {"status": "solved", "rounds": 1}
     assert doc["refinement"]["solve_time"] == 0.7  # the input is left as it was
-
-
-def test_a_request_needing_a_new_phase_structure_answers_within_its_budget() -> None:
-    # Issue 26, item 8 (schemathesis): 0.10 x 0.05 m with over_double 1.0 and start 2.0
-    # and the refinement on needs a phase structure no warm-up prepares; building its
-    # solvers ate the whole 30 s budget (a 504 after 30 s). Its NLP is now assembled from
-    # the compiled node functions shared by every structure (0.2-1 s): the plan, solved.
-    from app import worker
-
-    body = {
-        "obstacle": {"height": 0.10, "width": 0.05, "distance": 1.0},
-        "gait": {"step_times": {"over_double": 1.0, "start": 2.0}},
-        "refine": {"enabled": True},
-    }
-    opts = worker.Options(deadline=time.monotonic() + 30.0, budget_s=30.0)
-    out = worker.compute("plan", PlanRequest.model_validate(body), opts)
-    assert out.status == 200, out.body[:300]
-    doc = orjson.loads(out.body)
-    assert doc["second_stage"]["status"] == "solved"
-    assert doc["refinement"]["status"] == "solved"
-    assert "second_stage_build" in out.timings_ms

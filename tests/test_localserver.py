@@ -39,6 +39,10 @@ def test_process_report_lists_the_group_with_its_cpu_time() -> None:
     assert process_report(child.pid) == "(none)"
 
 
+@pytest.mark.skipif(
+    __import__("planner.optimisation.kernels", fromlist=["x"]).compiler() is None,
+    reason="no C compiler: a worker does not wait for a cache it cannot fill",
+)
 def test_a_server_not_ready_in_time_reports_its_state(tmp_path) -> None:
     """/readyz is 503 while the worker warms up; past the timeout the error gives that
     answer, the server's processes (the warming worker among them) and its log. The worker
