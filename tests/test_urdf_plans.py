@@ -15,6 +15,7 @@ from test_executable import assert_executable
 from test_pipeline import CHECKS
 
 import planner
+import planner.errors
 from planner.robot.builtin import get_builtin
 from planner.robot.model import robot_to_dict
 
@@ -169,3 +170,73 @@ def test_warmup_builds_talos_second_stage_solvers_when_asked() -> None:
         p = replace(problem, gait=replace(problem.gait, times=times))
         _, built = formulation_for(gait_for(p, check_feasibility(p)), p.sample_time, ExecOptions())
         assert not built, over
+
+
+# Talos' 7 x 5 grid (bench/grid.py --robot talos: 1.0 m ahead, 3 cm margins) as the code
+# before issue 26 planned it (its own solvers per robot and timing), recorded on
+# 2026-12-25: the stage, the second stage's iterations, rounds and start, the crossing
+# timing where the planner chose one, the swing soles' apex over the boundary (m); or the
+# refusal's first words. The three whose second stages take 12-20 s (0.15 x 0.30,
+# 0.20 x 0.20, 0.30 x 0.10 m; the second is test_talos_steps_over_a_refused_obstacle_...)
+# are left out to keep the suite short and off its deadlines.
+TALOS_GRID = {
+    (0.02, 0.02): "analytic, apex 0.09",
+    (0.02, 0.05): "analytic, apex 0.09",
+    (0.02, 0.10): "analytic, apex 0.09",
+    (0.02, 0.20): "optimised 8 it 1 rounds low, apex 0.12",
+    (0.02, 0.30): "optimised 9 it 1 rounds low, apex 0.13",
+    (0.05, 0.02): "analytic, apex 0.12",
+    (0.05, 0.05): "analytic, apex 0.12",
+    (0.05, 0.10): "analytic, apex 0.12",
+    (0.05, 0.20): "analytic, apex 0.12",
+    (0.05, 0.30): "optimised 8 it 1 rounds low, apex 0.12",
+    (0.10, 0.02): "analytic, apex 0.12",
+    (0.10, 0.05): "optimised 5 it 1 rounds low, apex 0.10",
+    (0.10, 0.10): "analytic, apex 0.12",
+    (0.10, 0.20): "analytic, apex 0.18",
+    (0.10, 0.30): "optimised 11 it 1 rounds low, apex 0.10",
+    (0.15, 0.02): "analytic, apex 0.16",
+    (0.15, 0.05): "analytic, apex 0.15",
+    (0.15, 0.10): "analytic, apex 0.15",
+    (0.15, 0.20): "optimised 12 it 1 rounds low, apex 0.12",
+    (0.20, 0.02): "analytic, apex 0.16",
+    (0.20, 0.05): "analytic, apex 0.17",
+    (0.20, 0.10): "optimised 9 it 1 rounds low, apex 0.09",
+    (0.20, 0.30): "refused: obstacle too large for the straddle: with the hip at most 0.",
+    (0.25, 0.02): "analytic, apex 0.16",
+    (0.25, 0.05): "optimised 9 it 1 rounds low, apex 0.08",
+    (0.25, 0.10): "optimised 15 it 2 rounds low, apex 0.07",
+    (0.25, 0.20): "refused: obstacle too large for the straddle: with the hip at most 0.",
+    (0.25, 0.30): "refused: obstacle too large for the straddle: with the hip at most 0.",
+    (0.30, 0.02): "optimised 14 it 2 rounds low, apex 0.07",
+    (0.30, 0.05): "optimised 10 it 1 rounds low, apex 0.07",
+    (0.30, 0.20): "refused: obstacle too large for the straddle: with the hip at most 0.",
+    (0.30, 0.30): "refused: obstacle too large for the straddle: with the hip at most 0.",
+}
+
+
+def _grid_line(h: float, w: float) -> str:
+    req = {
+        "obstacle": {"height": h, "width": w, "distance": 1.0},
+        "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
+        "robot": "talos",
+    }
+    try:
+        doc = planner.plan(req).document()
+    except planner.errors.Problem as exc:
+        return f"refused: {exc.detail[:60]}"
+    s, line = doc["second_stage"], doc["diagnostics"]["stage"]
+    if s["status"] != "not_needed":
+        line += f" {s['iterations']} it {s['rounds']} rounds {s['warm_start']}"
+    if doc["step_over"]["over_single"] != doc["request"]["gait"]["step_times"]["over_single"]:
+        line += f" at {doc['step_over']['over_single']:g} s"
+    apex = max(doc["diagnostics"]["swing_sole_apex"].values(), default=0.0)
+    return f"{line}, apex {apex:.2f}"
+
+
+def test_talos_grid_is_planned_as_before_one_nlp_for_every_robot() -> None:
+    """Issue 26: Talos now plans on the NLPs HRP-2's warm-up built (the robot's numbers are
+    parameters); its grid comes out line for line as it did on solvers of its own, and
+    every plan returned passed every check (planner.checks.verify, run on each)."""
+    got = {hw: _grid_line(*hw) for hw in TALOS_GRID}
+    assert got == TALOS_GRID
