@@ -1,0 +1,58 @@
+"""The frontal cart-table on the paper's case (issue 27 groundwork, planner.chain.lateral):
+HRP-2's feet at ±0.095 m, the lateral ZMP reference at the stance sole's centre in single
+support and a ramp across each double support, the lateral preview on the sagittal gains.
+
+For the crossing's double support (``over_double``: the default 0.04 s, and longer) prints
+the largest lateral ZMP error of the cart-table against its reference, the smallest margin
+inside the soles, the CoG's lateral sway and its peak lateral acceleration and jerk there;
+then the ratio of the default's peak jerk to that with a normal step's 0.1 s (the
+baseline, in the same run). Last line ``lateral_zmp_error_m: X`` (the default gait).
+
+    python bench/lateral.py
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+import planner.api as api
+from planner.chain.delta import check_feasibility
+from planner.chain.footholds import gait_for, sample_times
+from planner.chain.lateral import hrp2_frontal, lateral_motion
+from planner.chain.preview import gains_for, preview
+
+
+def main() -> None:
+    frontal = hrp2_frontal()
+    first = None
+    jerks: dict[float, float] = {}
+    for od in (0.04, 0.1, 0.2, 0.3):
+        req = {
+            "obstacle": {"height": 0.2, "width": 0.05, "distance": 1.0},
+            "gait": {"step_times": {"over_double": od}},
+        }
+        p = api._problem(api.parse_request(req))
+        gait = gait_for(p, check_feasibility(p))
+        t = sample_times(gait.t_end, p.sample_time)
+        gains = gains_for(p)
+        m = lateral_motion(gains, gait, frontal, t)
+        res = preview(gains, m.zmp_ref)
+        jerk = np.diff(res.a) / p.sample_time
+        s = next(s for s in gait.steps if s.kind == "second_over")
+        near = (t >= s.t_lift - s.double - 0.3) & (t <= s.t_lift + 0.3)
+        err = float(np.abs(m.zmp - m.zmp_ref)[near].max())
+        print(
+            f"crossing double support {od:.2f} s: lateral ZMP error {100 * m.max_error:.2f} cm "
+            f"(at the crossing {100 * err:.2f}), margin in the soles >= {100 * m.margin.min():.1f}"
+            f" cm, CoG sway {100 * m.sway:.1f} cm, peak |CoG accel| at the crossing "
+            f"{np.abs(res.a[near]).max():.2f} m/s², |jerk| {np.abs(jerk[near[:-1]]).max():.1f} m/s³"
+        )
+        peak = float(np.abs(jerk[near[:-1]]).max())
+        jerks[od] = peak
+        first = m.max_error if first is None else first
+    print(f"ratio peak jerk 0.04 s / 0.10 s double support: {jerks[0.04] / jerks[0.1]:.1f}")
+    print(f"lateral_zmp_error_m: {first:.4f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,158 @@
+"""The frontal plane's cart-table (paper §II, eq. 1, its y–z half): the feet beside the
+walking line, the lateral ZMP reference, and the lateral preview on the same gains.
+
+Groundwork for issue 27 (the frontal plane), not yet in the plan document: the paper's
+pattern generator is "two cart-table representations for the horizontal motion in the
+sagittal (x–z) and the frontal (y–z) plane separately"; this module is the second one,
+run on the sagittal gait's timing, so that what the lateral transfer needs can be measured
+before the document, the checks and the second stage gain y (bench/lateral.py).
+
+Conventions (contract, "The frontal plane"): y to the robot's left, the origin midway
+between the ankles of the initial stance; each foot at ±``step_width``/2, its sole from
+``inner`` (toward the walking line) to ``outer`` around the ankle. The lateral ZMP
+reference follows jrl-walkgen's: at the stance sole's centre in single support, a linear
+ramp to the next one's in double support, from and to midway between the feet standing.
+With ``edge`` (m) the reference instead moves to the stance sole's inner edge (that far
+inside it) over the ``edge_time`` (s) before each double support, crosses to the next
+sole's inner edge during it, and reaches that sole's centre ``edge_time`` after it: the
+jump across a short double support shrinks from the feet's distance to the gap between the
+soles' inner edges (the lateral transfer moved into the neighbouring single supports,
+issue 27 item 3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.chain.footholds import Gait, support
+from planner.chain.preview import PreviewGains, preview
+from planner.problem import Side, other
+
+
+@dataclass(frozen=True)
+class Frontal:
+    """A robot's lateral geometry (contract: ``hip_width``, ``step_width``, ``foot.inner``,
+    ``foot.outer``)."""
+
+    hip_width: float  # m, between the two hip joint centres
+    step_width: float  # m, between the ankles while walking
+    inner: float  # m, ankle to the sole's inner edge
+    outer: float  # m, ankle to the sole's outer edge
+
+
+def hrp2_frontal() -> Frontal:
+    """HRP-2's: hip joints at ±0.060 m (hrp2_14 URDF, LLEG_JOINT0 origin), feet 0.19 m apart
+    (the 2006 step-over planner; straight legs with the shank's 0.035 m offset put the
+    ankles at ±0.095 m), a 0.138 m wide sole (jrl-walkgen HRP-2 data) with the ankle at its
+    centre (a STAND-IN: the ankle's lateral place in the sole is not public)."""
+    return Frontal(hip_width=0.12, step_width=0.19, inner=0.069, outer=0.069)
+
+
+def foot_y(side: Side, frontal: Frontal) -> float:
+    """The ankle's lateral place (m): left +, right − (walking straight)."""
+    return (0.5 if side == "left" else -0.5) * frontal.step_width
+
+
+def sole_y(side: Side, frontal: Frontal) -> tuple[float, float]:
+    """The sole's lateral extent (lowest y, highest y), m."""
+    y = foot_y(side, frontal)
+    if side == "left":
+        return y - frontal.inner, y + frontal.outer
+    return y - frontal.outer, y + frontal.inner
+
+
+def _centre(side: Side, frontal: Frontal) -> float:
+    lo, hi = sole_y(side, frontal)
+    return 0.5 * (lo + hi)
+
+
+def _inner(side: Side, frontal: Frontal, edge: float) -> float:
+    """The point ``edge`` inside the sole from its inner edge."""
+    lo, hi = sole_y(side, frontal)
+    return lo + edge if side == "left" else hi - edge
+
+
+def lateral_zmp_reference(
+    gait: Gait,
+    frontal: Frontal,
+    t: np.ndarray,
+    edge: float | None = None,
+    edge_time: float = 0.2,
+) -> np.ndarray:
+    """The lateral ZMP reference y (m) at the sample times ``t`` (see the module
+    docstring; ``edge``: the transfer between the soles' inner edges instead)."""
+    knots_t = [0.0]
+    knots_p = [0.0]
+    for s in gait.steps:
+        stance = other(s.foot)
+        ds0, ds1 = s.t_lift - s.double, s.t_lift
+        if edge is None or knots_t[-1] > ds0 - edge_time:
+            knots_t += [ds0, ds1]
+            knots_p += [knots_p[-1], _centre(stance, frontal)]
+        else:
+            # at the old stance sole's inner edge before the double support, at the new
+            # one's inner edge after it, its centre edge_time later
+            knots_t += [ds0 - edge_time, ds0, ds1, min(ds1 + edge_time, s.t_land)]
+            knots_p += [
+                knots_p[-1],
+                _inner(s.foot, frontal, edge),
+                _inner(stance, frontal, edge),
+                _centre(stance, frontal),
+            ]
+        knots_t.append(s.t_land)
+        knots_p.append(_centre(stance, frontal))
+    last = gait.steps[-1].t_land if gait.steps else 0.0
+    knots_t += [last + gait.end_double, max(gait.t_end, last + gait.end_double)]
+    knots_p += [0.0, 0.0]
+    return np.interp(t, np.asarray(knots_t), np.asarray(knots_p))
+
+
+def lateral_support(gait: Gait, frontal: Frontal, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The support region's lateral extent [lo, hi] (m) per sample: the stance sole's in
+    single support, both soles' together in double support (the soles side by side
+    overlap in x, so their hull's lateral extent is the union of theirs)."""
+    lo = np.full(t.shape, np.inf)
+    hi = np.full(t.shape, -np.inf)
+    for side in ("left", "right"):
+        on = support(gait, side, t)
+        a, b = sole_y(side, frontal)
+        lo = np.where(on, np.minimum(lo, a), lo)
+        hi = np.where(on, np.maximum(hi, b), hi)
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class LateralMotion:
+    """The frontal cart-table's answer to a lateral reference."""
+
+    zmp_ref: np.ndarray  # m, y
+    cog: np.ndarray  # m, the CoG's lateral position
+    zmp: np.ndarray  # m, the cart-table ZMP
+    margin: np.ndarray  # m, the ZMP's distance inside the support region (negative: out)
+
+    @property
+    def max_error(self) -> float:  # m, the largest |zmp - zmp_ref|
+        return float(np.abs(self.zmp - self.zmp_ref).max())
+
+    @property
+    def sway(self) -> float:  # m, the CoG's largest lateral excursion
+        return float(np.abs(self.cog).max())
+
+
+def lateral_motion(
+    gains: PreviewGains,
+    gait: Gait,
+    frontal: Frontal,
+    t: np.ndarray,
+    edge: float | None = None,
+    edge_time: float = 0.2,
+) -> LateralMotion:
+    """The lateral preview (the sagittal one's gains: the same CoG height and settings)
+    on the lateral reference, and where its ZMP lies in the soles."""
+    ref = lateral_zmp_reference(gait, frontal, t, edge, edge_time)
+    res = preview(gains, ref)
+    lo, hi = lateral_support(gait, frontal, t)
+    margin = np.minimum(res.zmp - lo, hi - res.zmp)
+    return LateralMotion(ref, res.x, res.zmp, margin)

@@ -1,0 +1,99 @@
+"""The frontal cart-table (planner.chain.lateral, issue 27 groundwork): the feet and soles
+beside the walking line, the lateral ZMP reference (under the stance sole's centre in
+single support, a ramp across each double support, from and to midway standing), and the
+lateral preview against a textbook cart-table written here from Kajita et al. 2003."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import PAPER_REQUEST
+
+import planner.api as api
+from planner.chain.delta import check_feasibility
+from planner.chain.footholds import gait_for, sample_times
+from planner.chain.lateral import (
+    Frontal,
+    hrp2_frontal,
+    lateral_motion,
+    lateral_support,
+    lateral_zmp_reference,
+    sole_y,
+)
+from planner.chain.preview import gains_for
+from planner.problem import other
+
+
+@pytest.fixture(scope="module")
+def paper():
+    p = api._problem(api.parse_request(PAPER_REQUEST))
+    gait = gait_for(p, check_feasibility(p))
+    return p, gait, sample_times(gait.t_end, p.sample_time)
+
+
+def test_hrp2s_soles_span_the_published_width() -> None:
+    f = hrp2_frontal()
+    assert sole_y("left", f) == pytest.approx((0.026, 0.164))
+    assert sole_y("right", f) == pytest.approx((-0.164, -0.026))
+    lop = Frontal(0.12, 0.19, 0.05, 0.08)  # an ankle nearer the sole's inner edge
+    assert sole_y("left", lop) == pytest.approx((0.045, 0.175))
+    assert sole_y("right", lop) == pytest.approx((-0.175, -0.045))
+
+
+def test_the_reference_sits_under_the_stance_sole_and_ramps_in_double_support(paper) -> None:
+    p, gait, t = paper
+    f = hrp2_frontal()
+    ref = lateral_zmp_reference(gait, f, t)
+    assert ref[0] == 0.0 and ref[-1] == 0.0  # standing, midway between the feet
+    for s in gait.steps:
+        lo, hi = sole_y(other(s.foot), f)
+        mid = 0.5 * (s.t_lift + s.t_land)
+        k = round(mid / p.sample_time)
+        assert ref[k] == pytest.approx(0.5 * (lo + hi))  # single support: the sole's centre
+        a, b = s.t_lift - s.double, s.t_lift
+        ka, kb = int(np.ceil(a / p.sample_time - 1e-9)), int(np.floor(b / p.sample_time + 1e-9))
+        seg = ref[ka : kb + 1]
+        if seg.size > 2:  # linear across the double support
+            np.testing.assert_allclose(np.diff(seg, 2), 0.0, atol=1e-12)
+
+
+def test_the_support_is_the_stance_sole_or_both(paper) -> None:
+    _, gait, t = paper
+    f = hrp2_frontal()
+    lo, hi = lateral_support(gait, f, t)
+    s = gait.steps[0]  # the first step: its swing foot is up mid-swing
+    k = int(np.searchsorted(t, 0.5 * (s.t_lift + s.t_land)))
+    assert (lo[k], hi[k]) == pytest.approx(sole_y(other(s.foot), f))
+    assert (lo[0], hi[0]) == pytest.approx((-0.164, 0.164))  # standing on both
+
+
+def _textbook(gains, p_ref: np.ndarray) -> np.ndarray:
+    """Kajita et al. 2003 eq. (3)-(6): the cart-table's state update and the preview law,
+    one sample at a time, from rest over p_ref[0] with the integral that holds it there."""
+    T = gains.T
+    A = np.array([[1.0, T, T * T / 2], [0.0, 1.0, T], [0.0, 0.0, 1.0]])
+    B = np.array([T**3 / 6, T * T / 2, T])
+    C = np.array([1.0, 0.0, -gains.zc / gains.g])
+    x = np.array([p_ref[0], 0.0, 0.0])
+    # bumpless start: the integral whose law holds x at rest (u = 0) for p_ref[0] held
+    e = -(gains.Gx @ x + gains.Gd.sum() * p_ref[0]) / gains.Gi - (C @ x - p_ref[0])
+    padded = np.concatenate([p_ref, np.full(gains.NL, p_ref[-1])])
+    out = np.empty(p_ref.size)
+    for k in range(p_ref.size):
+        out[k] = C @ x
+        e += C @ x - p_ref[k]
+        u = -gains.Gi * e - gains.Gx @ x - gains.Gd @ padded[k + 1 : k + 1 + gains.NL]
+        x = A @ x + B * u
+    return out
+
+
+def test_the_lateral_preview_is_the_textbook_cart_table(paper) -> None:
+    p, gait, t = paper
+    gains = gains_for(p)
+    m = lateral_motion(gains, gait, hrp2_frontal(), t)
+    np.testing.assert_allclose(m.zmp, _textbook(gains, m.zmp_ref), atol=1e-9)
+    # The cart-table follows the 0.19 m jump of the crossing's 40 ms double support
+    # within 2 mm (bench/lateral.py), and keeps its ZMP 6.7 cm inside the soles.
+    assert m.max_error < 0.0025
+    assert m.margin.min() > 0.06
+    assert 0.085 < m.sway < 0.095  # over the stance foot in the 2 s single supports
