@@ -6,7 +6,11 @@ For the crossing's double support (``over_double``: the default 0.04 s, and long
 the largest lateral ZMP error of the cart-table against its reference, the smallest margin
 inside the soles, the CoG's lateral sway and its peak lateral acceleration and jerk there;
 then the ratio of the default's peak jerk to that with a normal step's 0.1 s (the
-baseline, in the same run). Last line ``lateral_zmp_error_m: X`` (the default gait).
+baseline, in the same run). Then the two loops on the paper's executable plan
+(planner.chain.lateral_loops: the 3-D legs' lateral multibody ZMP): its largest error
+after loop 1 (the baseline), after loop 2 and two more, the margin in the soles, the roll
+joints' ranges and peak speeds, the pelvis sway. Last line ``lateral_zmp_error_m: X``
+(after the loops).
 
     python bench/lateral.py
 """
@@ -15,10 +19,12 @@ from __future__ import annotations
 
 import numpy as np
 
+import planner
 import planner.api as api
 from planner.chain.delta import check_feasibility
 from planner.chain.footholds import gait_for, sample_times
-from planner.chain.lateral import hrp2_frontal, lateral_motion
+from planner.chain.lateral import hrp2_frontal, lateral_motion, lateral_support
+from planner.chain.lateral_loops import lateral_loops
 from planner.chain.preview import gains_for, preview
 
 
@@ -51,7 +57,34 @@ def main() -> None:
         jerks[od] = peak
         first = m.max_error if first is None else first
     print(f"ratio peak jerk 0.04 s / 0.10 s double support: {jerks[0.04] / jerks[0.1]:.1f}")
-    print(f"lateral_zmp_error_m: {first:.4f}")
+    print(f"cart-table lateral ZMP error, default gait: {first:.4f} m")
+    plan = planner.plan(
+        {
+            "obstacle": {"height": 0.2, "width": 0.05, "distance": 1.0},
+            "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
+        }
+    )
+    loops = lateral_loops(
+        plan.problem.robot, frontal, gains_for(plan.problem), plan.gait, plan.final
+    )
+    inner = slice(6, -6)
+    e1 = float(np.abs(loops.zmp_first - loops.zmp_ref)[inner].max())
+    e2 = float(np.abs(loops.zmp - loops.zmp_ref)[inner].max())
+    lo, hi = lateral_support(plan.gait, frontal, plan.t)
+    margin = float(np.minimum(loops.zmp - lo, hi - loops.zmp)[inner].min())
+    print(
+        f"multibody lateral ZMP error: loop 1 {100 * e1:.2f} cm, after the loops {100 * e2:.2f} cm"
+    )
+    print(f"ratio after / loop 1: {e2 / e1:.2f}; margin in the soles >= {100 * margin:.1f} cm")
+    T = plan.problem.sample_time
+    for side in ("left", "right"):
+        for name, q in (("hip roll", loops.hip_roll[side]), ("ankle roll", loops.ankle_roll[side])):
+            print(
+                f"{side} {name}: {np.degrees(q.min()):.1f} .. {np.degrees(q.max()):.1f} deg, "
+                f"peak {np.abs(np.gradient(q, T)).max():.2f} rad/s"
+            )
+    print(f"pelvis sway {100 * np.abs(loops.pelvis).max():.1f} cm")
+    print(f"lateral_zmp_error_m: {e2:.4f}")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,133 @@
+"""The frontal plane's two loops (paper §III, Fig. 2, in y): the lateral cart-table's CoG,
+the lateral multibody ZMP of the 3-D legs, and the second preview loop on ΔZMP_y
+(issue 27 item 3 groundwork; not yet in the plan document).
+
+On a planned sagittal motion (hip x, z, trunk pitch, each ankle's x, z and pitch): the
+pelvis is placed at the lateral cart-table's CoG (loop 1; the robot is symmetric, so its
+standing CoG is above the pelvis centre in y), each ankle on its side of the walking line,
+the legs solved in 3-D (:mod:`planner.robot.legs3d`: the robot's six joints, soles flat
+sideways), and the lateral multibody ZMP
+
+    p_y = [Σ m_i (z̈_i + g) y_i − Σ m_i ÿ_i z_i + Σ I_i ψ̈_i] / Σ m_i (z̈_i + g)
+
+(the moment balance about x at the ZMP, as :mod:`planner.robot.multibody`'s about y) with
+ψ each leg link's roll, the tilt of its leg's plane (the soles and the trunk do not roll),
+and I_i the link's sagittal inertia: the rods' roll inertia about their CoM is theirs (a
+stand-in where the model gives one inertia per link). ΔZMP_y through the preview servo
+gives Δy (:func:`planner.chain.second_loop.second_loop`), added to the pelvis, and the
+multibody ZMP is computed again.
+
+The swayed leg reaches farther in 3-D than in its sagittal projection (its plane is
+tilted): where the sagittal plan has a leg nearly straight, the 3-D leg cannot reach, and
+the inverse kinematics solves it straight; ``overreach`` says by how much (the sagittal
+planning must use the 3-D distance: issue 27 item 4).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.chain.footholds import Gait
+from planner.chain.lateral import Frontal, foot_y, lateral_zmp_reference
+from planner.chain.motion import Motion
+from planner.chain.preview import PreviewGains, preview
+from planner.chain.second_loop import second_loop
+from planner.robot.legs3d import leg_fk, leg_ik, rot_x, rot_y, rot_z
+from planner.robot.model import G, RobotModel
+from planner.robot.multibody import second_derivative
+
+
+@dataclass(frozen=True)
+class LateralLoops:
+    zmp_ref: np.ndarray  # m, the lateral ZMP reference
+    pelvis_first: np.ndarray  # m, the pelvis y after loop 1 (the cart-table CoG)
+    zmp_first: np.ndarray  # m, the lateral multibody ZMP of loop 1's motion
+    pelvis: np.ndarray  # m, the pelvis y after loop 2
+    zmp: np.ndarray  # m, the lateral multibody ZMP after loop 2
+    hip_roll: dict[str, np.ndarray]  # rad, per side, after loop 2
+    ankle_roll: dict[str, np.ndarray]  # rad
+    hip_yaw: dict[str, np.ndarray]  # rad
+    overreach: float  # m, the most a 3-D leg lacked to reach its ankle (0: none)
+
+
+def _lateral_zmp(
+    robot: RobotModel, frontal: Frontal, m: Motion, pelvis_y: np.ndarray, T: float
+) -> tuple[np.ndarray, dict[str, dict[str, np.ndarray]], float]:
+    """The lateral multibody ZMP of the motion with the pelvis at ``pelvis_y``, the legs'
+    joints, and the largest overreach (m)."""
+    n = m.t.size
+    pelvis = np.stack([m.hip_x, pelvis_y, m.hip_z], axis=1)
+    R_trunk = rot_y(-m.trunk)
+    ln = robot.links
+    coms = [pelvis + np.einsum("nij,j->ni", R_trunk, [ln.trunk.com[0], 0.0, ln.trunk.com[1]])]
+    masses, inertias, rolls = [ln.trunk.mass], [ln.trunk.inertia], [np.zeros(n)]
+    joints: dict[str, dict[str, np.ndarray]] = {}
+    over = 0.0
+    for side in ("left", "right"):
+        f = m.foot(side)
+        half = (0.5 if side == "left" else -0.5) * frontal.hip_width
+        hip = pelvis + np.array([0.0, half, 0.0])
+        ankle = np.stack([f.x, np.full(n, foot_y(side, frontal)), f.z], axis=1)
+        d = np.linalg.norm(ankle - hip, axis=1)
+        over = max(over, float((d - robot.leg_reach).max()))
+        q = leg_ik(robot, m.trunk, hip, ankle, f.pitch)
+        knee, ank, _ = leg_fk(robot, m.trunk, hip, q)
+        tilt = np.arctan2(ank[:, 1] - hip[:, 1], hip[:, 2] - ank[:, 2])
+        R_thigh = R_trunk @ rot_z(q.hip_yaw) @ rot_x(q.hip_roll) @ rot_y(q.hip_pitch)
+        R_shank = R_thigh @ rot_y(q.knee)
+        for link, origin, R in ((ln.thigh, hip, R_thigh), (ln.shank, knee, R_shank)):
+            # the link's CoM in its own frame (x forward, z up at zero angles: the
+            # sagittal model's link frame, turned by the 3-D joints)
+            coms.append(origin + np.einsum("nij,j->ni", R, [link.com[0], 0.0, link.com[1]]))
+            masses.append(link.mass)
+            inertias.append(link.inertia)
+            rolls.append(tilt)
+        R_foot = rot_y(-f.pitch)
+        coms.append(ank + np.einsum("nij,j->ni", R_foot, [ln.foot.com[0], 0.0, ln.foot.com[1]]))
+        masses.append(ln.foot.mass)
+        inertias.append(ln.foot.inertia)
+        rolls.append(np.zeros(n))
+        joints[side] = {"hip_roll": q.hip_roll, "ankle_roll": q.ankle_roll, "hip_yaw": q.hip_yaw}
+    num = np.zeros(n)
+    den = np.zeros(n)
+    for c, mass, inertia, roll in zip(coms, masses, inertias, rolls, strict=True):
+        acc = second_derivative(np.stack([c[:, 1], c[:, 2], roll], axis=1), T)
+        fz = mass * (acc[:, 1] + G)
+        num += fz * c[:, 1] - mass * acc[:, 0] * c[:, 2] + inertia * acc[:, 2]
+        den += fz
+    return num / den, joints, max(over, 0.0)
+
+
+def lateral_loops(
+    robot: RobotModel,
+    frontal: Frontal,
+    gains: PreviewGains,
+    gait: Gait,
+    m: Motion,
+    extra: int = 2,
+) -> LateralLoops:
+    """Loop 1, the lateral multibody ZMP, loop 2 and the ZMP again (the module docstring),
+    then ``extra`` loops more on what is left. On the paper's executable plan the largest
+    lateral error is 3.5 cm after loop 1, 1.3 cm after loop 2, 0.47 and 0.17 cm after
+    one and two more (Kajita 2003: 0.4 cm after the second loop, on plain walking)."""
+    T = gains.T
+    ref = lateral_zmp_reference(gait, frontal, m.t)
+    y1 = preview(gains, ref).x
+    zmp1, _, _ = _lateral_zmp(robot, frontal, m, y1, T)
+    y2, zmp2 = y1, zmp1
+    for _ in range(1 + extra):  # each: ΔZMP_y through the servo, added to the pelvis
+        y2 = y2 + second_loop(gains, ref, zmp2)
+        zmp2, joints, over = _lateral_zmp(robot, frontal, m, y2, T)
+    return LateralLoops(
+        ref,
+        y1,
+        zmp1,
+        y2,
+        zmp2,
+        {s: j["hip_roll"] for s, j in joints.items()},
+        {s: j["ankle_roll"] for s, j in joints.items()},
+        {s: j["hip_yaw"] for s, j in joints.items()},
+        over,
+    )
