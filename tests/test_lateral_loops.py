@@ -47,3 +47,106 @@ def test_the_roll_joints_stay_in_hrp2s_ranges(loops) -> None:
             assert lo_s < q.min() and q.max() < hi_s, (side, np.degrees([q.min(), q.max()]))
     assert L.overreach == 0.0  # every 3-D leg reaches its ankle
     assert np.abs(L.pelvis).max() < 0.11  # the sway: about 10 cm, over the stance foot
+
+
+def _pinocchio_legs(robot, frontal):
+    """A 3-D model of the 7 links in pinocchio: a free-floating pelvis carrying the trunk,
+    each leg's yaw, roll and pitch at its hip joint, the knee, the ankle pitch and roll;
+    rods' and boxes' inertias as the planar model's (I about the link's x and y)."""
+    import pinocchio as pin
+
+    m = pin.Model()
+    root = m.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "pelvis")
+    ln = robot.links
+
+    def inertia(link):
+        return pin.Inertia(
+            link.mass,
+            np.array([link.com[0], 0.0, link.com[1]]),
+            np.diag([link.inertia, link.inertia, 1e-6]),
+        )
+
+    m.appendBodyToJoint(root, inertia(ln.trunk), pin.SE3.Identity())
+    bodies = [root]
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        parent = root
+        for name, joint, at, link in (
+            ("hip_yaw", pin.JointModelRZ(), [0.0, sign * frontal.hip_width / 2, 0.0], None),
+            ("hip_roll", pin.JointModelRX(), [0.0, 0.0, 0.0], None),
+            ("hip_pitch", pin.JointModelRY(), [0.0, 0.0, 0.0], ln.thigh),
+            ("knee", pin.JointModelRY(), [0.0, 0.0, -robot.thigh_length], ln.shank),
+            ("ankle_pitch", pin.JointModelRY(), [0.0, 0.0, -robot.shank_length], None),
+            ("ankle_roll", pin.JointModelRX(), [0.0, 0.0, 0.0], ln.foot),
+        ):
+            parent = m.addJoint(parent, joint, pin.SE3(np.eye(3), np.array(at)), f"{side}_{name}")
+            if link is not None:
+                m.appendBodyToJoint(parent, inertia(link), pin.SE3.Identity())
+                bodies.append(parent)
+    return m, bodies
+
+
+def test_the_lateral_multibody_zmp_is_pinocchios(loops) -> None:
+    """The lateral multibody ZMP of the 3-D legs against one computed from pinocchio's
+    model of the same robot: each body's CoM and rotation from pinocchio's forward
+    kinematics, its angular momentum R I Rᵀ ω (ω from the rotations), the moment balance
+    about x at the ground. What differs is the loops' roll term (I ψ̈ with ψ the leg
+    plane's tilt, where pinocchio has the whole rotation): 1.2 mm at most here."""
+    import pinocchio as pin
+
+    from planner.chain.lateral import foot_y
+    from planner.robot.legs3d import leg_ik
+    from planner.robot.model import G
+    from planner.robot.multibody import second_derivative
+
+    p, frontal, L = loops
+    robot, m, T = p.problem.robot, p.final, p.problem.sample_time
+    model, bodies = _pinocchio_legs(robot, frontal)
+    data = model.createData()
+    n = m.t.size
+    pelvis = np.stack([m.hip_x, L.pelvis, m.hip_z], axis=1)
+    qs = {}
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        f = m.foot(side)
+        hip = pelvis + np.array([0.0, sign * frontal.hip_width / 2, 0.0])
+        ankle = np.stack([f.x, np.full(n, foot_y(side, frontal)), f.z], axis=1)
+        qs[side] = leg_ik(robot, m.trunk, hip, ankle, f.pitch)
+    com = np.zeros((len(bodies), n, 3))
+    rot = np.zeros((len(bodies), n, 3, 3))
+    for k in range(n):
+        quat = pin.Quaternion(pin.utils.rotate("y", -m.trunk[k])).coeffs()
+        q = [*pelvis[k], *quat]
+        for side in ("left", "right"):
+            j = qs[side]
+            q += [
+                j.hip_yaw[k],
+                j.hip_roll[k],
+                j.hip_pitch[k],
+                j.knee[k],
+                j.ankle_pitch[k],
+                j.ankle_roll[k],
+            ]
+        pin.forwardKinematics(model, data, np.array(q))
+        for b, joint in enumerate(bodies):
+            oMi = data.oMi[joint]
+            com[b, k] = oMi.act(model.inertias[joint].lever)
+            rot[b, k] = oMi.rotation
+    num = np.zeros(n)
+    den = np.zeros(n)
+    for b, joint in enumerate(bodies):
+        mass = model.inertias[joint].mass
+        acc = second_derivative(com[b], T)
+        fz = mass * (acc[:, 2] + G)
+        num += fz * com[b][:, 1] - mass * acc[:, 1] * com[b][:, 2]
+        # angular momentum about the CoM, world frame: R I Rᵀ ω, ω from R(k+1) R(k-1)ᵀ
+        inertia = model.inertias[joint].inertia
+        omega = np.zeros((n, 3))
+        for k in range(1, n - 1):
+            omega[k] = pin.log3(rot[b, k + 1] @ rot[b, k - 1].T) / (2 * T)
+        ang = np.einsum("nij,jk,nlk,nl->ni", rot[b], inertia, rot[b], omega)
+        num += np.gradient(ang[:, 0], T)
+        den += fz
+    zmp_pin = num / den
+    inner = slice(8, -8)
+    diff = np.abs(zmp_pin - L.zmp)[inner]
+    print(f"\nlateral ZMP, loops vs pinocchio: largest difference {1000 * diff.max():.2f} mm")
+    assert diff.max() < 0.0025
