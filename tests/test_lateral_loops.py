@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pin3d import pinocchio_legs
 
 from planner.chain.lateral import hrp2_frontal, lateral_support
 from planner.chain.lateral_loops import lateral_loops
@@ -49,42 +50,6 @@ def test_the_roll_joints_stay_in_hrp2s_ranges(loops) -> None:
     assert np.abs(L.pelvis).max() < 0.11  # the sway: about 10 cm, over the stance foot
 
 
-def _pinocchio_legs(robot, frontal):
-    """A 3-D model of the 7 links in pinocchio: a free-floating pelvis carrying the trunk,
-    each leg's yaw, roll and pitch at its hip joint, the knee, the ankle pitch and roll;
-    rods' and boxes' inertias as the planar model's (I about the link's x and y)."""
-    import pinocchio as pin
-
-    m = pin.Model()
-    root = m.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "pelvis")
-    ln = robot.links
-
-    def inertia(link):
-        return pin.Inertia(
-            link.mass,
-            np.array([link.com[0], 0.0, link.com[1]]),
-            np.diag([link.inertia, link.inertia, 1e-6]),
-        )
-
-    m.appendBodyToJoint(root, inertia(ln.trunk), pin.SE3.Identity())
-    bodies = [root]
-    for side, sign in (("left", 1.0), ("right", -1.0)):
-        parent = root
-        for name, joint, at, link in (
-            ("hip_yaw", pin.JointModelRZ(), [0.0, sign * frontal.hip_width / 2, 0.0], None),
-            ("hip_roll", pin.JointModelRX(), [0.0, 0.0, 0.0], None),
-            ("hip_pitch", pin.JointModelRY(), [0.0, 0.0, 0.0], ln.thigh),
-            ("knee", pin.JointModelRY(), [0.0, 0.0, -robot.thigh_length], ln.shank),
-            ("ankle_pitch", pin.JointModelRY(), [0.0, 0.0, -robot.shank_length], None),
-            ("ankle_roll", pin.JointModelRX(), [0.0, 0.0, 0.0], ln.foot),
-        ):
-            parent = m.addJoint(parent, joint, pin.SE3(np.eye(3), np.array(at)), f"{side}_{name}")
-            if link is not None:
-                m.appendBodyToJoint(parent, inertia(link), pin.SE3.Identity())
-                bodies.append(parent)
-    return m, bodies
-
-
 def test_the_lateral_multibody_zmp_is_pinocchios(loops) -> None:
     """The lateral multibody ZMP of the 3-D legs against one computed from pinocchio's
     model of the same robot: each body's CoM and rotation from pinocchio's forward
@@ -100,7 +65,7 @@ def test_the_lateral_multibody_zmp_is_pinocchios(loops) -> None:
 
     p, frontal, L = loops
     robot, m, T = p.problem.robot, p.final, p.problem.sample_time
-    model, bodies = _pinocchio_legs(robot, frontal)
+    model, bodies = pinocchio_legs(robot, frontal)
     data = model.createData()
     n = m.t.size
     pelvis = np.stack([m.hip_x, L.pelvis, m.hip_z], axis=1)
