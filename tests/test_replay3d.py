@@ -1,0 +1,59 @@
+"""Issue 27's physics replay, as far as the groundwork goes: the paper's executable plan
+with the frontal plane's lateral sway (planner.chain.lateral_loops, the legs in 3-D)
+replayed open loop in MuJoCo (tests/replay3d.py) stays up through the approach and the
+step before the obstacle, its soles flat within a few degrees; the same plan with its
+lateral sway removed falls sideways in its first single support, as the issue measured.
+(An open-loop replay of the 2 s crossing steps needs the balance feedback a real robot
+has: see the replay's docstring; not a claim of this test.)"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from replay3d import replay
+
+from planner.chain.lateral import foot_y, hrp2_frontal
+from planner.chain.lateral_loops import lateral_loops
+from planner.chain.preview import gains_for
+from planner.robot.legs3d import leg_ik
+
+pytest.importorskip("mujoco")
+
+
+def _replayed(p, sway: bool):
+    frontal = hrp2_frontal()
+    robot, m = p.problem.robot, p.final
+    n = m.t.size
+    y = (
+        lateral_loops(robot, frontal, gains_for(p.problem), p.gait, m).pelvis
+        if sway
+        else np.zeros(n)
+    )
+    pelvis = np.stack([m.hip_x, y, m.hip_z], axis=1)
+    joints = {}
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        f = m.foot(side)
+        hip = pelvis + np.array([0.0, sign * frontal.hip_width / 2, 0.0])
+        ankle = np.stack([f.x, np.full(n, foot_y(side, frontal)), f.z], axis=1)
+        joints[side] = leg_ik(robot, m.trunk, hip, ankle, f.pitch)
+    return replay(robot, frontal, m.t, pelvis, m.trunk, joints)
+
+
+def _fall(r) -> float:
+    bad = np.flatnonzero(np.abs(r.trunk_roll) > np.radians(10.0))
+    return float(r.t[bad[0]]) if bad.size else float("inf")
+
+
+def test_the_sway_keeps_the_plan_up_and_without_it_the_robot_falls(executable_plan) -> None:
+    p = executable_plan
+    with_sway, without = _replayed(p, True), _replayed(p, False)
+    up, down = _fall(with_sway), _fall(without)
+    before = next(s for s in p.gait.steps if s.kind == "before")  # its single support ends
+    print(f"\nwith the sway: trunk roll past 10 deg at {up} s; without: at {down:.2f} s")
+    assert down < p.gait.steps[1].t_lift  # in the first single support (the issue: 2.3 s)
+    assert up > before.t_land
+    k = p.t <= before.t_land
+    assert np.degrees(np.abs(with_sway.trunk_roll[k]).max()) < 5.0
+    for side in ("left", "right"):
+        stance = p.final.foot(side).support[k]
+        assert np.degrees(with_sway.sole_tilt[side][k][stance].max()) < 5.0
