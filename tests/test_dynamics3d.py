@@ -10,12 +10,11 @@ import pinocchio as pin
 import pytest
 from pin3d import pinocchio_legs
 
-from planner.chain.lateral import foot_y, hrp2_frontal
-from planner.chain.lateral_loops import lateral_loops
+from planner.chain.lateral import hrp2_frontal
+from planner.chain.lateral_loops import lateral_loops, legs_3d
 from planner.chain.preview import gains_for
 from planner.robot.dynamics import support_weights
 from planner.robot.dynamics3d import JOINTS3D, joint_torques_3d, leg3d, trunk_body, zmp_3d
-from planner.robot.legs3d import leg_ik
 
 LIMITS = {"hip_yaw": 86.2, "hip_roll": 175.4, "ankle_roll": 73.1}
 
@@ -26,15 +25,9 @@ def motion3d(executable_plan):
     frontal = hrp2_frontal()
     robot, m, T = p.problem.robot, p.final, p.problem.sample_time
     L = lateral_loops(robot, frontal, gains_for(p.problem), p.gait, m)
-    n = m.t.size
-    pelvis = np.stack([m.hip_x, L.pelvis, m.hip_z], axis=1)
-    qs, legs = {}, {}
-    for side, sign in (("left", 1.0), ("right", -1.0)):
-        f = m.foot(side)
-        hip = pelvis + np.array([0.0, sign * frontal.hip_width / 2, 0.0])
-        ankle = np.stack([f.x, np.full(n, foot_y(side, frontal)), f.z], axis=1)
-        qs[side] = leg_ik(robot, m.trunk, hip, ankle, f.pitch)
-        legs[side] = leg3d(robot, m.trunk, hip, qs[side])
+    solved = legs_3d(robot, frontal, m, L.pelvis)
+    pelvis, qs = solved.pelvis, solved.joints
+    legs = {s: leg3d(robot, m.trunk, solved.hips[s], qs[s]) for s in qs}
     trunk = trunk_body(robot, m.trunk, pelvis)
     zmp = zmp_3d([trunk, *(b for leg in legs.values() for b in leg.bodies)], T)
     w = support_weights(zmp[:, 0], m.left.x, m.right.x, m.left.support, m.right.support)

@@ -58,8 +58,7 @@ def test_the_lateral_multibody_zmp_is_pinocchios(loops) -> None:
     plane's tilt, where pinocchio has the whole rotation): 1.2 mm at most here."""
     import pinocchio as pin
 
-    from planner.chain.lateral import foot_y
-    from planner.robot.legs3d import leg_ik
+    from planner.chain.lateral_loops import legs_3d
     from planner.robot.model import G
     from planner.robot.multibody import second_derivative
 
@@ -68,13 +67,8 @@ def test_the_lateral_multibody_zmp_is_pinocchios(loops) -> None:
     model, bodies = pinocchio_legs(robot, frontal)
     data = model.createData()
     n = m.t.size
-    pelvis = np.stack([m.hip_x, L.pelvis, m.hip_z], axis=1)
-    qs = {}
-    for side, sign in (("left", 1.0), ("right", -1.0)):
-        f = m.foot(side)
-        hip = pelvis + np.array([0.0, sign * frontal.hip_width / 2, 0.0])
-        ankle = np.stack([f.x, np.full(n, foot_y(side, frontal)), f.z], axis=1)
-        qs[side] = leg_ik(robot, m.trunk, hip, ankle, f.pitch)
+    solved = legs_3d(robot, frontal, m, L.pelvis)
+    pelvis, qs = solved.pelvis, solved.joints
     com = np.zeros((len(bodies), n, 3))
     rot = np.zeros((len(bodies), n, 3, 3))
     for k in range(n):

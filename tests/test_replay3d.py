@@ -12,10 +12,9 @@ import numpy as np
 import pytest
 from replay3d import replay
 
-from planner.chain.lateral import foot_y, hrp2_frontal
-from planner.chain.lateral_loops import lateral_loops
+from planner.chain.lateral import hrp2_frontal
+from planner.chain.lateral_loops import lateral_loops, legs_3d
 from planner.chain.preview import gains_for
-from planner.robot.legs3d import leg_ik
 
 pytest.importorskip("mujoco")
 
@@ -29,14 +28,8 @@ def _replayed(p, sway: bool):
         if sway
         else np.zeros(n)
     )
-    pelvis = np.stack([m.hip_x, y, m.hip_z], axis=1)
-    joints = {}
-    for side, sign in (("left", 1.0), ("right", -1.0)):
-        f = m.foot(side)
-        hip = pelvis + np.array([0.0, sign * frontal.hip_width / 2, 0.0])
-        ankle = np.stack([f.x, np.full(n, foot_y(side, frontal)), f.z], axis=1)
-        joints[side] = leg_ik(robot, m.trunk, hip, ankle, f.pitch)
-    return replay(robot, frontal, m.t, pelvis, m.trunk, joints)
+    solved = legs_3d(robot, frontal, m, y)
+    return replay(robot, frontal, m.t, solved.pelvis, m.trunk, solved.joints)
 
 
 def _fall(r) -> float:

@@ -34,7 +34,7 @@ from planner.chain.lateral import Frontal, foot_y, lateral_zmp_reference
 from planner.chain.motion import Motion
 from planner.chain.preview import PreviewGains, preview
 from planner.chain.second_loop import second_loop
-from planner.robot.legs3d import leg_fk, leg_ik, rot_x, rot_y, rot_z
+from planner.robot.legs3d import LegJoints3D, leg_fk, leg_ik, rot_x, rot_y, rot_z
 from planner.robot.model import G, RobotModel
 from planner.robot.multibody import second_derivative
 
@@ -52,13 +52,40 @@ class LateralLoops:
     overreach: float  # m, the most a 3-D leg lacked to reach its ankle (0: none)
 
 
+@dataclass(frozen=True)
+class Legs3D:
+    """A sagittal motion's legs in 3-D: the pelvis (n, 3), each hip joint and ankle (n, 3),
+    and each leg's six joints (the feet beside the walking line)."""
+
+    pelvis: np.ndarray
+    hips: dict[str, np.ndarray]
+    ankles: dict[str, np.ndarray]
+    joints: dict[str, LegJoints3D]
+
+
+def legs_3d(robot: RobotModel, frontal: Frontal, m: Motion, pelvis_y: np.ndarray) -> Legs3D:
+    """Both legs solved in 3-D (:func:`planner.robot.legs3d.leg_ik`) with the pelvis at
+    ``pelvis_y`` and each ankle at its foot's lateral place."""
+    n = m.t.size
+    pelvis = np.stack([m.hip_x, pelvis_y, m.hip_z], axis=1)
+    hips, ankles, joints = {}, {}, {}
+    for side in ("left", "right"):
+        f = m.foot(side)
+        half = (0.5 if side == "left" else -0.5) * frontal.hip_width
+        hips[side] = pelvis + np.array([0.0, half, 0.0])
+        ankles[side] = np.stack([f.x, np.full(n, foot_y(side, frontal)), f.z], axis=1)
+        joints[side] = leg_ik(robot, m.trunk, hips[side], ankles[side], f.pitch)
+    return Legs3D(pelvis, hips, ankles, joints)
+
+
 def _lateral_zmp(
     robot: RobotModel, frontal: Frontal, m: Motion, pelvis_y: np.ndarray, T: float
 ) -> tuple[np.ndarray, dict[str, dict[str, np.ndarray]], float]:
     """The lateral multibody ZMP of the motion with the pelvis at ``pelvis_y``, the legs'
     joints, and the largest overreach (m)."""
     n = m.t.size
-    pelvis = np.stack([m.hip_x, pelvis_y, m.hip_z], axis=1)
+    legs = legs_3d(robot, frontal, m, pelvis_y)
+    pelvis = legs.pelvis
     R_trunk = rot_y(-m.trunk)
     ln = robot.links
     coms = [pelvis + np.einsum("nij,j->ni", R_trunk, [ln.trunk.com[0], 0.0, ln.trunk.com[1]])]
@@ -67,12 +94,9 @@ def _lateral_zmp(
     over = 0.0
     for side in ("left", "right"):
         f = m.foot(side)
-        half = (0.5 if side == "left" else -0.5) * frontal.hip_width
-        hip = pelvis + np.array([0.0, half, 0.0])
-        ankle = np.stack([f.x, np.full(n, foot_y(side, frontal)), f.z], axis=1)
+        hip, ankle, q = legs.hips[side], legs.ankles[side], legs.joints[side]
         d = np.linalg.norm(ankle - hip, axis=1)
         over = max(over, float((d - robot.leg_reach).max()))
-        q = leg_ik(robot, m.trunk, hip, ankle, f.pitch)
         knee, ank, _ = leg_fk(robot, m.trunk, hip, q)
         tilt = np.arctan2(ank[:, 1] - hip[:, 1], hip[:, 2] - ank[:, 2])
         R_thigh = R_trunk @ rot_z(q.hip_yaw) @ rot_x(q.hip_roll) @ rot_y(q.hip_pitch)
