@@ -13,8 +13,14 @@ from pin3d import pinocchio_legs
 from planner.chain.lateral import hrp2_frontal
 from planner.chain.lateral_loops import lateral_loops, legs_3d
 from planner.chain.preview import gains_for
-from planner.robot.dynamics import support_weights
-from planner.robot.dynamics3d import JOINTS3D, joint_torques_3d, leg3d, trunk_body, zmp_3d
+from planner.robot.dynamics3d import (
+    JOINTS3D,
+    joint_torques_3d,
+    leg3d,
+    support_shares,
+    trunk_body,
+    zmp_3d,
+)
 
 LIMITS = {"hip_yaw": 86.2, "hip_roll": 175.4, "ankle_roll": 73.1}
 
@@ -30,8 +36,8 @@ def motion3d(executable_plan):
     legs = {s: leg3d(robot, m.trunk, solved.hips[s], qs[s]) for s in qs}
     trunk = trunk_body(robot, m.trunk, pelvis)
     zmp = zmp_3d([trunk, *(b for leg in legs.values() for b in leg.bodies)], T)
-    w = support_weights(zmp[:, 0], m.left.x, m.right.x, m.left.support, m.right.support)
-    shares = {"left": w[0], "right": w[1]}
+    ankles = {s: solved.ankles[s][:, :2] for s in ("left", "right")}
+    shares = support_shares(zmp, ankles["left"], ankles["right"], m.left.support, m.right.support)
     tau = joint_torques_3d(trunk, legs, zmp, shares, T)
     return p, frontal, pelvis, qs, legs, trunk, zmp, shares, tau
 

@@ -11,11 +11,14 @@ side) is differentiated the same way.
 
 Ground reaction. The whole body's force F = Σ m_i (a_i + g ẑ) and, about the ZMP point
 (p_x, p_y, 0), the vertical moment M_z that balances the bodies' (the ZMP has no horizontal
-moment by definition): foot k carries w_k (F, M_z) applied there, w_left + w_right = 1, the
-shares of :func:`planner.robot.dynamics.support_weights` (by the ZMP's x between the
-ankles in double support; 1 on a lone stance foot). The lateral ZMP does not enter the
-split: the soles stand side by side, and the rule the sagittal torques use is kept so the
-pitch joints' torques do not change with the frontal plane.
+moment by definition): foot k carries w_k (F, M_z) applied there, w_left + w_right = 1
+(:func:`support_shares`: 1 on a lone stance foot; in double support the ZMP's place on the
+segment between the ankles in plan view, clipped to [0, 1]). With the soles side by side
+that is the lateral split; on the straddle, whose ankles are 0.6 m apart in x and 0.19 m
+in y, nearly the planar module's split by x. Tried first, the planar split (by x alone)
+put the lateral moment of each share on its ankle roll: 54.7 N m at its peak on the
+paper's plan (HRP-2's limit 73.1), 35.6 N m with this one; the pitch joints' peaks, in
+single support, are the same under both.
 
 Newton–Euler from each foot up: the force and the moment (about its proximal joint) that
 the link above exerts on link i,
@@ -123,6 +126,22 @@ def leg3d(robot: RobotModel, trunk_pitch: np.ndarray, hip: np.ndarray, q: LegJoi
 
 def trunk_body(robot: RobotModel, trunk_pitch: np.ndarray, pelvis: np.ndarray) -> Body:
     return body(robot.links.trunk, pelvis, rot_y(-np.asarray(trunk_pitch, dtype=float)))
+
+
+def support_shares(
+    zmp: np.ndarray,
+    left: np.ndarray,
+    right: np.ndarray,
+    left_support: np.ndarray,
+    right_support: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """Each foot's share of the ground reaction (the module docstring): ``zmp``, ``left``
+    and ``right`` (n, 2) the ZMP and the ankles in plan view (x, y)."""
+    d = left - right
+    u = np.einsum("ni,ni->n", zmp - right, d) / np.maximum(np.einsum("ni,ni->n", d, d), 1e-12)
+    both = np.asarray(left_support, bool) & np.asarray(right_support, bool)
+    w = np.where(both, np.clip(u, 0.0, 1.0), np.asarray(left_support, float))
+    return {"left": w, "right": 1.0 - w}
 
 
 def zmp_3d(bodies: list[Body], T: float) -> np.ndarray:
