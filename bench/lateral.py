@@ -12,7 +12,13 @@ after loop 1 (the baseline), after loop 2 and two more, the margin in the soles,
 joints' ranges and peak speeds, the pelvis sway. Last line ``lateral_zmp_error_m: X``
 (after the loops).
 
-    python bench/lateral.py
+    python bench/lateral.py [--grid]
+
+``--grid``: the same on every executable plan of the 7 x 5 grid (1.0 m, 3 cm margins):
+per obstacle the lateral error after the loops, the margin in the soles, the largest roll
+angles against HRP-2's ranges, the 3-D torques' peaks against its limits, the 3-D legs'
+overreach and the smallest knee bend (against q_min: the sway lengthens the legs); then how
+many plans keep every lateral limit.
 """
 
 from __future__ import annotations
@@ -27,8 +33,95 @@ from planner.chain.lateral import hrp2_frontal, lateral_motion, lateral_support
 from planner.chain.lateral_loops import lateral_loops
 from planner.chain.preview import gains_for, preview
 
+# HRP-2's roll and yaw joints (hrp2_14 URDF; the left leg's, the right's mirrored), rad
+# and N m: planner.robot.model does not hold them yet (issue 27, item 1).
+HRP2_ROLL_RANGES = {"hip_roll": (-0.349066, 0.610865), "ankle_roll": (-0.610865, 0.349066)}
+HRP2_TORQUES = {"hip_yaw": 86.2, "hip_roll": 175.4, "ankle_roll": 73.1}
+
+
+def grid() -> None:
+    """The frontal plane's pieces on every executable plan of the grid (see --grid)."""
+    from planner.chain.lateral_loops import legs_3d
+    from planner.errors import Problem
+    from planner.robot.dynamics3d import (
+        joint_torques_3d,
+        leg3d,
+        support_shares,
+        trunk_body,
+        zmp_3d,
+    )
+
+    frontal = hrp2_frontal()
+    kept = total = 0
+    for h in (0.02, 0.05, 0.10, 0.15, 0.20, 0.25, 0.30):
+        for w in (0.02, 0.05, 0.10, 0.20, 0.30):
+            req = {
+                "obstacle": {"height": h, "width": w, "distance": 1.0},
+                "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
+            }
+            try:
+                plan = planner.plan(req)
+            except Problem:
+                continue
+            total += 1
+            robot, m, T = plan.problem.robot, plan.final, plan.problem.sample_time
+            loops = lateral_loops(robot, frontal, gains_for(plan.problem), plan.gait, m)
+            inner = slice(6, -6)
+            err = float(np.abs(loops.zmp - loops.zmp_ref)[inner].max())
+            lo, hi = lateral_support(plan.gait, frontal, plan.t)
+            margin = float(np.minimum(loops.zmp - lo, hi - loops.zmp)[inner].min())
+            worst = []
+            for name, rng in HRP2_ROLL_RANGES.items():
+                for side, sign in (("left", 1.0), ("right", -1.0)):
+                    q = (loops.hip_roll if name == "hip_roll" else loops.ankle_roll)[side]
+                    a, b = rng if sign > 0 else (-rng[1], -rng[0])
+                    worst.append((max(a - q.min(), q.max() - b) / (b - a), f"{side} {name}"))
+            solved = legs_3d(robot, frontal, m, loops.pelvis)
+            legs = {
+                s: leg3d(robot, m.trunk, solved.hips[s], solved.joints[s]) for s in solved.joints
+            }
+            trunk = trunk_body(robot, m.trunk, solved.pelvis)
+            zmp = zmp_3d([trunk, *(b for leg in legs.values() for b in leg.bodies)], T)
+            ank = {s: solved.ankles[s][:, :2] for s in legs}
+            shares = support_shares(zmp, ank["left"], ank["right"], m.left.support, m.right.support)
+            tau = joint_torques_3d(trunk, legs, zmp, shares, T)
+            ratio = max(
+                float(np.abs(tau[f"{s}_{j}"][4:-4]).max()) / lim
+                for j, lim in HRP2_TORQUES.items()
+                for s in ("left", "right")
+            )
+            knee_3d = min(float(solved.joints[s].knee.min()) for s in legs)
+            out_of_range = max(worst)
+            ok = (
+                err < 0.004
+                and margin > 0.0
+                and out_of_range[0] <= 0.0
+                and ratio <= 1.0
+                and loops.overreach == 0.0
+                and knee_3d >= robot.knee_min
+            )
+            kept += ok
+            print(
+                f"{h:.2f} x {w:.2f} m: lateral error {100 * err:.2f} cm, "
+                f"margin {100 * margin:.1f} cm, "
+                f"roll {'within ranges' if out_of_range[0] <= 0 else 'out: ' + out_of_range[1]}, "
+                f"yaw/roll torque {100 * ratio:.0f} % of the limit, overreach "
+                f"{1000 * loops.overreach:.1f} mm, smallest 3-D knee {np.degrees(knee_3d):.1f} deg"
+                f"{'' if ok else '  <- breaks a lateral limit'}",
+                flush=True,
+            )
+    print(f"lateral: {kept} of {total} executable plans keep every lateral limit")
+    print(f"grid_lateral_kept: {kept}")
+
 
 def main() -> None:
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--grid", action="store_true", help="every executable plan of the grid")
+    if ap.parse_args().grid:
+        grid()
+        return
     frontal = hrp2_frontal()
     first = None
     jerks: dict[float, float] = {}
