@@ -134,18 +134,27 @@ def main() -> None:
             )
             cli.append(time.perf_counter() - t0)
         print(f"stepover plan (paper's case, fresh process): {statistics.median(cli):.2f} s")
-        mem = child(env, {"plan": urdf_request, "more": 5, "parts": True})
-        print(
-            f"a URDF robot never seen: planned in {mem['plan_s']:.2f} s right after the "
-            f"warm-up ({mem['plan_stage']}, second-stage build {mem['plan_build_s']} s)"
-        )
+        import importlib.util
+
+        urdf = importlib.util.find_spec("pinocchio") is not None  # the robots extra
+        mem = child(env, {"plan": urdf_request if urdf else PAPER, "more": 5, "parts": True})
+        if urdf:
+            print(
+                f"a URDF robot never seen: planned in {mem['plan_s']:.2f} s right after the "
+                f"warm-up ({mem['plan_stage']}, second-stage build {mem['plan_build_s']} s)"
+            )
+        else:
+            print("a URDF robot never seen: needs the robots extra (pinocchio); the paper's case")
         parts = (
             ("imports (numpy, scipy, casadi, the planner's modules)", mem["imports_mb"]),
             ("built-in robots (Talos from the cache)", mem["robots_mb"] - mem["imports_mb"]),
             ("node functions", mem["kernels_mb"] - mem["robots_mb"]),
             ("preview gains, δ_DS table", mem["tables_mb"] - mem["kernels_mb"]),
             ("NLPs (three phase structures, five solvers)", mem["ready_mb"] - mem["tables_mb"]),
-            ("first plan (Ipopt, MUMPS)", mem["first_plan_mb"] - mem["ready_mb"]),
+            (
+                "first plan (Ipopt, MUMPS; a URDF's pinocchio)",
+                mem["first_plan_mb"] - mem["ready_mb"],
+            ),
             ("five more plans", mem["more_plans_mb"] - mem["first_plan_mb"]),
         )
         for what, mb in parts:
