@@ -29,14 +29,10 @@ import planner
 import planner.api as api
 from planner.chain.delta import check_feasibility
 from planner.chain.footholds import gait_for, sample_times
-from planner.chain.lateral import hrp2_frontal, lateral_motion, lateral_support
+from planner.chain.lateral import lateral_motion, lateral_support
 from planner.chain.lateral_loops import lateral_loops
 from planner.chain.preview import gains_for, preview
-
-# HRP-2's roll and yaw joints (hrp2_14 URDF; the left leg's, the right's mirrored), rad
-# and N m: planner.robot.model does not hold them yet (issue 27, item 1).
-HRP2_ROLL_RANGES = {"hip_roll": (-0.349066, 0.610865), "ankle_roll": (-0.610865, 0.349066)}
-HRP2_TORQUES = {"hip_yaw": 86.2, "hip_roll": 175.4, "ankle_roll": 73.1}
+from planner.robot.frontal import hrp2_frontal
 
 
 def grid() -> None:
@@ -52,6 +48,8 @@ def grid() -> None:
     )
 
     frontal = hrp2_frontal()
+    joints = frontal.joints
+    assert joints is not None
     kept = total = 0
     for h in (0.02, 0.05, 0.10, 0.15, 0.20, 0.25, 0.30):
         for w in (0.02, 0.05, 0.10, 0.20, 0.30):
@@ -71,10 +69,10 @@ def grid() -> None:
             lo, hi = lateral_support(plan.gait, frontal, plan.t)
             margin = float(np.minimum(loops.zmp - lo, hi - loops.zmp)[inner].min())
             worst = []
-            for name, rng in HRP2_ROLL_RANGES.items():
-                for side, sign in (("left", 1.0), ("right", -1.0)):
+            for name in ("hip_roll", "ankle_roll"):
+                for side in ("left", "right"):
                     q = (loops.hip_roll if name == "hip_roll" else loops.ankle_roll)[side]
-                    a, b = rng if sign > 0 else (-rng[1], -rng[0])
+                    a, b = joints[name].range(side)
                     worst.append((max(a - q.min(), q.max() - b) / (b - a), f"{side} {name}"))
             solved = legs_3d(robot, frontal, m, loops.pelvis)
             legs = {
@@ -86,8 +84,8 @@ def grid() -> None:
             shares = support_shares(zmp, ank["left"], ank["right"], m.left.support, m.right.support)
             tau = joint_torques_3d(trunk, legs, zmp, shares, T)
             ratio = max(
-                float(np.abs(tau[f"{s}_{j}"][4:-4]).max()) / lim
-                for j, lim in HRP2_TORQUES.items()
+                float(np.abs(tau[f"{s}_{j}"][4:-4]).max()) / joints[j].torque
+                for j in joints
                 for s in ("left", "right")
             )
             knee_3d = min(float(solved.joints[s].knee.min()) for s in legs)

@@ -10,7 +10,6 @@ import pinocchio as pin
 import pytest
 from pin3d import pinocchio_legs
 
-from planner.chain.lateral import hrp2_frontal
 from planner.chain.lateral_loops import lateral_loops, legs_3d
 from planner.chain.preview import gains_for
 from planner.robot.dynamics3d import (
@@ -21,6 +20,7 @@ from planner.robot.dynamics3d import (
     trunk_body,
     zmp_3d,
 )
+from planner.robot.frontal import hrp2_frontal
 
 LIMITS = {"hip_yaw": 86.2, "hip_roll": 175.4, "ankle_roll": 73.1}
 

@@ -13,8 +13,6 @@ import planner.api as api
 from planner.chain.delta import check_feasibility
 from planner.chain.footholds import gait_for, sample_times
 from planner.chain.lateral import (
-    Frontal,
-    hrp2_frontal,
     lateral_motion,
     lateral_support,
     lateral_zmp_reference,
@@ -22,6 +20,7 @@ from planner.chain.lateral import (
 )
 from planner.chain.preview import gains_for
 from planner.problem import other
+from planner.robot.frontal import Frontal, hrp2_frontal
 
 
 @pytest.fixture(scope="module")

@@ -10,10 +10,12 @@ import numpy as np
 import pytest
 from pin3d import pinocchio_legs
 
-from planner.chain.lateral import hrp2_frontal, lateral_support
+from planner.chain.lateral import lateral_support
 from planner.chain.lateral_loops import lateral_loops
 from planner.chain.preview import gains_for
+from planner.robot.frontal import hrp2_frontal
 
+# HRP-2's roll ranges as its hrp2_14 URDF publishes them (the left leg's; LLEG_JOINT1, 5)
 HIP_ROLL_LEFT = np.radians([-20.0, 35.0])
 ANKLE_ROLL_LEFT = np.radians([-35.0, 20.0])
 

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from replay3d import replay
 
-from planner.chain.lateral import hrp2_frontal
 from planner.chain.lateral_loops import lateral_loops, legs_3d
 from planner.chain.preview import gains_for
+from planner.robot.frontal import hrp2_frontal
 
 pytest.importorskip("mujoco")
 

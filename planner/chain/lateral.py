@@ -8,7 +8,8 @@ run on the sagittal gait's timing, so that what the lateral transfer needs can b
 before the document, the checks and the second stage gain y (bench/lateral.py).
 
 Conventions (contract, "The frontal plane"): y to the robot's left, the origin midway
-between the ankles of the initial stance; each foot at ±``step_width``/2, its sole from
+between the ankles of the initial stance; the robot's lateral numbers are
+:mod:`planner.robot.frontal`'s; each foot at ±``step_width``/2, its sole from
 ``inner`` (toward the walking line) to ``outer`` around the ankle. The lateral ZMP
 reference follows jrl-walkgen's: at the stance sole's centre in single support, a linear
 ramp to the next one's in double support, from and to midway between the feet standing.
@@ -29,25 +30,7 @@ import numpy as np
 from planner.chain.footholds import Gait, support
 from planner.chain.preview import PreviewGains, preview
 from planner.problem import Side, other
-
-
-@dataclass(frozen=True)
-class Frontal:
-    """A robot's lateral geometry (contract: ``hip_width``, ``step_width``, ``foot.inner``,
-    ``foot.outer``)."""
-
-    hip_width: float  # m, between the two hip joint centres
-    step_width: float  # m, between the ankles while walking
-    inner: float  # m, ankle to the sole's inner edge
-    outer: float  # m, ankle to the sole's outer edge
-
-
-def hrp2_frontal() -> Frontal:
-    """HRP-2's: hip joints at ±0.060 m (hrp2_14 URDF, LLEG_JOINT0 origin), feet 0.19 m apart
-    (the 2006 step-over planner; straight legs with the shank's 0.035 m offset put the
-    ankles at ±0.095 m), a 0.138 m wide sole (jrl-walkgen HRP-2 data) with the ankle at its
-    centre (a STAND-IN: the ankle's lateral place in the sole is not public)."""
-    return Frontal(hip_width=0.12, step_width=0.19, inner=0.069, outer=0.069)
+from planner.robot.frontal import Frontal
 
 
 def foot_y(side: Side, frontal: Frontal) -> float:

@@ -30,10 +30,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.chain.footholds import Gait
-from planner.chain.lateral import Frontal, foot_y, lateral_zmp_reference
+from planner.chain.lateral import foot_y, lateral_zmp_reference
 from planner.chain.motion import Motion
 from planner.chain.preview import PreviewGains, preview
 from planner.chain.second_loop import second_loop
+from planner.robot.frontal import Frontal
 from planner.robot.legs3d import LegJoints3D, leg_fk, leg_ik, rot_x, rot_y, rot_z
 from planner.robot.model import G, RobotModel
 from planner.robot.multibody import second_derivative
