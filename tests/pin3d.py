@@ -44,3 +44,21 @@ def pinocchio_legs(robot: Any, frontal: Any) -> tuple[Any, list[int]]:
                 m.appendBodyToJoint(parent, inertia(link), pin.SE3.Identity())
                 bodies.append(parent)
     return m, bodies
+
+
+def configurations(pelvis: np.ndarray, trunk: np.ndarray, joints: dict[str, Any]) -> list:
+    """pinocchio's configuration of :func:`pinocchio_legs` at every sample: the pelvis
+    (n, 3) pitched by the trunk pitch (the document's convention, about -y), then each
+    leg's six joints (``joints[side]``: a LegJoints3D), left first."""
+    import pinocchio as pin
+
+    from planner.robot.dynamics3d import JOINTS3D
+
+    out = []
+    for k in range(pelvis.shape[0]):
+        quat = pin.Quaternion(pin.utils.rotate("y", -trunk[k])).coeffs()
+        q = [*pelvis[k], *quat]
+        for side in ("left", "right"):
+            q += [getattr(joints[side], name)[k] for name in JOINTS3D]
+        out.append(np.array(q))
+    return out

@@ -8,12 +8,13 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from pin3d import pinocchio_legs
+from pin3d import configurations, pinocchio_legs
 
 from planner.chain.lateral_loops import lateral_loops, legs_3d
 from planner.chain.preview import gains_for
 from planner.robot.dynamics3d import (
     JOINTS3D,
+    ground_reaction,
     joint_torques_3d,
     leg3d,
     support_shares,
@@ -48,22 +49,11 @@ def test_the_torques_are_pinocchios_rnea(motion3d) -> None:
     model, _ = pinocchio_legs(robot, frontal)
     data = model.createData()
     n = m.t.size
-    configs = []
-    for k in range(n):
-        quat = pin.Quaternion(pin.utils.rotate("y", -m.trunk[k])).coeffs()
-        q = [*pelvis[k], *quat]
-        for side in ("left", "right"):
-            j = qs[side]
-            q += [getattr(j, name)[k] for name in JOINTS3D]
-        configs.append(np.array(q))
+    configs = configurations(pelvis, m.trunk, qs)
     every = [trunk, *(b for leg in legs.values() for b in leg.bodies)]
-    F = sum(b.force(T) for b in every)
+    forces, rates = [b.force(T) for b in every], [b.momentum_rate(T) for b in every]
+    F, Mz = ground_reaction(every, forces, rates, zmp)  # the reaction both sides are given
     point = np.stack([zmp[:, 0], zmp[:, 1], np.zeros(n)], axis=1)
-    rates = [b.momentum_rate(T) for b in every]
-    Mz = sum(
-        np.cross(b.com - point, b.force(T))[:, 2] + r[:, 2]
-        for b, r in zip(every, rates, strict=True)
-    )
     feet = {s: model.getJointId(f"{s}_ankle_roll") for s in ("left", "right")}
     worst = 0.0
     for k in range(4, n - 4, 7):

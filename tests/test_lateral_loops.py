@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from pin3d import pinocchio_legs
+from pin3d import configurations, pinocchio_legs
 
 from planner.chain.lateral import lateral_support
 from planner.chain.lateral_loops import lateral_loops
@@ -73,20 +73,8 @@ def test_the_lateral_multibody_zmp_is_pinocchios(loops) -> None:
     pelvis, qs = solved.pelvis, solved.joints
     com = np.zeros((len(bodies), n, 3))
     rot = np.zeros((len(bodies), n, 3, 3))
-    for k in range(n):
-        quat = pin.Quaternion(pin.utils.rotate("y", -m.trunk[k])).coeffs()
-        q = [*pelvis[k], *quat]
-        for side in ("left", "right"):
-            j = qs[side]
-            q += [
-                j.hip_yaw[k],
-                j.hip_roll[k],
-                j.hip_pitch[k],
-                j.knee[k],
-                j.ankle_pitch[k],
-                j.ankle_roll[k],
-            ]
-        pin.forwardKinematics(model, data, np.array(q))
+    for k, q in enumerate(configurations(pelvis, m.trunk, qs)):
+        pin.forwardKinematics(model, data, q)
         for b, joint in enumerate(bodies):
             oMi = data.oMi[joint]
             com[b, k] = oMi.act(model.inertias[joint].lever)

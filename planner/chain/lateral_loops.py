@@ -34,8 +34,9 @@ from planner.chain.lateral import foot_y, lateral_zmp_reference
 from planner.chain.motion import Motion
 from planner.chain.preview import PreviewGains, preview
 from planner.chain.second_loop import second_loop
+from planner.robot.dynamics3d import leg3d, trunk_body
 from planner.robot.frontal import Frontal
-from planner.robot.legs3d import LegJoints3D, leg_fk, leg_ik, rot_x, rot_y, rot_z
+from planner.robot.legs3d import LegJoints3D, leg_ik
 from planner.robot.model import G, RobotModel
 from planner.robot.multibody import second_derivative
 
@@ -86,41 +87,27 @@ def _lateral_zmp(
     joints, and the largest overreach (m)."""
     n = m.t.size
     legs = legs_3d(robot, frontal, m, pelvis_y)
-    pelvis = legs.pelvis
-    R_trunk = rot_y(-m.trunk)
-    ln = robot.links
-    coms = [pelvis + np.einsum("nij,j->ni", R_trunk, [ln.trunk.com[0], 0.0, ln.trunk.com[1]])]
-    masses, inertias, rolls = [ln.trunk.mass], [ln.trunk.inertia], [np.zeros(n)]
+    # the bodies of planner.robot.dynamics3d; the roll of each leg link is its leg plane's
+    # tilt, the trunk's and the soles' none
+    bodies, rolls = [trunk_body(robot, m.trunk, legs.pelvis)], [np.zeros(n)]
     joints: dict[str, dict[str, np.ndarray]] = {}
     over = 0.0
     for side in ("left", "right"):
-        f = m.foot(side)
         hip, ankle, q = legs.hips[side], legs.ankles[side], legs.joints[side]
         d = np.linalg.norm(ankle - hip, axis=1)
         over = max(over, float((d - robot.leg_reach).max()))
-        knee, ank, _ = leg_fk(robot, m.trunk, hip, q)
-        tilt = np.arctan2(ank[:, 1] - hip[:, 1], hip[:, 2] - ank[:, 2])
-        R_thigh = R_trunk @ rot_z(q.hip_yaw) @ rot_x(q.hip_roll) @ rot_y(q.hip_pitch)
-        R_shank = R_thigh @ rot_y(q.knee)
-        for link, origin, R in ((ln.thigh, hip, R_thigh), (ln.shank, knee, R_shank)):
-            # the link's CoM in its own frame (x forward, z up at zero angles: the
-            # sagittal model's link frame, turned by the 3-D joints)
-            coms.append(origin + np.einsum("nij,j->ni", R, [link.com[0], 0.0, link.com[1]]))
-            masses.append(link.mass)
-            inertias.append(link.inertia)
-            rolls.append(tilt)
-        R_foot = rot_y(-f.pitch)
-        coms.append(ank + np.einsum("nij,j->ni", R_foot, [ln.foot.com[0], 0.0, ln.foot.com[1]]))
-        masses.append(ln.foot.mass)
-        inertias.append(ln.foot.inertia)
-        rolls.append(np.zeros(n))
+        leg = leg3d(robot, m.trunk, hip, q)
+        tilt = np.arctan2(leg.ankle[:, 1] - hip[:, 1], hip[:, 2] - leg.ankle[:, 2])
+        bodies += leg.bodies
+        rolls += [tilt, tilt, np.zeros(n)]
         joints[side] = {"hip_roll": q.hip_roll, "ankle_roll": q.ankle_roll, "hip_yaw": q.hip_yaw}
     num = np.zeros(n)
     den = np.zeros(n)
-    for c, mass, inertia, roll in zip(coms, masses, inertias, rolls, strict=True):
+    for b, roll in zip(bodies, rolls, strict=True):
+        c = b.com
         acc = second_derivative(np.stack([c[:, 1], c[:, 2], roll], axis=1), T)
-        fz = mass * (acc[:, 1] + G)
-        num += fz * c[:, 1] - mass * acc[:, 0] * c[:, 2] + inertia * acc[:, 2]
+        fz = b.mass * (acc[:, 1] + G)
+        num += fz * c[:, 1] - b.mass * acc[:, 0] * c[:, 2] + b.inertia[0, 0] * acc[:, 2]
         den += fz
     return num / den, joints, max(over, 0.0)
 

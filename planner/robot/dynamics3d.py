@@ -161,6 +161,20 @@ def zmp_3d(bodies: list[Body], T: float) -> np.ndarray:
     return np.stack([px / fz, py / fz], axis=1)
 
 
+def ground_reaction(
+    bodies: list[Body], forces: list[np.ndarray], rates: list[np.ndarray], zmp: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ground's force F (n, 3) on the bodies and its moment M_z (n,) about the vertical
+    through the ZMP (n, 2): what balances their weights and inertia (the module docstring;
+    ``forces`` and ``rates``: each body's :meth:`Body.force` and :meth:`Body.momentum_rate`)."""
+    point = np.stack([zmp[:, 0], zmp[:, 1], np.zeros(zmp.shape[0])], axis=1)
+    Mz = sum(
+        np.cross(b.com - point, f)[:, 2] + r[:, 2]
+        for b, f, r in zip(bodies, forces, rates, strict=True)
+    )
+    return np.asarray(sum(forces)), np.asarray(Mz)
+
+
 def joint_torques_3d(
     trunk: Body,
     legs: dict[str, Leg3D],
@@ -175,11 +189,7 @@ def joint_torques_3d(
     forces = [b.force(T) for b in every]
     rates = [b.momentum_rate(T) for b in every]
     point = np.stack([zmp[:, 0], zmp[:, 1], np.zeros(zmp.shape[0])], axis=1)
-    F = sum(forces)
-    Mz = sum(
-        np.cross(b.com - point, f)[:, 2] + r[:, 2]
-        for b, f, r in zip(every, forces, rates, strict=True)
-    )
+    F, Mz = ground_reaction(every, forces, rates, zmp)
     out: dict[str, np.ndarray] = {}
     k = 1
     for side, leg in legs.items():
