@@ -227,8 +227,13 @@ class PlannerPool:
     @property
     def interpreted_workers(self) -> int:
         """Ready workers whose second-stage node functions are interpreted, not compiled
-        (planner.optimisation.kernels: no C compiler and no cache entry; slower solves)."""
-        return 0 if self._interpreted is None else int(self._interpreted.value)
+        (planner.optimisation.kernels: no C compiler and no cache entry; slower solves).
+        A replacement counts itself again, so, like ready_workers, it is capped."""
+        return (
+            0
+            if self._interpreted is None
+            else min(int(self._interpreted.value), self.ready_workers)
+        )
 
     @property
     def serving(self) -> bool:

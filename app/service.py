@@ -66,9 +66,9 @@ class Service:
         if not self.pool.serving:
             # Queueing behind a warm-up (1.5-3 s from a filled cache; 7-10 s while the
             # first worker compiles the node functions into it) could end in 504s; a 503
-            # with Retry-After sends the client elsewhere now. Once one
-            # worker is warm requests are admitted: a replacement for a dead worker warms up
-            # while the others serve.
+            # with Retry-After sends the client elsewhere now. Once one worker is warm
+            # requests are admitted: a replacement for a dead worker warms up while the
+            # others serve.
             s = self.settings
             raise HTTPProblem(not_ready(), {"Retry-After": str(s.retry_after_s)})
         res = self.pool.reserve(wanted)

@@ -84,9 +84,10 @@ class Settings(BaseSettings):
     )
     cache_dir: str | None = Field(
         default=None,
-        description="the disk cache of the second stage's compiled node functions "
-        "(planner.cache; default: $XDG_CACHE_HOME/stepover or "
-        "~/.cache/stepover); filled once, then loaded by every worker in milliseconds",
+        description="the disk cache of what is built once: the second stage's compiled node "
+        "functions, Talos reduced from its URDF (planner.cache; default: "
+        "$XDG_CACHE_HOME/stepover or ~/.cache/stepover); filled once, then loaded by every "
+        "worker in milliseconds",
     )
     compiler: str | None = Field(
         default=None,

@@ -100,6 +100,13 @@ class Entry:
         os.replace(written, self.payload)
         write_atomic(self.manifest, json.dumps({**self.expected(), "sha256": digest, **extra}))
 
+    def commit_text(self, text: str, extra: dict[str, Any]) -> None:
+        """Make ``text`` this entry's payload (written whole first, then :meth:`commit`)."""
+        fd, tmp = tempfile.mkstemp(dir=self.payload.parent, suffix=".tmp")
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        self.commit(Path(tmp), extra)
+
 
 def write_atomic(path: Path, text: str) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")

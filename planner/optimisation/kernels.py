@@ -2,7 +2,7 @@
 
 Not a block of the paper: issue 26 ("start in seconds"). The second stage's NLP
 (:mod:`planner.optimisation.nlp`) is the node blocks of :mod:`planner.optimisation.rows`
-mapped over their nodes. Here, per block, three functions of one node:
+mapped over their nodes. Here, per block, four functions of one node:
 
 - ``rows``: (z, p, r) -> rows, cost (the block itself);
 - ``jac``: (z, p, r) -> rows, ∂rows/∂z (sparse);

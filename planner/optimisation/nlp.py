@@ -214,7 +214,7 @@ class Block:
 @dataclass
 class Formulation:
     """A built executable-motion NLP: one per sample time, options and phase structure,
-    for every robot (the robot's numbers are parameters: :func:`parameters`)."""
+    for every robot (the robot's numbers are parameters: :meth:`numbers`)."""
 
     window: Window  # phases in window time, from t = 0 (optimisation.window.canonical)
     opts: ExecOptions
@@ -233,7 +233,6 @@ class Formulation:
     warm_solver: ca.Function  # the same, started from given multipliers (later rounds)
     build_time: float  # s
     deadline: Deadline  # the solver's iteration callback (armed before each solve)
-    compiled: bool  # the node functions are compiled C (planner.optimisation.kernels)
     # What the settled solvers are built from, on first use (settled_solver): the NLP,
     # and the warm solver's options (the derivative functions shared with the first)
     nlp: dict[str, Any]
@@ -535,7 +534,6 @@ def build(window: Window, T: float, opts: ExecOptions, kern: Kernels | None = No
         warm_solver,
         time.perf_counter() - t0,
         stop,
-        kern.compiled,
         nlp,
         warm,
     )

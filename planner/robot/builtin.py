@@ -20,10 +20,8 @@ import hashlib
 import importlib.metadata
 import json
 import os
-import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import replace
-from pathlib import Path
 
 from planner.cache import Entry, cache_dir, locked
 from planner.robot.model import RobotModel, RobotModelError, hrp2, robot_from_dict, robot_to_dict
@@ -87,10 +85,7 @@ def talos() -> RobotModel:
     model = _reduce_talos(share, xml)
     try:
         with locked(entry.payload.parent, entry.payload.name):
-            fd, tmp = tempfile.mkstemp(dir=entry.payload.parent, suffix=".tmp")
-            with os.fdopen(fd, "w") as f:
-                json.dump(robot_to_dict(model), f)
-            entry.commit(Path(tmp), {})
+            entry.commit_text(json.dumps(robot_to_dict(model)), {})
     except OSError:
         pass  # a cache directory not writable: reduced again by the next process
     return model
