@@ -120,6 +120,9 @@ class Problem:
     # The first stage (the chain) holds the hip to its range while it plans (P1/P2 and
     # the adapter's hip events): the request's legacy enforce_hip_range.
     enforce_hip_range: bool = False
+    # "3d": the plan has its lateral motion and its checks (planner.checks.frontal);
+    # "sagittal": the paper's plane alone (research; a robot without lateral numbers)
+    plane: str = "sagittal"
     # The request leaves the crossing steps' single-support time (gait.times.over_single)
     # unset: where no straddle at that default gives an executable plan, the second stage
     # may use planner.problem.CROSSING_TIMES (the plan's step_over.over_single says which).

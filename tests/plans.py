@@ -36,3 +36,17 @@ def plan_of(request: dict[str, Any]) -> Any:
     if isinstance(out, Problem):
         raise out
     return out
+
+
+# The packaged biped's leg joints (planner/data/biped.urdf), the yaw and roll ones too.
+BIPED_LEGS = {
+    s: {
+        "hip": f"{s}_hip_pitch",
+        "knee": f"{s}_knee",
+        "ankle": f"{s}_ankle_pitch",
+        "hip_yaw": f"{s}_hip_yaw",
+        "hip_roll": f"{s}_hip_roll",
+        "ankle_roll": f"{s}_ankle_roll",
+    }
+    for s in ("left", "right")
+}

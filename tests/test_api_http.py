@@ -20,6 +20,7 @@ from typing import Any
 import httpx
 import orjson
 import pytest
+from plans import BIPED_LEGS
 
 from app.localserver import LocalServer
 from app.render import CSV_COLUMNS
@@ -277,10 +278,6 @@ def test_robots(http: httpx.Client) -> None:
 
 
 BIPED = resources.files("planner").joinpath("data/biped.urdf").read_text()
-BIPED_LEGS = {
-    s: {"hip": f"{s}_hip_pitch", "knee": f"{s}_knee", "ankle": f"{s}_ankle_pitch"}
-    for s in ("left", "right")
-}
 
 
 def test_a_urdf_in_the_request_is_planned_for(http: httpx.Client) -> None:

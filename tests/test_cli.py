@@ -19,6 +19,7 @@ from typing import Any
 import httpx
 import numpy as np
 import pytest
+from plans import BIPED_LEGS as LEGS
 
 from app.cli import main
 from app.localserver import LocalServer, free_port
@@ -212,12 +213,7 @@ def test_plot_draws_a_plan_and_refuses_bad_input(tmp_path) -> None:
 
 # --robot-urdf and `stepover robot` -----------------------------------------------------
 BIPED_PATH = ROOT / "planner" / "data" / "biped.urdf"
-BIPED_LEGS = {
-    "legs": {
-        s: {"hip": f"{s}_hip_pitch", "knee": f"{s}_knee", "ankle": f"{s}_ankle_pitch"}
-        for s in ("left", "right")
-    }
-}
+BIPED_LEGS = {"legs": LEGS}
 
 
 def _box_stl(path: Path, lo: tuple[float, ...], hi: tuple[float, ...]) -> None:
@@ -275,7 +271,13 @@ def test_robot_urdf_option_plans_with_meshes_read_next_to_the_file(
     assert foot.min(axis=0) == pytest.approx((-0.08, -0.08)) and foot.max(axis=0) == pytest.approx(
         (0.14, -0.03)
     )
-    assert model["foot"] == {"heel": pytest.approx(0.08), "toe": pytest.approx(0.14)}
+    # the mesh read from the file gives the sole's lateral extent too (the box is 0.12 wide)
+    assert model["foot"] == {
+        "heel": pytest.approx(0.08),
+        "toe": pytest.approx(0.14),
+        "inner": pytest.approx(0.06),
+        "outer": pytest.approx(0.06),
+    }
     # the same URDF sent in a request: the mesh is not read, the foot outline is missing
     body = {**PAPER, "robot": {**BIPED_LEGS, "urdf": xml}}
     code, out, err = run_cli(capsysbinary, "feasibility", request_file(body, "inline.json"))

@@ -34,7 +34,9 @@ def test_hrp2s_soles_span_the_published_width() -> None:
     f = hrp2_frontal()
     assert sole_y("left", f) == pytest.approx((0.026, 0.164))
     assert sole_y("right", f) == pytest.approx((-0.164, -0.026))
-    lop = Frontal(0.12, 0.19, 0.05, 0.08)  # an ankle nearer the sole's inner edge
+    f0 = hrp2_frontal()
+    # an ankle nearer the sole's inner edge
+    lop = Frontal(0.12, 0.19, 0.05, 0.08, f0.hip_yaw, f0.hip_roll, f0.ankle_roll)
     assert sole_y("left", lop) == pytest.approx((0.045, 0.175))
     assert sole_y("right", lop) == pytest.approx((-0.175, -0.045))
 

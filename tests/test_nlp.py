@@ -11,6 +11,7 @@ import casadi as ca
 import numpy as np
 import pytest
 from conftest import PAPER_REQUEST
+from plans import BIPED_LEGS
 
 import planner
 import planner.api as api
@@ -22,10 +23,7 @@ from planner.optimisation.nlp import build, formulation_for
 from planner.optimisation.window import WindowOptions, canonical, window_for
 
 BIPED = resources.files("planner").joinpath("data/biped.urdf").read_text()
-LEGS = {
-    s: {"hip": f"{s}_hip_pitch", "knee": f"{s}_knee", "ankle": f"{s}_ankle_pitch"}
-    for s in ("left", "right")
-}
+LEGS = BIPED_LEGS
 
 
 def _problem_gait(robot: str = "hrp2"):

@@ -33,7 +33,15 @@ T = 0.005
 def _robots() -> dict[str, RobotModel]:
     text = resources.files("planner").joinpath("data/biped.urdf").read_text()
     legs = {
-        s: LegJoints(f"{s}_hip_pitch", f"{s}_knee", f"{s}_ankle_pitch") for s in ("left", "right")
+        s: LegJoints(
+            f"{s}_hip_pitch",
+            f"{s}_knee",
+            f"{s}_ankle_pitch",
+            hip_yaw=f"{s}_hip_yaw",
+            hip_roll=f"{s}_hip_roll",
+            ankle_roll=f"{s}_ankle_roll",
+        )
+        for s in ("left", "right")
     }
     biped = reduce_urdf(text, UrdfSpec(left=legs["left"], right=legs["right"]))
     return {"hrp2": hrp2(), "talos": get_builtin("talos"), "biped": biped}

@@ -21,7 +21,7 @@ from planner.problem import (
     StepTimes,
 )
 from planner.robot.builtin import builtin_names, get_builtin
-from planner.robot.model import RobotModel, robot_from_dict
+from planner.robot.model import LATERAL_FIELDS, RobotModel, RobotModelError, robot_from_dict
 
 _STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
@@ -137,6 +137,15 @@ class FootIn(BaseModel):
     model_config = _STRICT
     heel: float = _m("ankle to heel, horizontal, m", gt=0.0, le=1.0)
     toe: float = _m("ankle to toe tip, horizontal, m", gt=0.0, le=1.0)
+    inner: float | None = _m(
+        "ankle to the sole's inner edge (toward the walking line), lateral, m",
+        default=None,
+        gt=0.0,
+        le=1.0,
+    )
+    outer: float | None = _m(
+        "ankle to the sole's outer edge, lateral, m", default=None, gt=0.0, le=1.0
+    )
 
 
 class OutlinesIn(BaseModel):
@@ -151,6 +160,9 @@ class JointLimitsIn(BaseModel):
     hip: Point = _m("[low, high] hip pitch, rad")
     knee: Point = _m("[low, high] knee, rad")
     ankle: Point = _m("[low, high] ankle pitch, rad")
+    hip_yaw: Point | None = _m("[low, high] hip yaw (about z), left leg, rad", default=None)
+    hip_roll: Point | None = _m("[low, high] hip roll (about x), left leg, rad", default=None)
+    ankle_roll: Point | None = _m("[low, high] ankle roll (about x), left leg, rad", default=None)
 
 
 class JointCapsIn(BaseModel):
@@ -158,6 +170,9 @@ class JointCapsIn(BaseModel):
     hip: float = _m("hip pitch", gt=0.0)
     knee: float = _m("knee", gt=0.0)
     ankle: float = _m("ankle pitch", gt=0.0)
+    hip_yaw: float | None = _m("hip yaw", default=None, gt=0.0)
+    hip_roll: float | None = _m("hip roll", default=None, gt=0.0)
+    ankle_roll: float | None = _m("ankle roll", default=None, gt=0.0)
 
 
 class RobotModelIn(BaseModel):
@@ -180,6 +195,16 @@ class RobotModelIn(BaseModel):
     torque_limits: JointCapsIn | None = _m(
         "joint torque limits, N m (none given: torques are reported, not limited)", default=None
     )
+    hip_width: float | None = _m(
+        "between the two hip joint centres, m (with step_width, foot.inner/outer and the "
+        "yaw and roll joints' ranges: the lateral fields a plan in 3-D needs)",
+        default=None,
+        gt=0.0,
+        le=2.0,
+    )
+    step_width: float | None = _m(
+        "between the ankles while walking, m", default=None, gt=0.0, le=2.0
+    )
     notes: dict[str, str] | None = _m("sources and stand-in marks", default=None)
 
 
@@ -188,6 +213,25 @@ class UrdfLegIn(BaseModel):
     hip: str = _m("the hip pitch joint's name in the URDF", min_length=1, max_length=200)
     knee: str = _m("the knee joint's name", min_length=1, max_length=200)
     ankle: str = _m("the ankle pitch joint's name", min_length=1, max_length=200)
+    hip_yaw: str | None = _m(
+        "the hip yaw joint's name (about the trunk's z; with hip_roll and ankle_roll, on "
+        "both legs: the model's lateral fields come from the URDF)",
+        default=None,
+        min_length=1,
+        max_length=200,
+    )
+    hip_roll: str | None = _m(
+        "the hip roll joint's name (about the trunk's x)",
+        default=None,
+        min_length=1,
+        max_length=200,
+    )
+    ankle_roll: str | None = _m(
+        "the ankle roll joint's name (about the trunk's x)",
+        default=None,
+        min_length=1,
+        max_length=200,
+    )
 
 
 class UrdfLegsIn(BaseModel):
@@ -239,11 +283,22 @@ class UrdfRobotIn(BaseModel):
     knee_min: float = _m(
         "q_min: minimal knee flexion, rad", default=0.2617993877991494, ge=0.0, le=1.5
     )
-    foot: FootIn | None = _m("heel and toe (default: from the foot's collision)", default=None)
+    foot: FootIn | None = _m(
+        "heel and toe, and inner and outer (default: from the foot's collision; inner and "
+        "outer only with the legs' yaw and roll joints named)",
+        default=None,
+    )
     ankle_height: float | None = _m(
         "ankle above the sole, m (default: from the foot's outline)", default=None, gt=0.0, le=2.0
     )
     outlines: PartialOutlinesIn | None = _m("outlines overriding the collision's", default=None)
+    step_width: float | None = _m(
+        "between the ankles while walking, m (default: the straight legs' ankle joints' "
+        "distance; only with the legs' yaw and roll joints named)",
+        default=None,
+        gt=0.0,
+        le=2.0,
+    )
 
 
 def _robot_kind(v: Any) -> str:
@@ -299,6 +354,16 @@ class PlanRequest(BaseModel):
         "(soles 0.3-0.4 m over the boundary on the paper's case)",
         default="auto",
     )
+    plane: Literal["3d", "sagittal"] = _m(
+        "sagittal (default for now): the paper's sagittal plane alone; such a plan says so "
+        "(plane: sagittal) and is not executable by a real robot as it stands (no lateral "
+        "sway: its ZMP is on the walking line, beside the stance sole). 3d: the plan has its "
+        "lateral motion (y, hip yaw and roll, ankle roll) and keeps the ZMP inside the soles "
+        "in x and y and the yaw and roll joints within their limits: what a robot performs "
+        "(needs the robot model's lateral fields). 3d becomes the default once it keeps "
+        "every obstacle the sagittal plan steps over (docs/method.md, The frontal plane)",
+        default="sagittal",
+    )
     enforce_hip_range: bool = _m(
         "deprecated, kept for compatibility: the hip range is always enforced now "
         "(limits=enforce, the default). true also makes the first stage (the paper's chain) "
@@ -350,16 +415,27 @@ def urdf_spec(robot: UrdfRobotIn):  # -> planner.robot.urdf.UrdfSpec (imported l
         foot=Foot(robot.foot.heel, robot.foot.toe) if robot.foot else None,
         ankle_height=robot.ankle_height,
         outlines=outlines,
+        step_width=robot.step_width,
+        foot_inner=robot.foot.inner if robot.foot else None,
+        foot_outer=robot.foot.outer if robot.foot else None,
     )
 
 
 def to_problem(req: PlanRequest) -> Problem:
     """The one conversion from the boundary's models to the core's dataclasses."""
     st = req.gait.step_times
+    robot = resolve_robot(req.robot)
+    if req.plane == "3d" and robot.frontal is None:
+        raise RobotModelError(
+            ("hip_width",),
+            f"a plan in 3-D needs the robot's lateral fields ({', '.join(LATERAL_FIELDS)}); "
+            "this model has none: give them, or ask for plane: sagittal (a sagittal-only "
+            "plan, not executable by a real robot as it stands)",
+        )
     return Problem(
         obstacle=Obstacle(req.obstacle.height, req.obstacle.width, req.obstacle.distance),
         margin=Margin(req.safety_margin.horizontal, req.safety_margin.vertical),
-        robot=resolve_robot(req.robot),
+        robot=robot,
         first_leg=req.first_leg,
         sample_time=req.sample_time,
         gait=GaitOptions(
@@ -373,6 +449,7 @@ def to_problem(req: PlanRequest) -> Problem:
         limits=req.limits,
         swings=req.swings,
         enforce_hip_range=req.enforce_hip_range,
+        plane=req.plane,
         timing_free="over_single" not in st.model_fields_set,
     )
 

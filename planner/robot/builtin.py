@@ -8,9 +8,16 @@ once, into the disk cache (:mod:`planner.cache`, keyed by the URDF, the SRDF and
 versions of example-robot-data and pinocchio); every later process reads its JSON.
 
 Talos: ``talos_data/robots/talos_reduced.urdf`` (PAL Robotics, Apache-2.0), the legs'
-``leg_*_3/4/5_joint`` as hip, knee, ankle pitch; arms, head and torso held at the
-``half_sitting`` group state of ``talos_data/srdf/talos.srdf``; the walking height from that
-posture's knee (0.859395 rad).
+``leg_*_3/4/5_joint`` as hip, knee, ankle pitch and ``leg_*_1/2/6_joint`` as hip yaw (axis
+z), hip roll and ankle roll (axis x); arms, head and torso held at the ``half_sitting`` group
+state of ``talos_data/srdf/talos.srdf``; the walking height from that posture's knee
+(0.859395 rad). Its lateral fields come from the URDF (planner.robot.urdf): hips and ankles
+at y = ±0.085 m (the legs have no lateral offset below ``leg_*_1_joint``), so hip width and
+step width 0.17 m; the sole (``leg_*_6_link``'s collision mesh) 0.067 m each side of the
+ankle.
+
+The cache key holds TALOS_FORMAT and the reduction's source (planner/robot/urdf.py and this
+module): a model cached by another reduction (one without the lateral fields) is rebuilt.
 """
 
 from __future__ import annotations
@@ -20,16 +27,21 @@ import hashlib
 import importlib.metadata
 import json
 import os
+import sys
 import xml.etree.ElementTree as ET
 from dataclasses import replace
+from pathlib import Path
 
 from planner.cache import Entry, cache_dir, locked
+from planner.robot import urdf as urdf_module
 from planner.robot.model import RobotModel, RobotModelError, hrp2, robot_from_dict, robot_to_dict
 from planner.robot.urdf import LegJoints, UrdfSpec, reduce_urdf
 
 ROBOTS_EXTRA = "pip install 'stepover[robots]' (example-robot-data and pin)"
 TALOS_URDF = "example-robot-data/robots/talos_data/robots/talos_reduced.urdf"
 TALOS_SRDF = "example-robot-data/robots/talos_data/srdf/talos.srdf"
+# Bumped whenever the cached model's content changes (2: the lateral fields, ``frontal``).
+TALOS_FORMAT = "2"
 
 
 def _share_dir() -> str:
@@ -76,9 +88,12 @@ def talos() -> RobotModel:
         xml = f.read()
     with open(os.path.join(share, TALOS_SRDF), encoding="utf-8") as f:
         srdf = f.read()
-    h = hashlib.sha256((xml + srdf).encode())
+    h = hashlib.sha256(f"talos-format-{TALOS_FORMAT}\n".encode())
+    h.update((xml + srdf).encode())
     for dist in ("example-robot-data", "pin"):
         h.update(importlib.metadata.version(dist).encode())
+    for module in (urdf_module, sys.modules[__name__]):  # the reduction's own code
+        h.update(Path(str(module.__file__)).read_bytes())
     entry = Entry(cache_dir() / f"talos-{h.hexdigest()[:16]}.json", h.hexdigest())
     if entry.why_not() is None:
         return robot_from_dict(json.loads(entry.payload.read_text()))
@@ -91,11 +106,18 @@ def talos() -> RobotModel:
     return model
 
 
+def _talos_leg(side: str) -> LegJoints:
+    """leg_<side>_1..6_joint: hip yaw (z), hip roll (x), hip pitch, knee, ankle pitch (y),
+    ankle roll (x), as their URDF axes say."""
+    j = [f"leg_{side}_{i}_joint" for i in range(1, 7)]
+    return LegJoints(hip=j[2], knee=j[3], ankle=j[4], hip_yaw=j[0], hip_roll=j[1], ankle_roll=j[5])
+
+
 def _reduce_talos(share: str, xml: str) -> RobotModel:
     hs = _half_sitting(os.path.join(share, TALOS_SRDF))
     spec = UrdfSpec(
-        left=LegJoints("leg_left_3_joint", "leg_left_4_joint", "leg_left_5_joint"),
-        right=LegJoints("leg_right_3_joint", "leg_right_4_joint", "leg_right_5_joint"),
+        left=_talos_leg("left"),
+        right=_talos_leg("right"),
         name="talos",
         reference_posture={k: v for k, v in hs.items() if not k.startswith("leg_")},
         knee_bend=hs["leg_left_4_joint"],

@@ -1,7 +1,7 @@
 """A robot's numbers in the frontal plane (issue 27 item 1 groundwork; the contract's
 "The frontal plane" names them: ``hip_width``, ``step_width``, ``foot.inner``,
 ``foot.outer``, and the hip yaw, hip roll and ankle roll joints' ranges, speed and torque
-limits). Not yet part of :class:`planner.robot.model.RobotModel` or the plan document.
+limits), held by :class:`planner.robot.model.RobotModel` as ``frontal``.
 
 HRP-2's, from the public ``hrp2_14`` URDF (joint origins and ``<limit>``) and jrl-walkgen's
 step-over planner and HRP-2 data:
@@ -33,8 +33,8 @@ class RollJoint:
 
     low: float  # rad
     high: float  # rad
-    speed: float  # rad/s
-    torque: float  # N m
+    speed: float | None = None  # rad/s; None: the robot gives none
+    torque: float | None = None  # N m; None: the robot gives none
 
     def range(self, side: str) -> tuple[float, float]:
         """The range of this joint on ``side`` ("left" or "right"; rad): the right leg's
@@ -50,7 +50,19 @@ class Frontal:
     step_width: float  # m, between the ankles while walking
     inner: float  # m, ankle to the sole's inner edge
     outer: float  # m, ankle to the sole's outer edge
-    joints: dict[str, RollJoint] | None = None  # ROLL_JOINTS; None: the robot gives none
+    # each as the left leg reads it (the right leg's range mirrored)
+    hip_yaw: RollJoint
+    hip_roll: RollJoint
+    ankle_roll: RollJoint
+
+    @property
+    def joints(self) -> dict[str, RollJoint]:
+        """ROLL_JOINTS by name."""
+        return {n: getattr(self, n) for n in ROLL_JOINTS}
+
+    def foot_y(self, side: str) -> float:
+        """The ankle's lateral place walking straight (m): left +, right −."""
+        return (0.5 if side == "left" else -0.5) * self.step_width
 
 
 def hrp2_frontal() -> Frontal:
@@ -61,9 +73,7 @@ def hrp2_frontal() -> Frontal:
         step_width=0.19,
         inner=0.069,
         outer=0.069,
-        joints={
-            "hip_yaw": RollJoint(deg(-30.0), deg(45.0), 3.54108, 86.2),
-            "hip_roll": RollJoint(deg(-20.0), deg(35.0), 3.80952, 175.4),
-            "ankle_roll": RollJoint(deg(-35.0), deg(20.0), 9.14286, 73.1),
-        },
+        hip_yaw=RollJoint(deg(-30.0), deg(45.0), 3.54108, 86.2),
+        hip_roll=RollJoint(deg(-20.0), deg(35.0), 3.80952, 175.4),
+        ankle_roll=RollJoint(deg(-35.0), deg(20.0), 9.14286, 73.1),
     )

@@ -24,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from planner.robot.frontal import ROLL_JOINTS, Frontal, RollJoint, hrp2_frontal
+
 G = 9.81  # m/s², the gravity of the reference preview gains (jrl-walkgen uses 9.81)
 
 
@@ -102,6 +104,9 @@ class RobotModel:
     joint_limits: JointLimits
     speed_limits: JointCaps | None = None  # rad/s per joint; None: the robot gives none
     torque_limits: JointCaps | None = None  # N m per joint; None: the robot gives none
+    # the lateral numbers (contract "The frontal plane"); None: a sagittal-only model,
+    # planned only where the request asks for the sagittal plane alone
+    frontal: Frontal | None = None
     notes: dict[str, str] = field(default_factory=dict, compare=False, hash=False)
 
     def __post_init__(self) -> None:
@@ -233,6 +238,37 @@ def _validate(r: RobotModel) -> None:
         if caps is not None:
             for name in ("hip", "knee", "ankle"):
                 _positive((group, name), getattr(caps, name), upper)
+    if r.frontal is not None:
+        _validate_frontal(r.frontal)
+
+
+def _validate_frontal(f: Frontal) -> None:
+    _positive(("hip_width",), f.hip_width, 2.0)
+    _positive(("step_width",), f.step_width, 2.0)
+    _positive(("foot", "inner"), f.inner, 1.0)
+    _positive(("foot", "outer"), f.outer, 1.0)
+    if f.step_width <= 2.0 * f.inner:
+        raise RobotModelError(
+            ("step_width",),
+            f"the soles would overlap standing: must exceed twice foot.inner "
+            f"({2.0 * f.inner:.4f} m), got {f.step_width}",
+        )
+    for name in ROLL_JOINTS:
+        j = f.joints[name]
+        _finite(("joint_limits", name, 0), j.low)
+        _finite(("joint_limits", name, 1), j.high)
+        if not -math.pi <= j.low < j.high <= math.pi:
+            raise RobotModelError(("joint_limits", name), "must be [low, high] within ±pi")
+        if not j.low <= 0.0 <= j.high:
+            raise RobotModelError(
+                ("joint_limits", name), "must contain 0 (the robot standing straight)"
+            )
+        for group, v, upper in (
+            ("speed_limits", j.speed, 1000.0),
+            ("torque_limits", j.torque, 1e5),
+        ):
+            if v is not None:
+                _positive((group, name), v, upper)
 
 
 # Built-in HRP-2 -----------------------------------------------------------------------
@@ -259,6 +295,20 @@ HRP2_NOTES = {
     "share/metapod/data/hrp2_14/) <limit velocity>: hip 4.42233, knee 3.9801, ankle 5.07937 rad/s",
     "torque_limits": "hrp2_14 URDF <limit effort> (same files): hip 151.4, knee 168.3, ankle "
     "131.6 N m; the URDF does not say whether rated or peak: used as the limit",
+    "hip_width": "0.12 m: hrp2_14 URDF, LLEG_JOINT0 origin y = +0.060",
+    "step_width": "0.19 m: the 2006 step-over planner's feet distance (jrl-walkgen)",
+    "foot.inner, foot.outer": "sole 0.138 m wide (hrp2_14); the ankle's lateral place in it "
+    "is not public: centred, 0.069 m each side (STAND-IN)",
+    "frontal reduction": "the shank's 0.035 m lateral offset at the ankle (LLEG_JOINT4 origin) "
+    "is reduced to the leg plane's tilt: each leg is the plane through its hip joint, knee "
+    "and ankle (contract, The frontal plane); the hips stay at +-0.060 m",
+    "joint_limits.hip_yaw, hip_roll, ankle_roll": "hrp2_14 URDF LLEG_JOINT0/1/5 <limit>: hip "
+    "yaw [-30, 45] deg, hip roll [-20, 35] deg, ankle roll [-35, 20] deg (left leg; the "
+    "right mirrored)",
+    "speed_limits.hip_yaw, hip_roll, ankle_roll": "hrp2_14 URDF <limit velocity>: 3.54108, "
+    "3.80952, 9.14286 rad/s",
+    "torque_limits.hip_yaw, hip_roll, ankle_roll": "hrp2_14 URDF <limit effort>: 86.2, 175.4, "
+    "73.1 N m",
 }
 
 
@@ -302,6 +352,7 @@ def hrp2() -> RobotModel:
         joint_limits=JointLimits(hip=(d(-125), d(42)), knee=(d(-2), d(150)), ankle=(d(-75), d(42))),
         speed_limits=JointCaps(hip=4.42233, knee=3.9801, ankle=5.07937),
         torque_limits=JointCaps(hip=151.4, knee=168.3, ankle=131.6),
+        frontal=hrp2_frontal(),
         notes=HRP2_NOTES,
     )
     # Place the trunk CoM so that the whole-body CoM is 0.814 m high in half-sitting.
@@ -316,7 +367,7 @@ def hrp2() -> RobotModel:
 # Plain-data conversion (JSON shape of the contract) ---------------------------------
 def robot_to_dict(r: RobotModel) -> dict[str, Any]:
     ln, ol, jl = r.links, r.outlines, r.joint_limits
-    return {
+    d: dict[str, Any] = {
         "name": r.name,
         "thigh_length": r.thigh_length,
         "shank_length": r.shank_length,
@@ -336,8 +387,20 @@ def robot_to_dict(r: RobotModel) -> dict[str, Any]:
         "joint_limits": {f.name: list(getattr(jl, f.name)) for f in fields(jl)},
         "speed_limits": _caps_dict(r.speed_limits),
         "torque_limits": _caps_dict(r.torque_limits),
+        "hip_width": None,
+        "step_width": None,
         "notes": dict(r.notes),
     }
+    f = r.frontal
+    if f is not None:
+        d["hip_width"], d["step_width"] = f.hip_width, f.step_width
+        d["foot"].update(inner=f.inner, outer=f.outer)
+        for name, j in f.joints.items():
+            d["joint_limits"][name] = [j.low, j.high]
+            for group, v in (("speed_limits", j.speed), ("torque_limits", j.torque)):
+                if v is not None:
+                    d[group] = {**(d[group] or {}), name: v}
+    return d
 
 
 def _caps_dict(caps: JointCaps | None) -> dict[str, float] | None:
@@ -350,6 +413,8 @@ def _caps(d: Any, group: str) -> JointCaps | None:
         return None
     if not isinstance(src, dict):
         raise RobotModelError((group,), "must be an object {hip, knee, ankle}")
+    if not {"hip", "knee", "ankle"} & set(src):
+        return None  # only the yaw and roll joints' (see _frontal)
     return JointCaps(**{k: _num((group, k), _get(d, (group, k))) for k in ("hip", "knee", "ankle")})
 
 
@@ -395,6 +460,9 @@ def robot_from_dict(d: dict[str, Any]) -> RobotModel:
             raise RobotModelError(("outlines", k), "must be a list of [x, z] points")
         outlines[k] = tuple(_pair(("outlines", k, i), p) for i, p in enumerate(pts))
     jl_src = d.get("joint_limits") or robot_to_dict(hrp2())["joint_limits"]
+    if not d.get("joint_limits") and d.get("hip_width") is not None:
+        # joint_limits left out: HRP-2's, the yaw and roll joints' too
+        d = {**d, "joint_limits": jl_src}
     jl = {
         k: _pair(("joint_limits", k), _get({"joint_limits": jl_src}, ("joint_limits", k)))
         for k in ("hip", "knee", "ankle")
@@ -421,5 +489,53 @@ def robot_from_dict(d: dict[str, Any]) -> RobotModel:
         joint_limits=JointLimits(**jl),
         speed_limits=_caps(d, "speed_limits"),
         torque_limits=_caps(d, "torque_limits"),
+        frontal=_frontal(d),
         notes={str(k): str(v) for k, v in notes.items()},
+    )
+
+
+LATERAL_FIELDS = (
+    "hip_width",
+    "step_width",
+    "foot.inner",
+    "foot.outer",
+    *(f"joint_limits.{n}" for n in ROLL_JOINTS),
+)
+
+
+def _lookup(d: Any, dotted: str) -> Any:
+    cur = d
+    for key in dotted.split("."):
+        if not isinstance(cur, dict) or cur.get(key) is None:
+            return None
+        cur = cur[key]
+    return cur
+
+
+def _frontal(d: dict[str, Any]) -> Frontal | None:
+    """The lateral fields (all of LATERAL_FIELDS, or none: a sagittal-only model)."""
+    given = [k for k in LATERAL_FIELDS if _lookup(d, k) is not None]
+    if not given:
+        return None
+    missing = [k for k in LATERAL_FIELDS if k not in given]
+    if missing:
+        raise RobotModelError(
+            tuple(missing[0].split(".")),
+            f"is required with the other lateral fields ({', '.join(given)} given; "
+            f"missing: {', '.join(missing)})",
+        )
+    joints = {}
+    for n in ROLL_JOINTS:
+        lo, hi = _pair(("joint_limits", n), _lookup(d, f"joint_limits.{n}"))
+        caps = []
+        for group in ("speed_limits", "torque_limits"):
+            v = _lookup(d, f"{group}.{n}")
+            caps.append(None if v is None else _num((group, n), v))
+        joints[n] = RollJoint(lo, hi, caps[0], caps[1])
+    return Frontal(
+        hip_width=_num(("hip_width",), d["hip_width"]),
+        step_width=_num(("step_width",), d["step_width"]),
+        inner=_num(("foot", "inner"), d["foot"]["inner"]),
+        outer=_num(("foot", "outer"), d["foot"]["outer"]),
+        **joints,
     )

@@ -48,6 +48,29 @@ caller sets in ``reference_posture``; the six leg pitch joints always at 0):
 - Walking height: ``hip_height_nominal`` defaults to the hip straight above the ankle with
   the knee bent by ``knee_bend`` (default 50°, HRP-2's half-sitting knee); ``knee_min``
   defaults to the paper's 15°.
+
+The frontal plane (the model's ``frontal``: the contract's lateral fields), when the caller
+names each leg's ``hip_yaw``, ``hip_roll`` and ``ankle_roll`` joints (all six, or none: a
+sagittal-only model), in the same reference posture (those joints at 0 too):
+
+- ``hip_width``: the lateral (y) distance between the two hip pitch joints' centres;
+  ``step_width``: the caller's, else the distance between the two ankle pitch joints' centres
+  with the legs straight. A lateral offset between a leg's hip and ankle centres is reduced
+  to the tilt of that leg's plane (the contract's leg is the plane through hip, knee and
+  ankle); the hips stay where the URDF has them. Roll and yaw axes that miss the hip (ankle)
+  pitch centre are reduced to axes through it (notes say by how much).
+- ``foot.inner``/``foot.outer``: the caller's (both), else the lateral extent, from the ankle
+  pitch centre, of the foot's *sole shapes*: its collision shapes reaching down to the sole
+  (their lowest point within SOLE_TOL of the foot's lowest point). Other foot shapes (Talos'
+  ankle actuator housing, 0.114 m outward of the ankle but 0.07 m above the sole) bear no
+  load and are left out. Inner is toward the walking line (-y for the left foot, +y for the
+  right); the two feet's extents, mirrored, must agree (1 mm), else the smaller is kept.
+  A request's URDF whose sole has only mesh shapes needs ``foot.inner``/``outer`` given.
+- Each joint axis must be parallel (1 mrad, in the trunk frame) to x (hip and ankle roll)
+  or z (hip yaw); the contract reads a roll about +x and a yaw about +z, so an axis -x or
+  -z flips the URDF's range [lo, hi] to [-hi, -lo]. The range is the left leg's; the right
+  leg's, so read and mirrored ([-hi, -lo]), must agree, else the two are intersected (notes
+  say so). Speed and torque caps: the smaller of the two legs' ``<limit velocity effort>``.
 """
 
 from __future__ import annotations
@@ -60,6 +83,7 @@ from typing import Any
 
 import numpy as np
 
+from planner.robot.frontal import ROLL_JOINTS, Frontal, RollJoint
 from planner.robot.model import (
     Foot,
     JointCaps,
@@ -74,19 +98,26 @@ from planner.robot.model import (
 )
 from planner.robot.outline import hull, shape_points
 
-AXIS_TOL = 1e-3  # rad: pitch axes parallel to the trunk's y
+AXIS_TOL = 1e-3  # rad: pitch axes parallel to the trunk's y (roll: x, yaw: z)
 POINT_TOL = 1e-3  # m: leg straight, legs alike
+SOLE_TOL = 5e-3  # m: a foot shape reaching this close to the foot's lowest point is the sole
 KINDS = ("hip", "knee", "ankle")
 SEGMENTS = ("thigh", "shank", "foot")  # the segment after each pitch joint
+LATERAL_KINDS = ROLL_JOINTS  # hip_yaw, hip_roll, ankle_roll
+LATERAL_AXES = {"hip_yaw": 2, "hip_roll": 0, "ankle_roll": 0}  # trunk-frame axis: z, x, x
 
 
 @dataclass(frozen=True)
 class LegJoints:
-    """The URDF names of one leg's pitch joints."""
+    """The URDF names of one leg's pitch joints, and (optionally, all three or none) its
+    yaw and roll joints: these give the model its lateral fields (``frontal``)."""
 
     hip: str
     knee: str
     ankle: str
+    hip_yaw: str | None = None
+    hip_roll: str | None = None
+    ankle_roll: str | None = None
 
 
 @dataclass(frozen=True)
@@ -104,6 +135,15 @@ class UrdfSpec:
     foot: Foot | None = None  # overrides the sole's heel/toe from collision geometry
     ankle_height: float | None = None  # m, with a caller-given foot outline
     outlines: Mapping[str, Polyline] = field(default_factory=dict)  # thigh/shank/foot
+    # the lateral fields (with the legs' yaw and roll joints named): None = from the URDF
+    step_width: float | None = None  # m, between the ankles walking; default: hip-to-ankle
+    foot_inner: float | None = None  # m, ankle to the sole's inner edge (with foot_outer)
+    foot_outer: float | None = None  # m, ankle to the sole's outer edge (with foot_inner)
+
+    @property
+    def lateral(self) -> bool:
+        """Whether the legs' yaw and roll joints are named (the model gets ``frontal``)."""
+        return any(getattr(getattr(self, s), k) for s in ("left", "right") for k in LATERAL_KINDS)
 
 
 def _pin() -> Any:
@@ -146,23 +186,64 @@ def _check_names(root: ET.Element, spec: UrdfSpec) -> None:
     for side in ("left", "right"):
         leg: LegJoints = getattr(spec, side)
         for kind in KINDS:
-            name = getattr(leg, kind)
-            j = joints.get(name)
-            if j is None:
-                known = ", ".join(sorted(str(n) for n in joints)[:40])
-                raise RobotModelError(
-                    ("legs", side, kind), f"joint {name!r} not found in the URDF (joints: {known})"
-                )
-            if j.get("type") not in ("revolute", "continuous"):
-                raise RobotModelError(
-                    ("legs", side, kind),
-                    f"joint {name!r} is {j.get('type')!r}, not a revolute pitch joint",
-                )
+            _revolute(joints, side, kind, getattr(leg, kind), "pitch")
     names = [getattr(getattr(spec, s), k) for s in ("left", "right") for k in KINDS]
     if len(set(names)) != 6:
         raise RobotModelError(("legs",), "the six leg pitch joints must be distinct joints")
+    _check_lateral_names(joints, spec)
     if spec.trunk_link is not None and spec.trunk_link not in links:
         raise RobotModelError(("trunk_link",), f"link {spec.trunk_link!r} not found in the URDF")
+
+
+def _revolute(
+    joints: Mapping[str | None, ET.Element], side: str, kind: str, name: str, what: str
+) -> None:
+    """The leg joint ``name`` exists in the URDF and turns (``what``: which joint it is)."""
+    j = joints.get(name)
+    if j is None:
+        known = ", ".join(sorted(str(n) for n in joints)[:40])
+        raise RobotModelError(
+            ("legs", side, kind), f"joint {name!r} not found in the URDF (joints: {known})"
+        )
+    if j.get("type") not in ("revolute", "continuous"):
+        raise RobotModelError(
+            ("legs", side, kind),
+            f"joint {name!r} is {j.get('type')!r}, not a revolute {what} joint",
+        )
+
+
+def _check_lateral_names(joints: Mapping[str | None, ET.Element], spec: UrdfSpec) -> None:
+    """The yaw and roll joints: all six named or none, each a revolute joint of the URDF;
+    the lateral options only with them. (Distinct joints: :func:`_frontal`, after the pitch
+    axes are checked.)"""
+    given = {(s, k): getattr(getattr(spec, s), k) for s in ("left", "right") for k in LATERAL_KINDS}
+    options: dict[tuple[str, ...], float | None] = {
+        ("step_width",): spec.step_width,
+        ("foot", "inner"): spec.foot_inner,
+        ("foot", "outer"): spec.foot_outer,
+    }
+    if not spec.lateral:
+        for loc, v in options.items():
+            if v is not None:
+                raise RobotModelError(
+                    loc,
+                    "is a lateral field: it needs each leg's hip_yaw, hip_roll and ankle_roll "
+                    "joints named (legs.left, legs.right)",
+                )
+        return
+    missing = [f"{s}.{k}" for (s, k), n in given.items() if not n]
+    if missing:
+        side, kind = missing[0].split(".")
+        raise RobotModelError(
+            ("legs", side, kind),
+            "the lateral fields need each leg's hip_yaw, hip_roll and ankle_roll joints, all "
+            f"six or none; missing: {', '.join(missing)}",
+        )
+    for (side, kind), name in given.items():
+        _revolute(joints, side, kind, name, kind.replace("_", " "))
+    if (spec.foot_inner is None) != (spec.foot_outer is None):
+        which = "outer" if spec.foot_outer is None else "inner"
+        raise RobotModelError(("foot", which), "foot.inner and foot.outer go together")
 
 
 def _axis(root: ET.Element, name: str) -> np.ndarray:
@@ -197,10 +278,15 @@ def reduce_urdf(xml: str, spec: UrdfSpec, mesh_dirs: Sequence[str] | None = None
     data = model.createData()
 
     ids: dict[tuple[str, str], int] = {}
+    lateral_ids: dict[tuple[str, str], int] = {}
     for side in ("left", "right"):
+        leg = getattr(spec, side)
         for kind in KINDS:
-            ids[side, kind] = model.getJointId(getattr(getattr(spec, side), kind))
-    q = _reference_configuration(pin, model, spec, ids)
+            ids[side, kind] = model.getJointId(getattr(leg, kind))
+        if spec.lateral:
+            for kind in LATERAL_KINDS:
+                lateral_ids[side, kind] = model.getJointId(getattr(leg, kind))
+    q = _reference_configuration(pin, model, spec, ids, lateral_ids)
     pin.forwardKinematics(model, data, q)
     pin.updateFramePlacements(model, data)
     world = _trunk_frame(pin, model, data, spec)  # trunk frame in pinocchio's world
@@ -230,8 +316,13 @@ def reduce_urdf(xml: str, spec: UrdfSpec, mesh_dirs: Sequence[str] | None = None
     origin = {"trunk": hip, "thigh": hip, "shank": hip - [0, lu], "foot": hip - [0, lu + ll]}
 
     links = _lump(pin, model, data, w_inv, segment_of, origin)
-    outlines, foot, ankle_h = _geometry(
+    outlines, foot, ankle_h, soles = _geometry(
         pin, model, data, w_inv, text, mesh_dirs, segment_of, pts, spec, dropped
+    )
+    frontal, frontal_notes = (
+        _frontal(pin, model, data, w_inv, root, spec, ids, lateral_ids, soles, dropped, segment_of)
+        if spec.lateral
+        else (None, {})
     )
     limits, speed, torque, lim_notes = _limits(model, ids, signs)
     name = spec.name or (root.get("name") or "urdf")[:64]
@@ -254,6 +345,7 @@ def reduce_urdf(xml: str, spec: UrdfSpec, mesh_dirs: Sequence[str] | None = None
         "hip_height_nominal": nominal_note,
         "knee_min": f"{math.degrees(spec.knee_min):g} deg (the paper's q_min unless given)",
         **lim_notes,
+        **frontal_notes,
     }
     model = RobotModel(
         name=name,
@@ -268,6 +360,7 @@ def reduce_urdf(xml: str, spec: UrdfSpec, mesh_dirs: Sequence[str] | None = None
         joint_limits=limits,
         speed_limits=speed,
         torque_limits=torque,
+        frontal=frontal,
         notes=notes,
     )
     _check_nominal(model)
@@ -290,7 +383,11 @@ def _check_nominal(model: RobotModel) -> None:
 
 
 def _reference_configuration(
-    pin: Any, model: Any, spec: UrdfSpec, ids: Mapping[tuple[str, str], int]
+    pin: Any,
+    model: Any,
+    spec: UrdfSpec,
+    ids: Mapping[tuple[str, str], int],
+    lateral_ids: Mapping[tuple[str, str], int],
 ) -> np.ndarray:
     q = pin.neutral(model)
     q[:7] = [0, 0, 0, 0, 0, 0, 1]
@@ -302,6 +399,10 @@ def _reference_configuration(
         jid = model.getJointId(name)
         if jid in leg_ids:
             raise RobotModelError(loc, "the leg pitch joints are straight (0) by definition")
+        if jid in lateral_ids.values():
+            raise RobotModelError(
+                loc, "the legs' yaw and roll joints are at 0 (legs straight) by definition"
+            )
         j = model.joints[jid]
         if j.nq == 2 and j.nv == 1:  # continuous joint: (cos, sin)
             q[j.idx_q : j.idx_q + 2] = [math.cos(value), math.sin(value)]
@@ -446,7 +547,9 @@ def _geometry(
     pts: Mapping[tuple[str, str], np.ndarray],
     spec: UrdfSpec,
     dropped: set[str],
-) -> tuple[Outlines, Foot, float]:
+) -> tuple[Outlines, Foot, float, dict[str, list[np.ndarray]]]:
+    """The outlines, foot and ankle height; and per side the foot's collision shapes'
+    points in the trunk frame (for the sole's lateral extent, :func:`_sole_extent`)."""
     try:
         geom = pin.buildGeomFromUrdfString(
             model, text, pin.COLLISION, package_dirs=list(mesh_dirs or [])
@@ -455,6 +558,7 @@ def _geometry(
         raise RobotModelError(("urdf",), f"its collision geometry cannot be read: {exc}") from None
     proximal = dict(zip(SEGMENTS, KINDS, strict=True))
     clouds: dict[str, list[np.ndarray]] = {s: [] for s in SEGMENTS}
+    soles: dict[str, list[np.ndarray]] = {"left": [], "right": []}
     for go in geom.geometryObjects:
         seg, side = segment_of[go.parentJoint]
         if side is None:
@@ -465,6 +569,8 @@ def _geometry(
         m = w_inv * data.oMi[go.parentJoint] * go.placement
         world = local @ np.asarray(m.rotation).T + np.asarray(m.translation)
         clouds[seg].append(world[:, [0, 2]] - pts[side, proximal[seg]])
+        if seg == "foot" and len(world):
+            soles[side].append(world)
     outlines: dict[str, Polyline] = {}
     for seg in SEGMENTS:
         given = spec.outlines.get(seg)
@@ -498,7 +604,7 @@ def _geometry(
     # within them when it places a foot next to the boundary.
     foot = spec.foot or Foot(heel=float(-foot_pts[:, 0].min()), toe=float(foot_pts[:, 0].max()))
     ankle_h = spec.ankle_height if spec.ankle_height is not None else float(-foot_pts[:, 1].min())
-    return Outlines(**outlines), foot, ankle_h
+    return Outlines(**outlines), foot, ankle_h, soles
 
 
 def _link_segment(
@@ -509,6 +615,243 @@ def _link_segment(
         return None
     parent = model.frames[fid].parentJoint
     return segment_of[parent][0] if parent > 0 else "trunk"
+
+
+# The frontal plane ---------------------------------------------------------------------
+def _frontal(
+    pin: Any,
+    model: Any,
+    data: Any,
+    w_inv: Any,
+    root: ET.Element,
+    spec: UrdfSpec,
+    ids: Mapping[tuple[str, str], int],
+    lateral_ids: Mapping[tuple[str, str], int],
+    soles: Mapping[str, list[np.ndarray]],
+    dropped: set[str],
+    segment_of: Mapping[int, tuple[str, str | None]],
+) -> tuple[Frontal, dict[str, str]]:
+    """The lateral fields (module docstring, "The frontal plane") and their notes."""
+    if len({*ids.values(), *lateral_ids.values()}) != 12:
+        raise RobotModelError(
+            ("legs",), "the legs' pitch, yaw and roll joints must be twelve distinct joints"
+        )
+    place = {key: w_inv * data.oMi[jid] for key, jid in {**ids, **lateral_ids}.items()}
+    centre = {key: np.asarray(m.translation) for key, m in place.items()}
+    notes: dict[str, str] = {}
+
+    # The joints: on their leg, axes along x (roll) or z (yaw), and where the axes pass.
+    signs: dict[tuple[str, str], float] = {}
+    misses: list[str] = []
+    for (side, kind), jid in lateral_ids.items():
+        name = model.names[jid]
+        _on_leg(model, ids, side, kind, jid)
+        a = place[side, kind].rotation @ _axis(root, name)
+        unit = np.eye(3)[LATERAL_AXES[kind]]
+        if np.linalg.norm(np.cross(a, unit)) > AXIS_TOL:
+            raise RobotModelError(
+                ("legs", side, kind),
+                f"joint {name!r} turns about {np.round(a, 4).tolist()} in the trunk frame: a "
+                f"{kind.replace('_', ' ')} joint turns about the trunk's "
+                f"{'xyz'[LATERAL_AXES[kind]]} axis {unit.astype(int).tolist()} (within 1 mrad)",
+            )
+        signs[side, kind] = 1.0 if a @ unit > 0 else -1.0
+        r = centre[side, "ankle" if kind == "ankle_roll" else "hip"] - centre[side, kind]
+        miss = float(np.linalg.norm(r - (r @ a) * a))
+        if miss > POINT_TOL:
+            misses.append(f"{name} {miss:.4f} m")
+
+    # Widths, and the legs' lateral offsets reduced to the leg plane's tilt.
+    y = {key: float(c[1]) for key, c in centre.items()}
+    hip_width = abs(y["left", "hip"] - y["right", "hip"])
+    ankles = abs(y["left", "ankle"] - y["right", "ankle"])
+    step_width = spec.step_width if spec.step_width is not None else ankles
+    offsets = []
+    for side in ("left", "right"):
+        dy = y[side, "ankle"] - y[side, "hip"]
+        dk = y[side, "knee"] - y[side, "hip"]
+        drop = float(centre[side, "hip"][2] - centre[side, "ankle"][2])
+        if abs(dy) > POINT_TOL or abs(dk) > POINT_TOL:
+            offsets.append(
+                f"{side}: ankle {dy:+.4f} m, knee {dk:+.4f} m (y) from the hip, a leg plane "
+                f"tilted {math.degrees(math.atan2(abs(dy), drop)):.2f} deg standing straight"
+            )
+    notes["hip_width"] = (
+        f"{hip_width:.4f} m: the hip pitch joints' centres (y {y['left', 'hip']:+.4f} / "
+        f"{y['right', 'hip']:+.4f} m in the trunk frame)"
+    )
+    notes["step_width"] = (
+        "given by the caller"
+        if spec.step_width is not None
+        else f"{ankles:.4f} m: the ankle pitch joints' centres with the legs straight (y "
+        f"{y['left', 'ankle']:+.4f} / {y['right', 'ankle']:+.4f} m)"
+    )
+    notes["frontal reduction"] = (
+        "each leg is the plane through its hip, knee and ankle joint centres (contract, The "
+        "frontal plane); "
+        + (
+            "lateral offsets reduced to the leg plane's tilt, the hips kept where the URDF "
+            "has them: " + "; ".join(offsets)
+            if offsets
+            else "the knee and ankle centres lie straight below the hip's (y within 1 mm)"
+        )
+        + (
+            "; yaw and roll axes missing the hip (ankle) pitch centre, reduced to axes "
+            "through it: " + ", ".join(misses)
+            if misses
+            else "; the yaw and roll axes pass through the hip (ankle) pitch centres (1 mm)"
+        )
+    )
+
+    # The sole's lateral extent.
+    if spec.foot_inner is not None and spec.foot_outer is not None:
+        inner, outer = spec.foot_inner, spec.foot_outer
+        notes["foot.inner, foot.outer"] = "given by the caller"
+    else:
+        mine = sorted(n for n in dropped if _link_segment(pin, model, n, segment_of) == "foot")
+        inner, outer, note = _sole_extent(soles, {s: centre[s, "ankle"] for s in soles}, mine)
+        notes["foot.inner, foot.outer"] = note
+
+    # Ranges (the left leg's, the right's mirrored), speed and torque caps.
+    joints: dict[str, RollJoint] = {}
+    flipped, disagree = [], []
+    for kind in LATERAL_KINDS:
+        rng: dict[str, tuple[float, float]] = {}
+        v, e = math.inf, math.inf
+        for side in ("left", "right"):
+            jid = lateral_ids[side, kind]
+            j = model.joints[jid]
+            a, b = (
+                (float(model.lowerPositionLimit[j.idx_q]), float(model.upperPositionLimit[j.idx_q]))
+                if j.nq == 1
+                else (-math.inf, math.inf)
+            )
+            if signs[side, kind] < 0:
+                a, b = -b, -a
+                flipped.append(model.names[jid])
+            rng[side] = (max(a, -math.pi), min(b, math.pi))
+            v = min(v, float(model.velocityLimit[j.idx_v]))
+            e = min(e, float(model.effortLimit[j.idx_v]))
+        (lo, hi), (rlo, rhi) = rng["left"], rng["right"]
+        if abs(lo + rhi) > 1e-9 or abs(hi + rlo) > 1e-9:
+            disagree.append(
+                f"{kind}: left [{lo:.6g}, {hi:.6g}], right mirrored [{-rhi:.6g}, {-rlo:.6g}]"
+            )
+            lo, hi = max(lo, -rhi), min(hi, -rlo)
+            if not lo < hi:
+                raise RobotModelError(
+                    ("legs", "left", kind),
+                    "the two legs' ranges (the right's mirrored) do not overlap",
+                )
+        joints[kind] = RollJoint(
+            lo, hi, v if 0.0 < v < 1e300 else None, e if 0.0 < e < 1e300 else None
+        )
+    names = {k: model.names[lateral_ids["left", k]] for k in joints}
+    notes["joint_limits.hip_yaw, hip_roll, ankle_roll"] = (
+        "URDF <limit lower upper> of the left leg's "
+        + ", ".join(f"{names[k]} ({k})" for k in joints)
+        + ", read as a yaw about +z and rolls about +x, clipped to ±pi (the right leg "
+        "mirrored: [-high, -low])"
+        + (f"; axis -x/-z, signs flipped: {flipped}" if flipped else "")
+        + (
+            "; the legs disagree, the left's range intersected with the right's mirrored: "
+            + "; ".join(disagree)
+            if disagree
+            else "; the right leg's, mirrored, agree"
+        )
+    )
+    for group, attr, what in (
+        ("speed_limits", "speed", "velocity"),
+        ("torque_limits", "torque", "effort"),
+    ):
+        none = [k for k, j in joints.items() if getattr(j, attr) is None]
+        notes[f"{group}.hip_yaw, hip_roll, ankle_roll"] = (
+            f"URDF <limit {what}>, the smaller of the two legs"
+            + (f"; none for {none} (0 or absent in the URDF)" if none else "")
+        )
+    return (
+        Frontal(hip_width=hip_width, step_width=step_width, inner=inner, outer=outer, **joints),
+        notes,
+    )
+
+
+def _on_leg(model: Any, ids: Mapping[tuple[str, str], int], side: str, kind: str, jid: int) -> None:
+    """The hip yaw and roll lie above the knee, the ankle roll below it, on ``side``'s leg."""
+
+    def ancestors(i: int) -> set[int]:
+        out = set()
+        while i > 0:
+            i = model.parents[i]
+            out.add(i)
+        return out
+
+    knee = ids[side, "knee"]
+    ok = jid in ancestors(knee) if kind.startswith("hip") else knee in ancestors(jid)
+    if not ok:
+        where = "above the knee" if kind.startswith("hip") else "below the knee"
+        raise RobotModelError(
+            ("legs", side, kind),
+            f"joint {model.names[jid]!r} does not lie on the {side} leg {where} "
+            f"({model.names[knee]!r}) in the URDF's tree",
+        )
+
+
+def _sole_extent(
+    soles: Mapping[str, list[np.ndarray]], ankle: Mapping[str, np.ndarray], mine: list[str]
+) -> tuple[float, float, str]:
+    """foot.inner and foot.outer from the sole shapes (module docstring), with the note."""
+    per_side: dict[str, tuple[float, float]] = {}
+    whole: dict[str, tuple[float, float]] = {}
+    for side, shapes in soles.items():
+        if not shapes:
+            why = (
+                f": links {mine} have mesh collision shapes, which are read only from a URDF "
+                "file, never from a request"
+                if mine
+                else ""
+            )
+            raise RobotModelError(
+                ("foot", "inner"),
+                f"the {side} foot has no collision shape giving the sole's lateral extent{why}: "
+                "give foot.inner and foot.outer",
+            )
+        bottom = min(float(w[:, 2].min()) for w in shapes)
+        sole = np.vstack([w for w in shapes if w[:, 2].min() <= bottom + SOLE_TOL])
+        every = np.vstack(shapes)
+        for out, pts in ((per_side, sole), (whole, every)):
+            lo, hi = (
+                float(pts[:, 1].min() - ankle[side][1]),
+                float(pts[:, 1].max() - ankle[side][1]),
+            )
+            # inner is toward the walking line: -y of the left ankle, +y of the right
+            out[side] = (-lo, hi) if side == "left" else (hi, -lo)
+    (li, lo_), (ri, ro) = per_side["left"], per_side["right"]
+    inner, outer = min(li, ri), min(lo_, ro)
+    if not (inner > 0.0 and outer > 0.0):
+        raise RobotModelError(
+            ("foot", "inner" if not inner > 0.0 else "outer"),
+            f"the sole's collision shapes do not reach past the ankle on both sides (inner "
+            f"{inner:.4f}, outer {outer:.4f} m): give foot.inner and foot.outer",
+        )
+    note = (
+        f"{inner:.4f} / {outer:.4f} m: lateral extent, from the ankle pitch centre, of the "
+        f"foot's collision shapes reaching the sole (lowest point within {SOLE_TOL * 1e3:g} mm "
+        "of the foot's)"
+    )
+    if abs(li - ri) > POINT_TOL or abs(lo_ - ro) > POINT_TOL:
+        note += (
+            f"; the feet differ (left {li:.4f} / {lo_:.4f}, right {ri:.4f} / {ro:.4f} m): "
+            "the smaller kept"
+        )
+    wi, wo = (min(whole["left"][i], whole["right"][i]) for i in (0, 1))
+    if wi > inner + POINT_TOL or wo > outer + POINT_TOL:
+        note += (
+            f"; the foot's other shapes, above the sole, reach {wi:.4f} / {wo:.4f} m (left out: "
+            "they bear no load)"
+        )
+    if mine:
+        note += f"; mesh shapes of {mine} not read (a request's URDF)"
+    return inner, outer, note
 
 
 # Limits and the walking posture ---------------------------------------------------------
