@@ -162,11 +162,28 @@ _FALLBACK_DESCRIPTIONS: dict[tuple[str, str], str] = {
 }
 
 
+def _without_null_defaults(schema: Any) -> Any:
+    """The schema without its ``"default": null`` entries: FastAPI leaves them out of the
+    models it documents for a response (the robot model's FootIn, JointLimitsIn, ... are
+    in plan documents and requests alike), pydantic keeps them; the rest must agree."""
+    if isinstance(schema, dict):
+        return {
+            k: _without_null_defaults(v)
+            for k, v in schema.items()
+            if not (k == "default" and v is None)
+        }
+    if isinstance(schema, list):
+        return [_without_null_defaults(v) for v in schema]
+    return schema
+
+
 def _add_schemas(components: dict[str, Any], model_schema: dict[str, Any], name: str) -> None:
     defs = model_schema.pop("$defs", {})
     for key, value in [*defs.items(), (name, model_schema)]:
         existing = components.get(key)
-        if existing is not None and existing != value:
+        if existing is not None and _without_null_defaults(existing) != _without_null_defaults(
+            value
+        ):
             # Same name, different shape (e.g. FastAPI's output-mode variant of a model):
             # failing here beats silently documenting the wrong one.
             raise RuntimeError(f"OpenAPI schema name clash: {key}")

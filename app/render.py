@@ -25,6 +25,23 @@ _SIDE_COLUMNS = [
     ("foot_pitch_rad", ("foot_pitch",)),
     ("support", ("support",)),
 ]
+
+
+def _joint_columns(joints: tuple[str, ...]) -> list[tuple[str, tuple[str, ...]]]:
+    """The angle, speed, acceleration and torque columns of these joints, both legs."""
+    return [
+        (f"{key}_{side}_{joint}_{unit}", (key, f"{side}_{joint}"))
+        for key, unit in (
+            ("joints", "rad"),
+            ("joint_velocities", "rad_s"),
+            ("joint_accelerations", "rad_s2"),
+            ("joint_torques", "N_m"),
+        )
+        for side in ("left", "right")
+        for joint in joints
+    ]
+
+
 CSV_COLUMNS: list[tuple[str, tuple[str, ...]]] = [
     ("t_s", ("t",)),
     ("zmp_ref_m", ("zmp_ref",)),
@@ -40,18 +57,29 @@ CSV_COLUMNS: list[tuple[str, tuple[str, ...]]] = [
         for side in ("left", "right")
         for name, path in _SIDE_COLUMNS
     ],
-    *[
-        (f"{key}_{side}_{joint}_{unit}", (key, f"{side}_{joint}"))
-        for key, unit in (
-            ("joints", "rad"),
-            ("joint_velocities", "rad_s"),
-            ("joint_accelerations", "rad_s2"),
-            ("joint_torques", "N_m"),
-        )
-        for side in ("left", "right")
-        for joint in ("hip", "knee", "ankle")
-    ],
+    *_joint_columns(("hip", "knee", "ankle")),
 ]
+
+# A plan in 3-D (``plane``: "3d") adds its lateral columns after these, so that the
+# sagittal columns keep their places.
+LATERAL_CSV_COLUMNS: list[tuple[str, tuple[str, ...]]] = [
+    ("zmp_ref_y_m", ("zmp_ref_y",)),
+    ("zmp_first_loop_y_m", ("zmp_first_loop_y",)),
+    ("zmp_y_m", ("zmp_y",)),
+    ("cog_y_m", ("cog", "y")),
+    ("hip_y_m", ("hip", "y")),
+    *[
+        (f"{side}_{point}_y_m", (side, point, "y"))
+        for side in ("left", "right")
+        for point in ("knee", "ankle")
+    ],
+    *_joint_columns(("hip_yaw", "hip_roll", "ankle_roll")),
+]
+
+
+def csv_columns(doc: Mapping[str, Any]) -> list[tuple[str, tuple[str, ...]]]:
+    """The CSV's columns for this document: the lateral ones too for a plan in 3-D."""
+    return CSV_COLUMNS + (LATERAL_CSV_COLUMNS if doc.get("plane") == "3d" else [])
 
 
 def first_non_finite(doc: Any, path: str = "") -> str | None:
@@ -127,11 +155,12 @@ def _column(traj: Mapping[str, Any], path: tuple[str, ...]) -> np.ndarray:
 
 def csv_lines(doc: Mapping[str, Any]) -> Iterator[str]:
     traj = doc["trajectory"]
-    cols = [_column(traj, path).tolist() for _, path in CSV_COLUMNS]
+    columns = csv_columns(doc)
+    cols = [_column(traj, path).tolist() for _, path in columns]
     n = len(cols[0])
     if any(len(c) != n for c in cols):
         raise ValueError("trajectory arrays differ in length")
-    yield ",".join(name for name, _ in CSV_COLUMNS)
+    yield ",".join(name for name, _ in columns)
     # repr() of a Python float is the shortest text that reads back to the same double, so
     # the CSV loses nothing against the JSON and stays deterministic.
     for row in zip(*cols, strict=True):

@@ -24,7 +24,9 @@ PAPER_REQUEST = {
     "obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0},
     "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
 }
-CHAIN_REQUEST = {**PAPER_REQUEST, "limits": "report"}
+PLAN_3D_REQUEST = {**PAPER_REQUEST, "plane": "3d"}
+# the paper's chain alone, as the paper plans it: in the sagittal plane
+CHAIN_REQUEST = {**PAPER_REQUEST, "limits": "report", "plane": "sagittal"}
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -48,6 +50,19 @@ def executable_plan():
     from plans import plan_of
 
     return plan_of(PAPER_REQUEST)
+
+
+@pytest.fixture(scope="session")
+def plan_3d():
+    """The paper's case in 3-D (plane: 3d): the lateral motion and its checks."""
+    from plans import plan_of
+
+    return plan_of(PLAN_3D_REQUEST)
+
+
+@pytest.fixture(scope="session")
+def document_3d(plan_3d):
+    return plan_3d.document()
 
 
 @pytest.fixture(scope="session")

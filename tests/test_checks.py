@@ -170,7 +170,8 @@ def _verify(plan, **robot_changes):
 
     p = plan.problem
     problem = replace(p, limits="enforce", robot=replace(p.robot, **robot_changes))
-    return verify(problem, plan.final, plan.pose, plan.mb_first, plan.mb_final, plan.zmp_ref)
+    args = (plan.final, plan.pose, plan.mb_first, plan.mb_final, plan.zmp_ref)
+    return verify(replace(problem, plane="sagittal"), plan.gait, *args)[0]
 
 
 WIDE = JointLimits(hip=(-3.0, 3.0), knee=(-0.1, 3.0), ankle=(-3.0, 3.0))

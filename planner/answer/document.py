@@ -6,8 +6,11 @@ or validate responses on the hot path: a plan carries tens of thousands of numbe
 encoded straight from numpy arrays with orjson. Every model allows extra fields, as the
 contract does ("you may add fields").
 
-Units are SI (metres, seconds, radians); the frame is the contract's: ``x`` forward, ``z`` up,
-origin on the floor under the ankles of the initial stance.
+Units are SI (metres, seconds, radians); the frame is the contract's: ``x`` forward, ``y`` to
+the robot's left, ``z`` up, origin on the floor midway between the ankles of the initial
+stance. A plan in 3-D (``plane``: "3d", the default) has every ``y`` field; a sagittal-only
+plan (``plane``: "sagittal", asked for) has none and is not executable by a real robot as
+it stands.
 """
 
 from __future__ import annotations
@@ -29,10 +32,14 @@ def _f(desc: str, **kw: Any) -> Any:
 
 
 class XZ(BaseModel):
-    """A point's path in the sagittal plane, one value per sample."""
+    """A point's path, one value per sample: x and z, and y in a plan in 3-D."""
 
     model_config = _OPEN
     x: Series = _f("forward coordinate per sample, m")
+    y: Series | None = _f(
+        "lateral coordinate per sample (to the robot's left), m; a plan in 3-D only",
+        default=None,
+    )
     z: Series = _f("height above the floor per sample, m")
 
 
@@ -40,14 +47,20 @@ class LegTrajectory(BaseModel):
     """One leg's joint positions, foot attitude and contact state per sample."""
 
     model_config = _OPEN
-    knee: XZ = _f("knee joint position, m")
+    knee: XZ = _f("knee joint position (in 3-D: in the leg's tilted plane), m")
     ankle: XZ = _f("ankle joint position, m")
     foot_pitch: Series = _f("absolute foot angle (positive lifts the toe) per sample, rad")
     support: list[bool] = _f("true while this foot bears weight, per sample")
 
 
 class Joints(BaseModel):
-    """Pitch joint angles as the robot reads them (rotation about +y, y to the robot's left)."""
+    """Joint angles as the robot reads them: the pitch joints (``left_hip``, ``left_knee``,
+    ``left_ankle``: rotations about +y, y to the robot's left) and, in a plan in 3-D, hip
+    yaw (about z), hip roll and ankle roll (about +x: a positive roll moves the hanging foot
+    toward +y): each leg the chain pelvis → hip yaw → hip roll → hip pitch → knee → ankle
+    pitch → ankle roll → sole, each axis the pelvis frame's turned by the joints before
+    it; the exact inverse kinematics of ``knee`` and ``ankle`` (forward kinematics gives
+    them back to 1e-6 m)."""
 
     model_config = _OPEN
     left_hip: Series = _f("left hip pitch = φ_trunk − φ_thigh per sample, rad")
@@ -56,6 +69,24 @@ class Joints(BaseModel):
     right_hip: Series = _f("right hip pitch = φ_trunk − φ_thigh per sample, rad")
     right_knee: Series = _f("right knee = φ_thigh − φ_shank per sample, rad")
     right_ankle: Series = _f("right ankle pitch = φ_shank − φ_foot per sample, rad")
+    left_hip_yaw: Series | None = _f(
+        "left hip yaw angle per sample, rad (a plan in 3-D)", default=None
+    )
+    left_hip_roll: Series | None = _f(
+        "left hip roll angle per sample, rad (a plan in 3-D)", default=None
+    )
+    left_ankle_roll: Series | None = _f(
+        "left ankle roll angle per sample, rad (a plan in 3-D)", default=None
+    )
+    right_hip_yaw: Series | None = _f(
+        "right hip yaw angle per sample, rad (a plan in 3-D)", default=None
+    )
+    right_hip_roll: Series | None = _f(
+        "right hip roll angle per sample, rad (a plan in 3-D)", default=None
+    )
+    right_ankle_roll: Series | None = _f(
+        "right ankle roll angle per sample, rad (a plan in 3-D)", default=None
+    )
 
 
 class JointVelocities(BaseModel):
@@ -68,6 +99,24 @@ class JointVelocities(BaseModel):
     right_hip: Series = _f("right hip pitch speed per sample, rad/s")
     right_knee: Series = _f("right knee speed per sample, rad/s")
     right_ankle: Series = _f("right ankle pitch speed per sample, rad/s")
+    left_hip_yaw: Series | None = _f(
+        "left hip yaw speed per sample, rad/s (a plan in 3-D)", default=None
+    )
+    left_hip_roll: Series | None = _f(
+        "left hip roll speed per sample, rad/s (a plan in 3-D)", default=None
+    )
+    left_ankle_roll: Series | None = _f(
+        "left ankle roll speed per sample, rad/s (a plan in 3-D)", default=None
+    )
+    right_hip_yaw: Series | None = _f(
+        "right hip yaw speed per sample, rad/s (a plan in 3-D)", default=None
+    )
+    right_hip_roll: Series | None = _f(
+        "right hip roll speed per sample, rad/s (a plan in 3-D)", default=None
+    )
+    right_ankle_roll: Series | None = _f(
+        "right ankle roll speed per sample, rad/s (a plan in 3-D)", default=None
+    )
 
 
 class JointAccelerations(BaseModel):
@@ -81,13 +130,35 @@ class JointAccelerations(BaseModel):
     right_hip: Series = _f("right hip pitch acceleration per sample, rad/s²")
     right_knee: Series = _f("right knee acceleration per sample, rad/s²")
     right_ankle: Series = _f("right ankle pitch acceleration per sample, rad/s²")
+    left_hip_yaw: Series | None = _f(
+        "left hip yaw acceleration per sample, rad/s² (a plan in 3-D)", default=None
+    )
+    left_hip_roll: Series | None = _f(
+        "left hip roll acceleration per sample, rad/s² (a plan in 3-D)", default=None
+    )
+    left_ankle_roll: Series | None = _f(
+        "left ankle roll acceleration per sample, rad/s² (a plan in 3-D)", default=None
+    )
+    right_hip_yaw: Series | None = _f(
+        "right hip yaw acceleration per sample, rad/s² (a plan in 3-D)", default=None
+    )
+    right_hip_roll: Series | None = _f(
+        "right hip roll acceleration per sample, rad/s² (a plan in 3-D)", default=None
+    )
+    right_ankle_roll: Series | None = _f(
+        "right ankle roll acceleration per sample, rad/s² (a plan in 3-D)", default=None
+    )
 
 
 class JointTorques(BaseModel):
     """Joint torques by the inverse dynamics of the 7-link model (planner.robot.dynamics): the
     torque on the distal link, positive where it increases the joint angle (the robot's
     pitch convention, as ``joints``); the ground reaction acts at the ZMP, split between
-    the feet in double support by the ZMP's position between the ankles."""
+    the feet in double support by the ZMP's position between the ankles. In a plan in 3-D
+    every joint's, by the inverse dynamics of the 3-D legs (planner.robot.dynamics3d), the
+    ground reaction at the ZMP (x, y) split the same way (its projection on the line
+    between the ankles), each leg's torque the moment on its distal part about the
+    joint's axis."""
 
     model_config = _OPEN
     left_hip: Series = _f("left hip pitch torque per sample, N m")
@@ -96,6 +167,24 @@ class JointTorques(BaseModel):
     right_hip: Series = _f("right hip pitch torque per sample, N m")
     right_knee: Series = _f("right knee torque per sample, N m")
     right_ankle: Series = _f("right ankle pitch torque per sample, N m")
+    left_hip_yaw: Series | None = _f(
+        "left hip yaw torque per sample, N m (a plan in 3-D)", default=None
+    )
+    left_hip_roll: Series | None = _f(
+        "left hip roll torque per sample, N m (a plan in 3-D)", default=None
+    )
+    left_ankle_roll: Series | None = _f(
+        "left ankle roll torque per sample, N m (a plan in 3-D)", default=None
+    )
+    right_hip_yaw: Series | None = _f(
+        "right hip yaw torque per sample, N m (a plan in 3-D)", default=None
+    )
+    right_hip_roll: Series | None = _f(
+        "right hip roll torque per sample, N m (a plan in 3-D)", default=None
+    )
+    right_ankle_roll: Series | None = _f(
+        "right ankle roll torque per sample, N m (a plan in 3-D)", default=None
+    )
 
 
 class Trajectory(BaseModel):
@@ -110,8 +199,20 @@ class Trajectory(BaseModel):
     zmp_ref: Series = _f("reference ZMP x given to the preview controller, m")
     zmp_first_loop: Series = _f("multibody ZMP x of the motion after the first preview loop, m")
     zmp: Series = _f("multibody ZMP x of the final motion, m")
+    zmp_ref_y: Series | None = _f(
+        "reference ZMP y: under the stance sole in single support, moving between the soles "
+        "in double support, m (a plan in 3-D)",
+        default=None,
+    )
+    zmp_first_loop_y: Series | None = _f(
+        "lateral multibody ZMP of the 3-D motion after the first preview loop, m", default=None
+    )
+    zmp_y: Series | None = _f("lateral multibody ZMP of the final 3-D motion, m", default=None)
     cog: XZ = _f("multibody centre of gravity of the final motion, m")
-    hip: XZ = _f("hip joint position, m")
+    hip: XZ = _f(
+        "the pelvis centre (midway between the two hip joints; the hip joint in the "
+        "sagittal plane), m"
+    )
     trunk_pitch: Series = _f("absolute trunk angle (positive leans backwards), rad")
     left: LegTrajectory = _f("left leg")
     right: LegTrajectory = _f("right leg")
@@ -159,6 +260,7 @@ class Foothold(BaseModel):
     model_config = _OPEN
     foot: Literal["left", "right"] = _f("which foot")
     x: float = _f("ankle x of the foothold, m")
+    y: float | None = _f("ankle y of the foothold (a plan in 3-D), m", default=None)
     lift_off: float | None = _f("time the foot leaves its previous foothold, s")
     touch_down: float | None = _f("time the foot lands on this foothold, s")
     kind: str | None = _f(
@@ -176,7 +278,32 @@ class Diagnostics(BaseModel):
         "smallest distance between any leg link outline and the obstacle itself, m"
     )
     min_zmp_margin: float = _f(
-        "smallest signed distance of the ZMP inside the support region (negative: outside), m"
+        "smallest signed distance of the ZMP inside the support region (negative: outside), "
+        "m: in 3-D of (zmp, zmp_y) inside the support polygon (the stance sole's rectangle, "
+        "both soles' convex hull in double support); in the sagittal plane of zmp in x"
+    )
+    min_zmp_margin_x: float | None = _f(
+        "in 3-D: the sagittal margin alone (zmp inside the soles' x extent), m", default=None
+    )
+    max_zmp_error_y: float | None = _f(
+        "largest |zmp_y − zmp_ref_y| (the first and last 6 samples, whose second "
+        "differences are one-sided, left out), m",
+        default=None,
+    )
+    lateral: dict[str, float] | None = _f(
+        "the 3-D motion: cog_sway and hip_sway (largest |y|), min_knee_angle_3d (rad), "
+        "min_leg_gap_y (the smallest lateral distance between the legs' knees or ankles) "
+        "and max_overreach (m, 0: every ankle reached), m",
+        default=None,
+    )
+    joint_peaks_3d: dict[str, dict[str, Any]] | None = _f(
+        "per joint of the 3-D legs (left_hip_yaw ... right_ankle_roll, the pitch joints' 3-D "
+        "values): range_excess (rad), peak speed and |torque| with their times, limits and "
+        "ratios (at most 1 in every plan with limits=enforce)",
+        default=None,
+    )
+    plane: Literal["3d", "sagittal"] | None = _f(
+        "which plane the checks covered (as the document's plane)", default=None
     )
     max_zmp_error_first_loop: float = _f("largest |zmp_first_loop − zmp_ref|, m")
     max_zmp_error: float = _f("largest |zmp − zmp_ref| of the final motion, m")
@@ -309,6 +436,12 @@ class PlanDocument(BaseModel):
         "the request with every default filled in (the PlanRequest shape; units as there)"
     )
     step_over: StepOver = _f("the straddle configuration")
+    plane: Literal["3d", "sagittal"] = _f(
+        "3d: the plan has its lateral motion and keeps the ZMP inside the soles in x and y "
+        "(what a robot performs); sagittal: asked for by the request, the sagittal plane "
+        "alone, not executable by a real robot as it stands",
+        default="3d",
+    )
     footholds: list[Foothold] = _f("every foothold in time order")
     trajectory: Trajectory = _f("the sampled motion")
     diagnostics: Diagnostics = _f("margins and timings")

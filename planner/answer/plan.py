@@ -16,6 +16,7 @@ from planner.answer.schemas import PlanRequest, filled_request
 from planner.chain.feasibility import Feasibility
 from planner.chain.footholds import Gait, Step
 from planner.chain.motion import FootTrack, Motion
+from planner.checks.frontal import Lateral
 from planner.problem import Problem
 from planner.robot.dynamics import joint_torques
 from planner.robot.kinematics import LegAngles, Pose, joints_from_angles, leg_fk
@@ -40,10 +41,14 @@ class Plan:
     diagnostics: dict[str, Any]
     refinement: dict[str, Any] = field(default_factory=lambda: {"status": "not_requested"})
     second: dict[str, Any] = field(default_factory=lambda: {"status": "not_needed"})
+    lateral: Lateral | None = None  # the 3-D motion; None: a sagittal-only plan
 
     def document(self) -> dict[str, Any]:
         return plan_document(self)
 
+
+# a leg's joints in the document, the robot's chain order (contract, "The frontal plane")
+JOINT_NAMES = ("hip_yaw", "hip_roll", "hip", "knee", "ankle", "ankle_roll")
 
 # Digits of the published samples. Positions and angles to 1e-9 (m, rad): a consumer that
 # recomputes the ZMP from them by second differences over T = 5 ms amplifies rounding by
@@ -86,24 +91,40 @@ def plan_document(p: Plan) -> dict[str, Any]:
     }
     T = p.problem.sample_time
     tau = joint_torques(robot, pose, m.left.x, m.right.x, m.left.support, m.right.support, T)
+    lat = p.lateral
     for side in ("left", "right"):
         leg: LegAngles = getattr(pose, side)
         f: FootTrack = m.foot(side)  # type: ignore[arg-type]
-        knee, ankle = leg_fk(robot, m.hip_x, m.hip_z, leg)
-        traj[side] = {
-            "knee": {"x": _p(knee[0]), "z": _p(knee[1])},
-            "ankle": {"x": _p(ankle[0]), "z": _p(ankle[1])},
-            "foot_pitch": _p(f.pitch),
-            "support": f.support.copy(),
-        }
-        j = joints_from_angles(m.trunk, leg)
-        for name in ("hip", "knee", "ankle"):
-            q = np.asarray(getattr(j, name), dtype=float)
-            vel, acc = joint_rates(q, p.problem.sample_time)
+        traj[side] = {"foot_pitch": _p(f.pitch), "support": f.support.copy()}
+        if lat is None:
+            knee, ankle = leg_fk(robot, m.hip_x, m.hip_z, leg)
+            traj[side]["knee"] = {"x": _p(knee[0]), "z": _p(knee[1])}
+            traj[side]["ankle"] = {"x": _p(ankle[0]), "z": _p(ankle[1])}
+            j = joints_from_angles(m.trunk, leg)
+            angles = {n: np.asarray(getattr(j, n), dtype=float) for n in ("hip", "knee", "ankle")}
+            torques = {n: tau[f"{side}_{n}"] for n in angles}
+        else:
+            # the 3-D legs: true positions, the robot's own six joints (contract, "The
+            # frontal plane"), the 3-D inverse dynamics' torques
+            for what, pts in (("knee", lat.knees[side]), ("ankle", lat.ankles[side])):
+                traj[side][what] = {"x": _p(pts[:, 0]), "y": _p(pts[:, 1]), "z": _p(pts[:, 2])}
+            angles = {n: lat.joints[f"{side}_{n}"] for n in JOINT_NAMES}
+            torques = {n: lat.torques[f"{side}_{n}"] for n in JOINT_NAMES}
+        for name, q in angles.items():
+            vel, acc = joint_rates(q, T)
             traj["joints"][f"{side}_{name}"] = _p(q)
             traj["joint_velocities"][f"{side}_{name}"] = _r(vel)
             traj["joint_accelerations"][f"{side}_{name}"] = _r(acc)
-            traj["joint_torques"][f"{side}_{name}"] = _r(tau[f"{side}_{name}"])
+            traj["joint_torques"][f"{side}_{name}"] = _r(torques[name])
+    if lat is not None:
+        traj["zmp_ref_y"] = _r(lat.zmp_ref)
+        traj["zmp_first_loop_y"] = _r(lat.zmp_first)
+        traj["zmp_y"] = _r(lat.zmp)
+        traj["cog"]["y"] = _r(lat.cog)
+        traj["hip"]["y"] = _p(lat.hip)
+        # the keys in the contract's order: x, y, z
+        traj["cog"] = {k: traj["cog"][k] for k in ("x", "y", "z")}
+        traj["hip"] = {k: traj["hip"][k] for k in ("x", "y", "z")}
     fz = p.feasibility
     return {
         "feasible": True,
@@ -124,7 +145,8 @@ def plan_document(p: Plan) -> dict[str, Any]:
             # the crossing steps' timing (the planner's, where it chose a faster one)
             "over_single": p.problem.gait.times.over_single,
         },
-        "footholds": [_foothold(s) for s in p.gait.steps],
+        "plane": "sagittal" if p.lateral is None else "3d",
+        "footholds": [_foothold(s, p.lateral) for s in p.gait.steps],
         "trajectory": traj,
         "diagnostics": p.diagnostics,
         "second_stage": p.second,
@@ -132,10 +154,12 @@ def plan_document(p: Plan) -> dict[str, Any]:
     }
 
 
-def _foothold(s: Step) -> dict[str, Any]:
+def _foothold(s: Step, lat: Lateral | None) -> dict[str, Any]:
+    y = {} if lat is None else {"y": round(lat.foot_y[s.foot], 6)}
     return {
         "foot": s.foot,
         "x": round(s.x_to, 6),
+        **y,
         "from_x": round(s.x_from, 6),
         "lift_off": round(s.t_lift, 6),
         "touch_down": round(s.t_land, 6),

@@ -97,7 +97,8 @@ def _lateral_zmp(
         d = np.linalg.norm(ankle - hip, axis=1)
         over = max(over, float((d - robot.leg_reach).max()))
         leg = leg3d(robot, m.trunk, hip, q)
-        tilt = np.arctan2(leg.ankle[:, 1] - hip[:, 1], hip[:, 2] - leg.ankle[:, 2])
+        # continuous in time where a folded leg lifts its ankle above the hip
+        tilt = np.unwrap(np.arctan2(leg.ankle[:, 1] - hip[:, 1], hip[:, 2] - leg.ankle[:, 2]))
         bodies += leg.bodies
         rolls += [tilt, tilt, np.zeros(n)]
         joints[side] = {"hip_roll": q.hip_roll, "ankle_roll": q.ankle_roll, "hip_yaw": q.hip_yaw}

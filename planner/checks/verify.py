@@ -8,6 +8,8 @@ dynamics of :mod:`planner.robot.dynamics`). With ``limits="report"`` only the kn
 ranges are kept and the rest is measured. :func:`verify` measures the diagnostics and
 refuses the plan (an ``obstacle-infeasible`` problem) at the first violated property,
 naming the joint, the limit, the time and by how much (for a limit: the worst excess).
+Then, in 3-D (``Problem.plane``), :mod:`planner.checks.frontal`'s checks of the lateral
+motion: the ZMP in the support polygon in (x, y), the yaw and roll joints, the 3-D legs.
 """
 
 from __future__ import annotations
@@ -17,8 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from planner.chain.footholds import Gait
 from planner.chain.motion import Motion
 from planner.checks.clearance import leg_clearances, swing_overshoot, swing_sole_apex
+from planner.checks.frontal import Lateral, lateral_plan, verify_frontal
 from planner.checks.joints import (
     ENFORCED_JOINTS,
     JOINTS,
@@ -45,13 +49,16 @@ FLOOR_TOL = 1e-5
 
 def verify(
     problem: Problem,
+    gait: Gait,
     m: Motion,
     pose: Pose,
     mb1: MultibodyMotion,
     mb2: MultibodyMotion,
     zref: np.ndarray,
-) -> dict[str, Any]:
-    """The plan's properties on every sample; a violated one refuses the plan."""
+) -> tuple[dict[str, Any], Lateral | None]:
+    """The plan's properties on every sample; a violated one refuses the plan. With the
+    plane in 3-D (``plane``: "3d") also the 3-D motion's (:mod:`planner.checks.frontal`),
+    returned with the diagnostics."""
     robot, b, ob = problem.robot, problem.boundary, problem.obstacle
     obstacle_box = Boundary(ob.distance, ob.distance + ob.width, ob.height)
     cl = leg_clearances(robot, pose, b, obstacle_box)
@@ -132,4 +139,12 @@ def verify(
         )
     if refusal is not None and enforce:
         raise infeasible(refusal, **diag)
-    return diag
+    if problem.plane != "3d":
+        diag["plane"] = "sagittal"
+        return diag, None
+    # the sagittal margin keeps its figure; min_zmp_margin becomes the 2-D one
+    diag["min_zmp_margin_x"] = diag["min_zmp_margin"]
+    lat = lateral_plan(problem, gait, m)
+    diag.update(verify_frontal(problem, m, lat, mb2.zmp))
+    diag["plane"] = "3d"
+    return diag, lat

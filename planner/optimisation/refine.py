@@ -23,6 +23,7 @@ import numpy as np
 
 from planner.chain.footholds import Gait
 from planner.chain.motion import Motion, legs
+from planner.checks.frontal import Lateral
 from planner.checks.verify import verify
 from planner.errors import Problem as ProblemError
 from planner.problem import Problem
@@ -43,6 +44,7 @@ class Refined:
     pose: Pose | None = None
     mb: MultibodyMotion | None = None
     diagnostics: dict[str, Any] = field(default_factory=dict)  # the refined motion's checks
+    lateral: Lateral | None = None  # its 3-D motion (planner.checks.frontal)
 
 
 def refine(
@@ -72,7 +74,7 @@ def refine(
         try:
             pose = legs(robot, out.motion)
             mb = multibody(robot, pose, problem.sample_time)
-            diag = verify(problem, out.motion, pose, mb1, mb, zref)
+            diag, lat = verify(problem, gait, out.motion, pose, mb1, mb, zref)
         except KinematicsError as exc:
             why = f"a leg cannot follow the refined motion: {exc}"
         except ProblemError as exc:
@@ -81,7 +83,7 @@ def refine(
             why = f"the refined motion breaks a check: {exc.detail}"
         else:
             info["returned"] = "refined plan"
-            return Refined(info, _ms(t0), out.motion, pose, mb, diag)
+            return Refined(info, _ms(t0), out.motion, pose, mb, diag, lat)
         info["status"] = "failed"
     info.update(returned="the plan as it was", reason=why)
     return Refined(info, _ms(t0))

@@ -14,6 +14,7 @@ import numpy as np
 
 from planner.chain.footholds import Gait
 from planner.chain.motion import Motion, legs
+from planner.checks.frontal import Lateral
 from planner.checks.verify import verify
 from planner.errors import Problem as ProblemError
 from planner.errors import infeasible
@@ -59,7 +60,7 @@ def second_stage(
     start: str = "chain",
     grace: int = 0,
     met_stop: int | None = None,
-) -> tuple[Motion, Pose, MultibodyMotion, dict[str, Any], dict[str, Any]]:
+) -> tuple[Motion, Pose, MultibodyMotion, dict[str, Any], dict[str, Any], Lateral | None]:
     """The chain's plan broke a check (a limit, most often): the optimisation of
     :mod:`planner.optimisation` reshapes it; its result passes the same checks or the plan
     is refused with what stopped it. ``met_stop``: see make_executable."""
@@ -88,8 +89,8 @@ def second_stage(
         try:
             pose = legs(problem.robot, m)
             mb = multibody(problem.robot, pose, problem.sample_time)
-            diag = verify(problem, m, pose, mb1, mb, zref)
-            return m, pose, mb, diag, {**info, "fallback": i > 0}
+            diag, lat = verify(problem, gait, m, pose, mb1, mb, zref)
+            return m, pose, mb, diag, {**info, "fallback": i > 0}, lat
         except KinematicsError as exc:
             why, exit_t = f"a leg cannot follow the optimised motion: {exc}", None
         except ProblemError as exc:

@@ -35,6 +35,7 @@ from scipy.ndimage import gaussian_filter1d
 from planner.chain.footholds import Gait
 from planner.chain.motion import FootTrack, Motion, legs
 from planner.chain.points import rest_to_rest
+from planner.chain.preview import gains_for
 from planner.checks.clearance import leg_clearances
 from planner.checks.support import support_interval
 from planner.checks.verify import FLOOR_TOL
@@ -68,6 +69,33 @@ class Outcome:
     # The last round's motion whose solve met every row at the nodes, where the last
     # solve did not (it diverged, or ran out of time): checked after ``motion``.
     fallback: Motion | None = None
+
+
+def lateral_reach(problem: Problem, gait: Gait, motion: Motion) -> np.ndarray:
+    """(n, 2) m², legs as first / second: each leg's squared lateral offset between hip
+    joint and ankle in the 3-D motion the checks will build (planner.checks.frontal), the
+    part of the leg's 3-D length its sagittal distance does not see; 0 in the sagittal
+    plane alone. The pelvis: the lateral loops' on ``motion``
+    (:func:`planner.chain.lateral_loops.lateral_loops`), its second loop's change from the
+    cart-table's held to LATERAL_LOOP_CAP (a start whose legs overstretch has a multibody
+    ZMP that says little); the optimised motion's differs by a few mm
+    (LATERAL_REACH_MARGIN)."""
+    n = motion.t.size
+    robot = problem.robot
+    if problem.plane != "3d" or robot.frontal is None:
+        return np.zeros((n, 2))
+    from planner.chain.lateral_loops import lateral_loops
+
+    f = robot.frontal
+    loops = lateral_loops(robot, f, gains_for(problem), gait, motion)
+    change = np.clip(loops.pelvis - loops.pelvis_first, -LATERAL_LOOP_CAP, LATERAL_LOOP_CAP)
+    pelvis = loops.pelvis_first + change
+    out = np.empty((n, 2))
+    for leg, side in ((0, problem.first_leg), (1, other(problem.first_leg))):
+        hip = pelvis + (0.5 if side == "left" else -0.5) * f.hip_width
+        dy = np.abs(f.foot_y(side) - hip) + LATERAL_REACH_MARGIN
+        out[:, leg] = dy * dy
+    return out
 
 
 def coordinates(m: Motion, first: Side) -> np.ndarray:
@@ -170,6 +198,12 @@ BUMPS = {
     "joint torque": 0.03,
     "reach": 1e-4,  # m²
 }
+# m: added to each leg's lateral offset in lateral_reach (the optimised motion's second
+# loop moves the pelvis by a few mm from the start's)
+LATERAL_REACH_MARGIN = 0.005
+# m: the most lateral_reach lets the second loop move the pelvis from the cart-table's
+# (1.4 cm on the paper's case and the grid's plans)
+LATERAL_LOOP_CAP = 0.03
 CROSS_CAP = 0.45  # of a limit row's width: the most its bound is tightened (see tighten)
 FLOOR_BUMP = 0.0005  # m
 CLEAR_BUMP = 0.003  # m
@@ -201,9 +235,16 @@ class _Watch:
     hi_extra: np.ndarray  # ... taken from the upper bounds
     floor_extra: np.ndarray  # (floor nodes,) m
     clear_extra: np.ndarray  # (clearance nodes,) m
+    # (rows, len(samples)) m²: the reach rows' lateral part, each leg's squared lateral
+    # offset between hip joint and ankle in 3-D (0 in the sagittal plane alone; the other
+    # rows 0): the reach row is the sagittal distance², so the leg reaches in 3-D when it
+    # plus this stays under the bound (issue 27 item 4)
+    lateral: np.ndarray
 
     @classmethod
-    def of(cls, form: Formulation, problem: Problem, motion: Motion, k0: int) -> _Watch:
+    def of(
+        cls, form: Formulation, problem: Problem, motion: Motion, k0: int, dy2: np.ndarray
+    ) -> _Watch:
         robot, first = problem.robot, problem.first_leg
         n_win = round(form.window.duration / form.T) + 1
         ks = np.arange(2, n_win - 2)
@@ -213,6 +254,9 @@ class _Watch:
         labels = form.block("limit").labels
         t_lo, t_hi = limit_bounds(robot, exact, labels)
         shape = (len(labels), form.nodes.limit.size)
+        lateral = np.zeros((len(labels), ks.size))
+        reach = [i for i, name in enumerate(labels) if name == "reach"]
+        lateral[reach] = dy2[k0 + ks].T
         return cls(
             form,
             robot,
@@ -226,7 +270,12 @@ class _Watch:
             np.zeros(shape),
             np.zeros(form.nodes.floor.size),
             np.zeros(form.nodes.clear.size),
+            lateral,
         )
+
+    def lateral_at_nodes(self) -> np.ndarray:
+        """(rows, limit nodes) the lateral part at the limit block's nodes."""
+        return self.lateral[:, self.form.nodes.limit - self.samples[0]]
 
     def clear_rows(self) -> np.ndarray:
         """The clearance rows' extra margins, node-major: a swinging leg's, and a standing
@@ -245,7 +294,7 @@ class _Watch:
         ks, blk = self.samples, self.form.block("limit")
         z = np.hstack([y[ks - 1], y[ks], y[ks + 1]]).T
         fun = blk.fun.map(ks.size, [False, False, True], [False, True])
-        rows = np.asarray(fun(z, self.p, self.r)[0])
+        rows = np.asarray(fun(z, self.p, self.r)[0]) + self.lateral
         return self.true_lo[:, None] - rows, rows - self.true_hi[:, None]
 
     def tighten(self, y: np.ndarray) -> bool:
@@ -346,7 +395,7 @@ def make_executable(
     y_plan = _smoothed_swings(form, coordinates(motion, first), k0, opts.smooth)
     n_win = round(form.window.duration / T) + 1
     kl, kc, kf = form.nodes.limit, form.nodes.clear, form.nodes.floor
-    watch = _Watch.of(form, problem, motion, k0)
+    watch = _Watch.of(form, problem, motion, k0, lateral_reach(problem, gait, motion))
     # The limit block's parameters at its nodes: the watch's (every sample), the support
     # region less the ZMP margin.
     margin = np.array([0.0, 0.0, 0.0, 0.0, opts.zmp_margin, -opts.zmp_margin])
@@ -392,7 +441,11 @@ def make_executable(
             watch.floor_extra, 4
         )
         lbg[form.rows("limit")] += watch.lo_extra.reshape(-1, order="F")
-        ubg[form.rows("limit")] -= watch.hi_extra.reshape(-1, order="F")
+        sl = form.rows("limit")
+        ubg[sl] -= (watch.hi_extra + watch.lateral_at_nodes()).reshape(-1, order="F")
+        # never an ill-posed row (Ipopt refuses lb > ub): the lateral part on top of a
+        # tightened bound could otherwise cross it
+        ubg[sl] = np.maximum(ubg[sl], lbg[sl])
         relax = rounds == 1 and kinematic_first
         if relax:
             blk = form.block("limit")

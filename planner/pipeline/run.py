@@ -222,6 +222,7 @@ def refined(plan: Plan, max_wall_time: float) -> Plan:
         mb_final=out.mb,
         diagnostics=diag,
         refinement=out.info,
+        lateral=out.lateral,
     )
 
 

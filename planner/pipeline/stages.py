@@ -41,6 +41,7 @@ from planner.chain.motion import (
 )
 from planner.chain.preview import PreviewGains, gains_for, preview
 from planner.chain.second_loop import second_loop
+from planner.checks.frontal import Lateral
 from planner.checks.verify import verify
 from planner.errors import Problem as ProblemError
 from planner.errors import infeasible
@@ -265,15 +266,21 @@ def chain_plan(problem: Problem, request: PlanRequest, own_straddle: bool = True
     if isinstance(out, WarmStart):
         return Pending(chain, out)
     try:
-        diag = verify(problem, out.final, out.pose, out.mb1, out.mb2, fo.zref)
+        diag, lat = verify(problem, fo.gait, out.final, out.pose, out.mb1, out.mb2, fo.zref)
     except ProblemError as exc:
         if problem.limits != "enforce" or exc.slug != "obstacle-infeasible":
             raise
         return Pending(chain, WarmStart(out.final, out.mb1, exc, out.last, out.extra, False, False))
-    return assemble(chain, out, diag, {"status": "not_needed"})
+    return assemble(chain, out, diag, {"status": "not_needed"}, lat)
 
 
-def assemble(chain: Chain, out: ChainPlan, diag: dict[str, Any], second: dict[str, Any]) -> Plan:
+def assemble(
+    chain: Chain,
+    out: ChainPlan,
+    diag: dict[str, Any],
+    second: dict[str, Any],
+    lateral: Lateral | None,
+) -> Plan:
     """The plan of a motion that passed every check (``diag``: its diagnostics)."""
     fo, last = chain.footing, out.last
     diag["adapter_corrections"] = chain.r1.corrections + last.corrections
@@ -300,4 +307,5 @@ def assemble(chain: Chain, out: ChainPlan, diag: dict[str, Any], second: dict[st
         out.mb2,
         diag,
         second=second,
+        lateral=lateral,
     )

@@ -120,13 +120,16 @@ def leg_ik(
     ankle_pitch = np.arctan2(vx, vz) - np.arctan2(r[:, 0], wz)
     R_thigh = R_sole @ rot_x(-ankle_roll) @ rot_y(-ankle_pitch - knee)
     M = np.swapaxes(rot_y(-np.asarray(trunk_pitch, dtype=float)), 1, 2) @ R_thigh
+    # a folded leg can lift its ankle above the hip: keep the angles continuous in time
+    # (atan2 wraps at ±π, and the finite differences of the speeds and the ZMP would see
+    # a 2π step), as planner.chain.motion.legs does in the sagittal plane
     return LegJoints3D(
-        hip_yaw=np.arctan2(-M[:, 0, 1], M[:, 1, 1]),
+        hip_yaw=np.unwrap(np.arctan2(-M[:, 0, 1], M[:, 1, 1])),
         hip_roll=np.arcsin(np.clip(M[:, 2, 1], -1.0, 1.0)),
-        hip_pitch=np.arctan2(-M[:, 2, 0], M[:, 2, 2]),
+        hip_pitch=np.unwrap(np.arctan2(-M[:, 2, 0], M[:, 2, 2])),
         knee=knee,
-        ankle_pitch=ankle_pitch,
-        ankle_roll=ankle_roll,
+        ankle_pitch=np.unwrap(ankle_pitch),
+        ankle_roll=np.unwrap(ankle_roll),
     )
 
 

@@ -1,0 +1,314 @@
+"""The plan in 3-D and its checks at every sample (issue 27; contract "The frontal plane").
+
+The sagittal plan (the chain's or the second stage's) is taken into the frontal plane by
+the paper's second cart-table (§II, eq. 1 in y–z) and its second preview loop on the
+lateral multibody ZMP (:mod:`planner.chain.lateral_loops`); the legs are solved in 3-D
+(:mod:`planner.robot.legs3d`) and their torques come from the 3-D inverse dynamics
+(:mod:`planner.robot.dynamics3d`). :func:`lateral_plan` gives that motion,
+:func:`verify_frontal` refuses it at the first property it breaks:
+
+- the ZMP (``zmp``, ``zmp_y``) inside the support polygon with a positive margin: the
+  stance sole's rectangle in single support, the convex hull of both soles in double
+  support (the margin is the signed distance to the polygon's edges, inside positive);
+- every leg reaching its ankle in 3-D (the swayed leg's plane is tilted, so it is longer
+  than its sagittal projection) with the knee bent at least q_min;
+- the six joints of each leg (the robot's own: hip yaw, roll, pitch, knee, ankle pitch,
+  roll) within their ranges, speed limits and torque limits (the pitch joints' 3-D values:
+  the published ones);
+- the soles never overlapping in plan view, the legs never crossing in the frontal plane
+  (each knee and ankle of the left leg left of the right leg's), and the support feet
+  still in y as well as in x.
+
+With ``limits: "report"`` (research: the chain as it is) the 3-D legs' reach, knee, ranges,
+limits and crossing are measured, not enforced; the ZMP inside the support polygon is.
+
+The coupling with the sagittal plan is not optimised jointly: the sagittal stages keep
+their limits on the sagittal model, and the 3-D motion is checked here (issue 27 item 5,
+"decoupled where the coupling is small enough": the figures are in docs/method.md).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.spatial import ConvexHull
+
+from planner.chain.footholds import Gait
+from planner.chain.lateral import sole_y
+from planner.chain.lateral_loops import lateral_loops, legs_3d
+from planner.chain.motion import Motion
+from planner.chain.preview import gains_for
+from planner.checks.joints import range_reason
+from planner.checks.support import SIDES
+from planner.errors import infeasible
+from planner.problem import Problem
+from planner.robot.dynamics3d import (
+    joint_torques_3d,
+    leg3d,
+    support_shares,
+    trunk_body,
+)
+from planner.robot.frontal import Frontal
+from planner.robot.model import RobotModel
+
+# the document's names of a leg's six joints (the pitch joints keep their sagittal names)
+NAMES = {
+    "hip_yaw": "hip_yaw",
+    "hip_roll": "hip_roll",
+    "hip_pitch": "hip",
+    "knee": "knee",
+    "ankle_pitch": "ankle",
+    "ankle_roll": "ankle_roll",
+}
+LATERAL_JOINTS = ("hip_yaw", "hip_roll", "ankle_roll")
+# samples at each end whose second differences are one-sided (planner.robot.multibody):
+# the lateral ZMP error is measured inside them, as bench/lateral.py does
+EDGE = 6
+
+
+@dataclass(frozen=True)
+class Lateral:
+    """A plan's motion in 3-D (``n`` samples)."""
+
+    zmp_ref: np.ndarray  # m, the lateral ZMP reference (zmp_ref_y)
+    zmp_first: np.ndarray  # m, the lateral multibody ZMP of loop 1 (zmp_first_loop_y)
+    zmp: np.ndarray  # m, after the second loop (zmp_y)
+    hip: np.ndarray  # m, the pelvis centre's y
+    cog: np.ndarray  # m, the whole body's CoG y
+    knees: dict[str, np.ndarray]  # (n, 3) m, per side
+    ankles: dict[str, np.ndarray]  # (n, 3) m, per side
+    joints: dict[str, np.ndarray]  # rad, "{side}_{name}" for the six joints (NAMES)
+    torques: dict[str, np.ndarray]  # N m, the same keys
+    foot_y: dict[str, float]  # m, each ankle's lateral place
+    overreach: float  # m, the most a 3-D leg lacked to reach its ankle (0: none)
+
+
+def lateral_plan(problem: Problem, gait: Gait, m: Motion) -> Lateral:
+    """The sagittal motion ``m`` in 3-D (the module docstring)."""
+    robot, T = problem.robot, problem.sample_time
+    frontal = _frontal(robot)
+    loops = lateral_loops(robot, frontal, gains_for(problem), gait, m)
+    solved = legs_3d(robot, frontal, m, loops.pelvis)
+    legs = {s: leg3d(robot, m.trunk, solved.hips[s], solved.joints[s]) for s in SIDES}
+    trunk = trunk_body(robot, m.trunk, solved.pelvis)
+    bodies = [trunk, *(b for leg in legs.values() for b in leg.bodies)]
+    mass = sum(b.mass for b in bodies)
+    cog = sum(b.mass * b.com for b in bodies) / mass
+    # the ground reaction split by where the ZMP lies between the ankles (dynamics3d)
+    zmp = np.stack([_sagittal_zmp(problem, m, bodies), loops.zmp], axis=1)
+    ankles = {s: solved.ankles[s][:, :2] for s in SIDES}
+    shares = support_shares(zmp, ankles["left"], ankles["right"], m.left.support, m.right.support)
+    tau = joint_torques_3d(trunk, legs, zmp, shares, T)
+    joints, torques = {}, {}
+    for side in SIDES:
+        q = solved.joints[side]
+        for name, doc in NAMES.items():
+            joints[f"{side}_{doc}"] = np.asarray(getattr(q, name), dtype=float)
+            torques[f"{side}_{doc}"] = tau[f"{side}_{name}"]
+    return Lateral(
+        zmp_ref=loops.zmp_ref,
+        zmp_first=loops.zmp_first,
+        zmp=loops.zmp,
+        hip=loops.pelvis,
+        cog=np.asarray(cog)[:, 1],
+        knees={s: legs[s].knee for s in SIDES},
+        ankles={s: legs[s].ankle for s in SIDES},
+        joints=joints,
+        torques=torques,
+        foot_y={s: frontal.foot_y(s) for s in SIDES},
+        overreach=loops.overreach,
+    )
+
+
+def _frontal(robot: RobotModel) -> Frontal:
+    if robot.frontal is None:  # planner.answer.schemas refuses such a request first
+        raise ValueError(f"the robot {robot.name!r} has no lateral numbers")
+    return robot.frontal
+
+
+def _sagittal_zmp(problem: Problem, m: Motion, bodies: list[Any]) -> np.ndarray:
+    """The x of the 3-D bodies' ZMP (for the torques' ground reaction)."""
+    from planner.robot.dynamics3d import zmp_3d
+
+    return zmp_3d(bodies, problem.sample_time)[:, 0]
+
+
+# The support polygon ----------------------------------------------------------------------
+def sole_corners(robot: RobotModel, side: str, x: float) -> np.ndarray:
+    """(4, 2) the sole's rectangle in plan view with the ankle at ``x``."""
+    assert robot.frontal is not None
+    lo, hi = sole_y(side, robot.frontal)  # type: ignore[arg-type]
+    x0, x1 = x - robot.foot.heel, x + robot.foot.toe
+    return np.array([[x0, lo], [x1, lo], [x1, hi], [x0, hi]])
+
+
+def support_margin(robot: RobotModel, m: Motion, zx: np.ndarray, zy: np.ndarray) -> np.ndarray:
+    """Per sample the signed distance (m) of the ZMP (``zx``, ``zy``) to the support
+    polygon's edges: positive inside (the distance to the nearest edge), negative outside
+    (the distance to the farthest edge line it is beyond: exact off an edge, less than the
+    true distance off a corner). The polygon: the stance sole, or both soles' hull."""
+    n = m.t.size
+    out = np.empty(n)
+    xl, xr = m.left.x, m.right.x
+    sl, sr = np.asarray(m.left.support, bool), np.asarray(m.right.support, bool)
+    # the support feet stand still, so few distinct polygons: one hull per distinct
+    # (left support x, right support x) pair
+    off = 1e9  # m: no sole (a sentinel NaN would not compare equal in np.unique)
+    key = np.stack([np.where(sl, np.round(xl, 9), off), np.where(sr, np.round(xr, 9), off)], 1)
+    uniq, inv = np.unique(key, axis=0, return_inverse=True)
+    for u, (a, b) in enumerate(uniq):
+        idx = np.flatnonzero(inv.ravel() == u)
+        pts = [sole_corners(robot, s, x) for s, x in (("left", a), ("right", b)) if x < off]
+        if not pts:
+            out[idx] = -np.inf  # no support foot: no polygon (the sagittal check says so)
+            continue
+        hull = ConvexHull(np.concatenate(pts))
+        # equations: n·p + c <= 0 inside, n a unit normal
+        d = hull.equations[:, :2] @ np.stack([zx[idx], zy[idx]]) + hull.equations[:, 2:3]
+        out[idx] = -d.max(axis=0)
+    return out
+
+
+# The checks -------------------------------------------------------------------------------
+CAPS = (("speed", "rad/s"), ("torque", "N m"))
+
+
+def _inner_mask(n: int) -> np.ndarray:
+    """The samples whose second differences are central (the torques' accelerations)."""
+    mask = np.zeros(n, bool)
+    mask[EDGE : n - EDGE] = True
+    return mask if n > 2 * EDGE else np.ones(n, bool)
+
+
+def _limits(
+    robot: RobotModel, frontal: Frontal, side: str, name: str
+) -> tuple[tuple[float, float], tuple[float | None, float | None]]:
+    """A joint's range on ``side`` and its (speed, torque) limits (None: not given)."""
+    if name in LATERAL_JOINTS:
+        j = frontal.joints[name]
+        return j.range(side), (j.speed, j.torque)
+    sp, tq = robot.speed_limits, robot.torque_limits
+    caps = (None if sp is None else getattr(sp, name), None if tq is None else getattr(tq, name))
+    return getattr(robot.joint_limits, name), caps
+
+
+def verify_frontal(problem: Problem, m: Motion, lat: Lateral, zmp_x: np.ndarray) -> dict[str, Any]:
+    """The 3-D motion's properties (the module docstring); raises the first violated one.
+    ``zmp_x``: the plan's (sagittal multibody) ``zmp``."""
+    robot, t, T = problem.robot, m.t, problem.sample_time
+    frontal = _frontal(robot)
+    margin = support_margin(robot, m, zmp_x, lat.zmp)
+    inner = _inner_mask(t.size)
+    knees = np.minimum(lat.joints["left_knee"], lat.joints["right_knee"])
+    gap = np.minimum(
+        lat.knees["left"][:, 1] - lat.knees["right"][:, 1],
+        lat.ankles["left"][:, 1] - lat.ankles["right"][:, 1],
+    )
+    diag: dict[str, Any] = {
+        "min_zmp_margin": round(float(margin.min()), 6),
+        "max_zmp_error_y": round(float(np.abs(lat.zmp - lat.zmp_ref)[inner].max()), 6),
+        "max_zmp_error_first_loop_y": round(
+            float(np.abs(lat.zmp_first - lat.zmp_ref)[inner].max()), 6
+        ),
+        "lateral": {
+            "cog_sway": round(float(np.abs(lat.cog).max()), 6),
+            "hip_sway": round(float(np.abs(lat.hip).max()), 6),
+            "min_knee_angle_3d": round(float(knees.min()), 6),
+            "min_leg_gap_y": round(float(gap.min()), 6),
+            "max_overreach": round(lat.overreach, 6),
+        },
+    }
+    peaks: dict[str, dict[str, Any]] = {}
+    # the range left farthest (rad) and the speed or torque limit exceeded most (ratio)
+    worst_range: tuple[float, str] | None = None
+    worst_cap: tuple[float, str] | None = None
+    enforce = problem.limits == "enforce"
+    for side in SIDES:
+        for name in NAMES.values():
+            q = lat.joints[f"{side}_{name}"]
+            lim, caps = _limits(robot, frontal, side, name)
+            out = (q < lim[0] - 1e-6) | (q > lim[1] + 1e-6)
+            excess = float(np.maximum(lim[0] - q, q - lim[1]).max())
+            # "report" keeps no range of the 3-D legs (the sagittal knee and ankle are)
+            kept = enforce
+            if out.any() and kept and (worst_range is None or excess > worst_range[0]):
+                worst_range = (excess, range_reason(side, name, q, lim, out, t) + " (3-D legs)")
+            entry: dict[str, Any] = {"range_excess": round(max(excess, 0.0), 6)}
+            rates = (np.abs(np.gradient(q, T)), np.abs(lat.torques[f"{side}_{name}"]))
+            for (what, unit), x, cap in zip(CAPS, rates, caps, strict=True):
+                x = np.where(_inner_mask(t.size), x, 0.0) if what == "torque" else x
+                k = int(np.argmax(x))
+                ratio = None if cap is None else float(x[k]) / cap
+                entry.update(
+                    {
+                        what: round(float(x[k]), 4),
+                        f"{what}_at": round(float(t[k]), 4),
+                        f"{what}_limit": cap,
+                        f"{what}_ratio": None if ratio is None else round(ratio, 4),
+                    }
+                )
+                if ratio is not None and ratio > 1.0 + 1e-9 and enforce:
+                    if worst_cap is None or ratio > worst_cap[0]:
+                        why = (
+                            f"the {side} {name} would exceed its {what} limit of {cap:g} "
+                            f"{unit} (3-D legs), reaching {x[k]:.2f} {unit} ({ratio:.2f}x the "
+                            f"limit) at t = {t[k]:.3f} s"
+                        )
+                        worst_cap = (ratio, why)
+            peaks[f"{side}_{name}"] = entry
+    diag["joint_peaks_3d"] = peaks
+    # "report" (the chain as it is, research) measures the legs' reach and knee in 3-D
+    if lat.overreach > 1e-6 and enforce:
+        raise infeasible(
+            f"a leg cannot reach its ankle in 3-D: the lateral sway tilts its plane, and it "
+            f"lacks {1000 * lat.overreach:.1f} mm",
+            **diag,
+        )
+    if knees.min() < robot.knee_min - 1e-6 and enforce:
+        k = int(np.argmin(knees))
+        raise infeasible(
+            f"a knee would stretch beyond q_min in 3-D ({math.degrees(float(knees[k])):.1f} deg "
+            f"at t = {t[k]:.3f} s): the swayed leg is longer in its tilted plane",
+            **diag,
+        )
+    for worst in (worst_range, worst_cap):
+        if worst is not None:
+            raise infeasible(worst[1], **diag)
+    if gap.min() <= 0.0 and enforce:
+        k = int(np.argmin(gap))
+        raise infeasible(f"the legs would cross in the frontal plane at t = {t[k]:.3f} s", **diag)
+    _still(robot, m, lat, diag)
+    if margin.min() < 0.0:
+        k = int(np.argmin(margin))
+        raise infeasible(
+            f"the ZMP would leave the support polygon by {-margin[k]:.3f} m at t = {t[k]:.3f} s "
+            f"(x {zmp_x[k]:.3f} m, y {lat.zmp[k]:.3f} m)",
+            zmp_exit_t=round(float(t[k]), 6),
+            **diag,
+        )
+    return diag
+
+
+def _still(robot: RobotModel, m: Motion, lat: Lateral, diag: dict[str, Any]) -> None:
+    """Support feet still in y (the sagittal checks hold them in x); soles apart in plan
+    view: their rectangles never overlap in x and y at once."""
+    frontal = _frontal(robot)
+    for side in SIDES:
+        f = m.foot(side)  # type: ignore[arg-type]
+        on = np.asarray(f.support, bool)
+        dy = np.abs(lat.ankles[side][:, 1] - lat.foot_y[side])[on]
+        if dy.size and dy.max() > 1e-6:
+            raise infeasible(
+                f"the {side} support foot would slide {1000 * dy.max():.2f} mm sideways", **diag
+            )
+    (l0, l1), (r0, r1) = sole_y("left", frontal), sole_y("right", frontal)
+    heel, toe = robot.foot.heel, robot.foot.toe
+    xl, xr = m.left.x, m.right.x
+    across = min(l1, r1) > max(l0, r0)  # the soles' lateral extents overlap
+    along = np.minimum(xl, xr) + toe > np.maximum(xl, xr) - heel
+    if across and along.any():
+        k = int(np.flatnonzero(along)[0])
+        raise infeasible(f"the soles would overlap in plan view at t = {m.t[k]:.3f} s", **diag)
