@@ -342,11 +342,11 @@ def test_the_crossing_swings_are_a_choice_of_the_form(page: Any) -> None:
     Select(_by_id(page, "f-swings")).select_by_value("auto")
 
 
-def _paper_document(server: LocalServer) -> dict:
+def _paper_document(server: LocalServer, plane: str = "sagittal") -> dict:
     """The paper's case as the service plans it (no timings: the same bytes every time)."""
     r = httpx.post(
         server.url + "/v1/plan",
-        json=PAPER,
+        json={**PAPER, "plane": plane},
         params={"timings": "false"},
         headers={"Authorization": f"Bearer {KEY}"},
         timeout=60,
@@ -355,11 +355,25 @@ def _paper_document(server: LocalServer) -> dict:
     return r.json()
 
 
+def _pitch_speed_peaks(doc: dict) -> dict[str, float]:
+    """The planner's peak speed of each pitch joint kind over both legs, for the document's
+    joints: a plan in 3-D carries the 3-D legs' joints (diagnostics.joint_peaks_3d), a
+    sagittal one the sagittal legs' (diagnostics.max_joint_speed)."""
+    if doc.get("plane") != "3d":
+        return dict(doc["diagnostics"]["max_joint_speed"])
+    p3 = doc["diagnostics"]["joint_peaks_3d"]
+    return {
+        kind: max(p3[f"{side}_{kind}"]["speed"] for side in ("left", "right"))
+        for kind in ("hip", "knee", "ankle")
+    }
+
+
 def test_peak_speeds_are_the_planners_and_limits_show_when_the_model_has_them(
     page: Any, browser_server: LocalServer
 ) -> None:
     """Without trajectory.joint_velocities the page differentiates the joint angles itself:
-    its peaks match the planner's own diagnostics.max_joint_speed. A plan document with
+    its peaks match the planner's own (diagnostics.max_joint_speed, in 3-D joint_peaks_3d:
+    the document's joints are the 3-D legs'). A plan document with
     joint velocities and robot.speed_limits (HRP-2's) is shown with those instead; a model
     whose speed_limits is null (a custom robot's) gets no limit."""
     assert _submit(page) == "plan"
@@ -379,7 +393,8 @@ def test_peak_speeds_are_the_planners_and_limits_show_when_the_model_has_them(
     bare["robot"]["speed_limits"] = None
     page.execute_script(show, bare)
     diag = _by_id(page, "diagnostics").text
-    for kind, peak in doc["diagnostics"]["max_joint_speed"].items():
+    peaks = _pitch_speed_peaks(doc)
+    for kind, peak in peaks.items():
         assert f"Peak {kind} speed {peak:.2f} rad/s" in diag
     assert diag.count("the robot model gives no speed limit") == 3
     assert "central differences of the joint angles" in diag
@@ -395,7 +410,7 @@ def test_peak_speeds_are_the_planners_and_limits_show_when_the_model_has_them(
     }
     page.execute_script(show, doc)
     diag = _by_id(page, "diagnostics").text
-    for kind, peak in doc["diagnostics"]["max_joint_speed"].items():
+    for kind, peak in peaks.items():
         half = max(
             abs(v)
             for s in ("left", "right")
@@ -525,3 +540,219 @@ def test_wrong_api_key_is_said_plainly(page: Any) -> None:
         "this key was refused"
         in _by_id(page, "f-api-key").find_element("xpath", "following-sibling::span").text
     )
+
+
+# The front and top views (a plan in 3-D) ----------------------------------------------------
+# Pixels of the lateral canvases at device coordinates; the page's own projections of a
+# point (front: y, z; top: x, y) to those coordinates; and what it drew at the sample.
+_LATERAL = """
+const L = window.stepoverViewer.lateral;
+if (!L) return null;
+const rgba = (id, p) => Array.from(document.getElementById(id).getContext('2d')
+  .getImageData(Math.round(p[0]), Math.round(p[1]), 1, 1).data);
+const out = {drawn: L.drawn, pixels: {}};
+for (const [name, id, view, a, b, dx, dy] of arguments[0]) {
+  const p = L[view].px(a, b);
+  out.pixels[name] = {at: [p[0] + dx, p[1] + dy], rgba: rgba(id, [p[0] + dx, p[1] + dy])};
+}
+out.scale = {front: L.front.scale, top: L.top.scale};
+out.axes = {front: [L.front.px(0, 0), L.front.px(0.1, 0), L.front.px(0, 0.1)],
+            top: [L.top.px(0, 0), L.top.px(0.1, 0), L.top.px(0, 0.1)]};
+return out;
+"""
+RGB = {
+    "left": (31, 119, 180),
+    "right": (217, 96, 12),
+    "trunk": (89, 97, 107),
+    "zmp": (27, 95, 168),
+    "background": (251, 252, 253),
+}
+
+
+def _is(rgba: list[int], colour: str, tol: int = 40) -> bool:
+    r, g, b = RGB[colour]
+    return rgba[3] == 255 and abs(rgba[0] - r) + abs(rgba[1] - g) + abs(rgba[2] - b) < tol
+
+
+def _greenish(rgba: list[int]) -> bool:
+    """The support polygon's translucent green over the canvas."""
+    return rgba[1] - rgba[0] > 25 and rgba[1] - rgba[2] > 10
+
+
+def _lateral_pixels(d: Any, doc: dict, k: int) -> dict[str, Any]:
+    """At sample k: where the page puts the document's numbers and what colour is there."""
+    tr, robot = doc["trajectory"], doc["robot"]
+    foot, half = robot["foot"], robot["hip_width"] / 2
+    inner, outer = foot["inner"], foot["outer"]
+    hy, hz = tr["hip"]["y"][k], tr["hip"]["z"][k]
+    yl = tr["left"]["ankle"]["y"][k]
+    xl = tr["left"]["ankle"]["x"][k]
+    yr = tr["right"]["ankle"]["y"][k]
+    zr = max(0.0, tr["right"]["ankle"]["z"][k] - robot["ankle_height"])
+
+    def shank_mid(side: str) -> tuple[float, float]:
+        leg = tr[side]
+        return (
+            (leg["knee"]["y"][k] + leg["ankle"]["y"][k]) / 2,
+            (leg["knee"]["z"][k] + leg["ankle"]["z"][k]) / 2,
+        )
+
+    probes = [
+        # front view: the left (standing) sole's plate from inner to outer edge, at z = 0
+        ("left sole inner", "front", "front", yl - inner + 0.008, 0.0, 0, -2),
+        ("left sole outer", "front", "front", yl + outer - 0.008, 0.0, 0, -2),
+        ("past left inner", "front", "front", yl - inner, 0.0, -5, -2),
+        ("past left outer", "front", "front", yl + outer, 0.0, 5, -2),
+        # the right sole in the air, at its height
+        ("right sole", "front", "front", yr - outer + 0.008, zr, 0, -2),
+        ("left shank", "front", "front", *shank_mid("left"), 0, 0),
+        ("right shank", "front", "front", *shank_mid("right"), 0, 0),
+        ("pelvis", "front", "front", hy - half / 2, hz, 0, 0),
+        # the ZMP's y: the dot 18 px under the floor
+        ("front zmp", "front", "front", tr["zmp_y"][k], 0.0, 0, 18),
+        # top view: the ZMP now, and the support polygon (the left sole) by its corners
+        ("top zmp", "top", "top", tr["zmp"][k], tr["zmp_y"][k], 0, 0),
+    ]
+    x0, x1 = xl - foot["heel"], xl + foot["toe"]
+    for name, x, y, sx, sy in (
+        ("heel inner", x0, yl - inner, 1, 1),
+        ("toe inner", x1, yl - inner, -1, 1),
+        ("toe outer", x1, yl + outer, -1, -1),
+        ("heel outer", x0, yl + outer, 1, -1),
+    ):
+        # +x is right on the canvas, +y up: "inside" is (sx, -sy) pixels away
+        probes.append((f"in {name}", "top", "top", x, y, 4 * sx, -4 * sy))
+        probes.append((f"out {name}", "top", "top", x, y, -4 * sx, 4 * sy))
+    got: dict[str, Any] = d.execute_script(_LATERAL, probes)
+    return got
+
+
+def test_a_3d_plan_draws_the_front_and_top_views(page: Any, browser_server: LocalServer) -> None:
+    """The paper's case in 3-D (chosen in the form): the front view (y–z) and the top view
+    (x–y) are drawn and follow the slider; the soles, the legs, the pelvis and the ZMP are
+    where the document's numbers put them, in the page's own projection of each view."""
+    from selenium.webdriver.support.ui import Select
+
+    Select(_by_id(page, "f-plane")).select_by_value("3d")
+    assert _submit(page) == "plan"
+    for name in ("front", "top", "chart-balance-y"):
+        canvas = _by_id(page, name)
+        assert canvas.is_displayed(), name
+        assert canvas.size["width"] > 150 and canvas.size["height"] > 150, (name, canvas.size)
+    assert not _by_id(page, "lateral-note").is_displayed()
+    doc = _paper_document(browser_server, "3d")
+    assert doc["plane"] == "3d"
+    page.execute_script("window.stepoverViewer.show(arguments[0])", doc)
+    tr, robot = doc["trajectory"], doc["robot"]
+    foot = robot["foot"]
+
+    k = 1400  # 7.0 s: the right leg swings over the obstacle, the left sole stands
+    assert tr["left"]["support"][k] and not tr["right"]["support"][k]
+    _seek(page, k)
+    got = _lateral_pixels(page, doc, k)
+    px = {name: p["rgba"] for name, p in got["pixels"].items()}
+    # The projections: +y to the right in the front view (seen from ahead), z up; +x to
+    # the right and +y up in the top view, at one scale in both directions.
+    (o, ey, ez), (to, tx, ty) = got["axes"]["front"], got["axes"]["top"]
+    assert ey[0] > o[0] and ey[1] == o[1] and ez[1] < o[1] and ez[0] == o[0]
+    assert tx[0] > to[0] and ty[1] < to[1]
+    assert tx[0] - to[0] == pytest.approx(to[1] - ty[1])
+    # Front view: the standing left sole spans exactly y_left - inner ... y_left + outer.
+    assert _is(px["left sole inner"], "left") and _is(px["left sole outer"], "left"), px
+    assert not _is(px["past left inner"], "left") and not _is(px["past left outer"], "left"), px
+    assert _is(px["right sole"], "right"), px
+    assert _is(px["left shank"], "left") and _is(px["right shank"], "right"), px
+    assert _is(px["pelvis"], "trunk"), px
+    assert _is(px["front zmp"], "zmp") and _is(px["top zmp"], "zmp"), px
+    drawn = got["drawn"]
+    yl = tr["left"]["ankle"]["y"][k]
+    assert yl == pytest.approx(robot["step_width"] / 2)
+    assert drawn["front"]["soles"]["left"] == pytest.approx(
+        {"lo": yl - foot["inner"], "hi": yl + foot["outer"], "z": 0.0}
+    )
+    hy, half = tr["hip"]["y"][k], robot["hip_width"] / 2
+    assert drawn["front"]["hips"]["left"] == pytest.approx([hy + half, tr["hip"]["z"][k]])
+    assert drawn["front"]["hips"]["right"] == pytest.approx([hy - half, tr["hip"]["z"][k]])
+    assert drawn["front"]["zmp_y"] == tr["zmp_y"][k]
+    assert drawn["front"]["cog"] == [tr["cog"]["y"][k], tr["cog"]["z"][k]]
+    # Top view: the support polygon in single support is the left sole's rectangle.
+    xl = tr["left"]["ankle"]["x"][k]
+    rect = {
+        (round(x, 9), round(y, 9))
+        for x in (xl - foot["heel"], xl + foot["toe"])
+        for y in (yl - foot["inner"], yl + foot["outer"])
+    }
+    assert {(round(x, 9), round(y, 9)) for x, y in drawn["top"]["support"]} == rect
+    for corner in ("heel inner", "toe inner", "toe outer", "heel outer"):
+        assert _greenish(px[f"in {corner}"]), (corner, px[f"in {corner}"])
+        assert not _greenish(px[f"out {corner}"]), (corner, px[f"out {corner}"])
+    assert drawn["top"]["zmp"] == [tr["zmp"][k], tr["zmp_y"][k]]
+    assert drawn["top"]["zmp_ref"] == [tr["zmp_ref"][k], tr["zmp_ref_y"][k]]
+
+    # Both views follow the slider: 9.5 s, the left leg swings while the right stands.
+    k2 = 1900
+    _seek(page, k2)
+    later = page.execute_script(
+        _LATERAL, [("top zmp", "top", "top", tr["zmp"][k2], tr["zmp_y"][k2], 0, 0)]
+    )
+    assert later["drawn"]["top"]["zmp"] == [tr["zmp"][k2], tr["zmp_y"][k2]]
+    assert _is(later["pixels"]["top zmp"]["rgba"], "zmp")
+    moved = later["pixels"]["top zmp"]["at"][0] - got["pixels"]["top zmp"]["at"][0]
+    assert moved > 100, moved  # the ZMP moved on by ~0.6 m in x
+    xr, yr = tr["right"]["ankle"]["x"][k2], tr["right"]["ankle"]["y"][k2]
+    assert tr["right"]["support"][k2] and not tr["left"]["support"][k2]
+    assert {(round(x, 9), round(y, 9)) for x, y in later["drawn"]["top"]["support"]} == {
+        (round(x, 9), round(y, 9))
+        for x in (xr - foot["heel"], xr + foot["toe"])
+        for y in (yr - foot["outer"], yr + foot["inner"])
+    }
+    assert later["drawn"]["front"]["soles"]["left"]["z"] > 0.05  # the left sole in the air
+    # The lateral balance chart and the footholds' y.
+    readout = _by_id(page, "readout-balance-y").text
+    assert f"ZMP y {tr['zmp_y'][k2]:.3f} m" in readout
+    assert "y (m)" in _by_id(page, "footholds").text
+    diag = _by_id(page, "diagnostics").text
+    assert (
+        "inside the support polygon (x and y)" in diag and "Lateral motion: the CoG sways" in diag
+    )
+    Select(_by_id(page, "f-plane")).select_by_value("sagittal")  # the form as it was
+
+
+def test_a_sagittal_plan_has_a_note_and_no_front_view(
+    page: Any, browser_server: LocalServer
+) -> None:
+    """Asked for in the sagittal plane alone, the plan has no lateral motion: the page says
+    so and draws neither the front nor the top view (nor the lateral chart); the sagittal
+    view is as before. An old document without plane or y is shown the same way."""
+    from selenium.webdriver.support.ui import Select
+
+    page.get_log("browser")  # the earlier tests' messages (this driver serves the module)
+    Select(_by_id(page, "f-plane")).select_by_value("sagittal")
+    assert _submit(page) == "plan"
+    note = _by_id(page, "lateral-note")
+    assert note.is_displayed()
+    assert "sagittal plan" in note.text and "no lateral motion" in note.text
+    for name in ("front", "top", "chart-balance-y"):
+        assert not _by_id(page, name).is_displayed(), name
+    assert page.execute_script("return window.stepoverViewer.lateral") is None
+    assert page.execute_script("return window.stepoverViewer.plan.plane") == "sagittal"
+    legs = page.execute_script(_LEG_PIXELS)
+    assert legs["left"]["n"] > 200 and legs["right"]["n"] > 200, legs
+    assert "y (m)" not in _by_id(page, "footholds").text
+    assert "Sagittal plan (plane: sagittal): no lateral motion" in _by_id(page, "diagnostics").text
+
+    old = _paper_document(browser_server, "3d")
+    old.pop("plane")
+    tr = old["trajectory"]
+    for key in ("zmp_ref_y", "zmp_first_loop_y", "zmp_y"):
+        tr.pop(key)
+    for point in (
+        tr["hip"],
+        tr["cog"],
+        *(tr[s][p] for s in ("left", "right") for p in ("knee", "ankle")),
+    ):
+        point.pop("y")
+    page.execute_script("window.stepoverViewer.show(arguments[0])", old)
+    assert "no lateral motion (no y in it)" in _by_id(page, "lateral-note").text
+    assert not _by_id(page, "front").is_displayed()
+    assert [e for e in page.get_log("browser") if e["level"] == "SEVERE"] == []

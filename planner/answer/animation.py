@@ -5,7 +5,9 @@ same obstacle and safety boundary), with matplotlib's Agg backend; the frames ar
 by Pillow (matplotlib's own image dependency). Only the crossing (the first leg's lift-off to
 the second leg's touch-down over the obstacle, with a little before and after) is animated,
 in real time at ``fps`` frames per second: the approach steps are ordinary walking, and
-animating the whole ~15 s plan would triple the file and the render time.
+animating the whole ~15 s plan would triple the file and the render time. A plan in 3-D
+(``plane``: "3d") gets a small front view (y–z) beside it: the legs hip joint – knee – ankle,
+the pelvis, the soles, the CoG and the ZMP's y (648 x 360 px; a sagittal plan 504 x 360).
 """
 
 from __future__ import annotations
@@ -15,7 +17,14 @@ from typing import Any
 
 import numpy as np
 
-from planner.answer.figures import crossing_window, draw_obstacle, leg_outlines
+from planner.answer.figures import (
+    crossing_window,
+    draw_obstacle,
+    front_lines,
+    is_3d,
+    leg_outlines,
+    sole_y,
+)
 
 # Colours shared with the browser viewer (app/viewer.html): left leg blue, right leg orange.
 LEFT, RIGHT, TRUNK = "#1f77b4", "#d9600c", "#444444"
@@ -54,7 +63,14 @@ def render_gif(doc: dict[str, Any], fps: float = 10.0, pad: float = 0.4, dpi: in
     tr = doc["trajectory"]
     ob = doc["request"]["obstacle"]
     ks = frame_samples(doc, fps, pad)
-    fig, ax = plt.subplots(figsize=(7, 5), dpi=dpi)
+    lateral = is_3d(doc)
+    if lateral:
+        fig, (ax, front) = plt.subplots(
+            1, 2, figsize=(9, 5), dpi=dpi, gridspec_kw={"width_ratios": [7, 2]}
+        )
+    else:
+        fig, ax = plt.subplots(figsize=(7, 5), dpi=dpi)
+        front = None
     draw_obstacle(ax, doc)
     ax.axhline(0.0, color="black", lw=0.8)
     x0, w = ob["distance"], ob["width"]
@@ -79,11 +95,13 @@ def render_gif(doc: dict[str, Any], fps: float = 10.0, pad: float = 0.4, dpi: in
     }
     (trunk,) = ax.plot([], [], color=TRUNK, lw=4.0, solid_capstyle="round")
     clock = ax.text(0.99, 0.97, "", transform=ax.transAxes, ha="right", va="top", fontsize=9)
+    moving = [(ax, a) for a in (*legs["left"], *legs["right"], trunk, clock)]
+    front_artists = _front_axes(front, doc, top) if front is not None else {}
+    moving += [(front, a) for a in front_artists.values()]
     fig.tight_layout()
     # Blitting: the axes, obstacle and labels are drawn once; each frame restores that
     # background and draws only the moving artists (about 10x faster than a full redraw).
-    moving = [*legs["left"], *legs["right"], trunk, clock]
-    for a in moving:
+    for _, a in moving:
         a.set_animated(True)
     canvas = fig.canvas
     canvas.draw()
@@ -96,9 +114,11 @@ def render_gif(doc: dict[str, Any], fps: float = 10.0, pad: float = 0.4, dpi: in
         pts = trunk_line(doc, int(k))
         trunk.set_data(pts[:, 0], pts[:, 1])
         clock.set_text(f"t = {float(tr['t'][k]):.2f} s")
+        if front_artists:
+            _front_frame(front_artists, doc, int(k))
         canvas.restore_region(background)  # type: ignore[attr-defined]
-        for a in moving:
-            ax.draw_artist(a)
+        for owner, a in moving:
+            owner.draw_artist(a)
         rgb = np.asarray(canvas.buffer_rgba())[:, :, :3]  # type: ignore[attr-defined]
         frames.append(Image.fromarray(rgb))
     plt.close(fig)
@@ -116,3 +136,38 @@ def render_gif(doc: dict[str, Any], fps: float = 10.0, pad: float = 0.4, dpi: in
         optimize=False,
     )
     return buf.getvalue()
+
+
+def _front_axes(ax: Any, doc: dict[str, Any], top: float) -> dict[str, Any]:
+    """The front view's fixed parts (floor, obstacle height, limits) and its moving artists."""
+    tr = doc["trajectory"]
+    ob, mg = doc["request"]["obstacle"], doc["request"]["safety_margin"]
+    reach = max(
+        float(np.max(np.abs(sole_y(doc, side, np.asarray(tr[side]["ankle"]["y"])))))
+        for side in ("left", "right")
+    )
+    ax.axhspan(0.0, ob["height"], color="firebrick", alpha=0.12, lw=0)
+    ax.axhline(ob["height"] + mg["vertical"], color="orange", lw=0.8, ls="--")
+    ax.axhline(0.0, color="black", lw=0.8)
+    ax.set_aspect("equal")
+    ax.set_xlim(-reach - 0.05, reach + 0.05)
+    ax.set_ylim(-0.05, min(top, max(float(np.max(tr["cog"]["z"])), 0.5) + 0.08))
+    ax.set_xlabel("y (m)")
+    ax.set_title("front view", fontsize=9)
+    ax.tick_params(labelsize=7)
+    artists = {}
+    for side, c in (("left", LEFT), ("right", RIGHT)):
+        artists[side] = ax.plot([], [], color=c, lw=1.6, marker="o", ms=2.5)[0]
+        artists[f"{side}_sole"] = ax.plot([], [], color=c, lw=3.0, solid_capstyle="butt")[0]
+    artists["pelvis"] = ax.plot([], [], color=TRUNK, lw=3.0)[0]
+    artists["cog"] = ax.plot([], [], "o", color="#8e44ad", ms=5)[0]
+    artists["zmp"] = ax.plot([], [], "^", color="#1b5fa8", ms=5)[0]
+    return artists
+
+
+def _front_frame(artists: dict[str, Any], doc: dict[str, Any], k: int) -> None:
+    tr = doc["trajectory"]
+    for name, pts in front_lines(doc, k).items():
+        artists[name].set_data(pts[:, 0], pts[:, 1])
+    artists["cog"].set_data([tr["cog"]["y"][k]], [tr["cog"]["z"][k]])
+    artists["zmp"].set_data([tr["zmp_y"][k]], [-0.025])
