@@ -33,14 +33,10 @@ from planner.problem import Side, other
 from planner.robot.frontal import Frontal
 
 
-def foot_y(side: Side, frontal: Frontal) -> float:
-    """The ankle's lateral place (m): left +, right − (walking straight)."""
-    return (0.5 if side == "left" else -0.5) * frontal.step_width
-
-
 def sole_y(side: Side, frontal: Frontal) -> tuple[float, float]:
-    """The sole's lateral extent (lowest y, highest y), m."""
-    y = foot_y(side, frontal)
+    """The sole's lateral extent (lowest y, highest y), m, around the ankle's lateral place
+    (:meth:`planner.robot.frontal.Frontal.foot_y`)."""
+    y = frontal.foot_y(side)
     if side == "left":
         return y - frontal.inner, y + frontal.outer
     return y - frontal.outer, y + frontal.inner

@@ -30,11 +30,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.chain.footholds import Gait
-from planner.chain.lateral import foot_y, lateral_zmp_reference
+from planner.chain.lateral import lateral_zmp_reference
 from planner.chain.motion import Motion
 from planner.chain.preview import PreviewGains, preview
 from planner.chain.second_loop import second_loop
-from planner.robot.dynamics3d import leg3d, trunk_body
+from planner.robot.dynamics3d import Body, Leg3D, leg3d, trunk_body
 from planner.robot.frontal import Frontal
 from planner.robot.legs3d import LegJoints3D, leg_ik
 from planner.robot.model import G, RobotModel
@@ -48,10 +48,22 @@ class LateralLoops:
     zmp_first: np.ndarray  # m, the lateral multibody ZMP of loop 1's motion
     pelvis: np.ndarray  # m, the pelvis y after loop 2
     zmp: np.ndarray  # m, the lateral multibody ZMP after loop 2
-    hip_roll: dict[str, np.ndarray]  # rad, per side, after loop 2
-    ankle_roll: dict[str, np.ndarray]  # rad
-    hip_yaw: dict[str, np.ndarray]  # rad
+    legs: Legs3D  # the legs solved on that pelvis
+    bodies: dict[str, Leg3D]  # per side, those legs' links (planner.robot.dynamics3d)
+    trunk: Body  # the trunk on that pelvis
     overreach: float  # m, the most a 3-D leg lacked to reach its ankle (0: none)
+
+    @property
+    def hip_roll(self) -> dict[str, np.ndarray]:  # rad, per side, after loop 2
+        return {s: q.hip_roll for s, q in self.legs.joints.items()}
+
+    @property
+    def ankle_roll(self) -> dict[str, np.ndarray]:  # rad
+        return {s: q.ankle_roll for s, q in self.legs.joints.items()}
+
+    @property
+    def hip_yaw(self) -> dict[str, np.ndarray]:  # rad
+        return {s: q.hip_yaw for s, q in self.legs.joints.items()}
 
 
 @dataclass(frozen=True)
@@ -73,24 +85,35 @@ def legs_3d(robot: RobotModel, frontal: Frontal, m: Motion, pelvis_y: np.ndarray
     hips, ankles, joints = {}, {}, {}
     for side in ("left", "right"):
         f = m.foot(side)
-        half = (0.5 if side == "left" else -0.5) * frontal.hip_width
-        hips[side] = pelvis + np.array([0.0, half, 0.0])
-        ankles[side] = np.stack([f.x, np.full(n, foot_y(side, frontal)), f.z], axis=1)
+        hips[side] = pelvis + np.array([0.0, frontal.hip_y(side), 0.0])
+        ankles[side] = np.stack([f.x, np.full(n, frontal.foot_y(side)), f.z], axis=1)
         joints[side] = leg_ik(robot, m.trunk, hips[side], ankles[side], f.pitch)
     return Legs3D(pelvis, hips, ankles, joints)
 
 
+@dataclass(frozen=True)
+class _Solved:
+    """The motion in 3-D with one pelvis: its lateral multibody ZMP and what gave it."""
+
+    zmp: np.ndarray  # m
+    legs: Legs3D
+    bodies: dict[str, Leg3D]
+    trunk: Body
+    overreach: float  # m
+
+
 def _lateral_zmp(
     robot: RobotModel, frontal: Frontal, m: Motion, pelvis_y: np.ndarray, T: float
-) -> tuple[np.ndarray, dict[str, dict[str, np.ndarray]], float]:
-    """The lateral multibody ZMP of the motion with the pelvis at ``pelvis_y``, the legs'
-    joints, and the largest overreach (m)."""
+) -> _Solved:
+    """The lateral multibody ZMP of the motion with the pelvis at ``pelvis_y``, the legs
+    and their links, and the largest overreach (m)."""
     n = m.t.size
     legs = legs_3d(robot, frontal, m, pelvis_y)
     # the bodies of planner.robot.dynamics3d; the roll of each leg link is its leg plane's
     # tilt, the trunk's and the soles' none
-    bodies, rolls = [trunk_body(robot, m.trunk, legs.pelvis)], [np.zeros(n)]
-    joints: dict[str, dict[str, np.ndarray]] = {}
+    trunk = trunk_body(robot, m.trunk, legs.pelvis)
+    bodies, rolls = [trunk], [np.zeros(n)]
+    links: dict[str, Leg3D] = {}
     over = 0.0
     for side in ("left", "right"):
         hip, ankle, q = legs.hips[side], legs.ankles[side], legs.joints[side]
@@ -101,7 +124,7 @@ def _lateral_zmp(
         tilt = np.unwrap(np.arctan2(leg.ankle[:, 1] - hip[:, 1], hip[:, 2] - leg.ankle[:, 2]))
         bodies += leg.bodies
         rolls += [tilt, tilt, np.zeros(n)]
-        joints[side] = {"hip_roll": q.hip_roll, "ankle_roll": q.ankle_roll, "hip_yaw": q.hip_yaw}
+        links[side] = leg
     num = np.zeros(n)
     den = np.zeros(n)
     for b, roll in zip(bodies, rolls, strict=True):
@@ -110,7 +133,7 @@ def _lateral_zmp(
         fz = b.mass * (acc[:, 1] + G)
         num += fz * c[:, 1] - b.mass * acc[:, 0] * c[:, 2] + b.inertia[0, 0] * acc[:, 2]
         den += fz
-    return num / den, joints, max(over, 0.0)
+    return _Solved(num / den, legs, links, trunk, max(over, 0.0))
 
 
 def lateral_loops(
@@ -128,19 +151,10 @@ def lateral_loops(
     T = gains.T
     ref = lateral_zmp_reference(gait, frontal, m.t)
     y1 = preview(gains, ref).x
-    zmp1, _, _ = _lateral_zmp(robot, frontal, m, y1, T)
+    zmp1 = _lateral_zmp(robot, frontal, m, y1, T).zmp
     y2, zmp2 = y1, zmp1
     for _ in range(1 + extra):  # each: ΔZMP_y through the servo, added to the pelvis
         y2 = y2 + second_loop(gains, ref, zmp2)
-        zmp2, joints, over = _lateral_zmp(robot, frontal, m, y2, T)
-    return LateralLoops(
-        ref,
-        y1,
-        zmp1,
-        y2,
-        zmp2,
-        {s: j["hip_roll"] for s, j in joints.items()},
-        {s: j["ankle_roll"] for s, j in joints.items()},
-        {s: j["hip_yaw"] for s, j in joints.items()},
-        over,
-    )
+        last = _lateral_zmp(robot, frontal, m, y2, T)
+        zmp2 = last.zmp
+    return LateralLoops(ref, y1, zmp1, y2, zmp2, last.legs, last.bodies, last.trunk, last.overreach)

@@ -38,19 +38,14 @@ from scipy.spatial import ConvexHull
 
 from planner.chain.footholds import Gait
 from planner.chain.lateral import sole_y
-from planner.chain.lateral_loops import lateral_loops, legs_3d
+from planner.chain.lateral_loops import lateral_loops
 from planner.chain.motion import Motion
 from planner.chain.preview import gains_for
-from planner.checks.joints import range_reason
+from planner.checks.joints import Caps, limit_peaks, range_reason
 from planner.checks.support import SIDES
 from planner.errors import infeasible
 from planner.problem import Problem
-from planner.robot.dynamics3d import (
-    joint_torques_3d,
-    leg3d,
-    support_shares,
-    trunk_body,
-)
+from planner.robot.dynamics3d import joint_torques_3d, support_shares, zmp_3d
 from planner.robot.frontal import Frontal
 from planner.robot.model import RobotModel
 
@@ -91,14 +86,14 @@ def lateral_plan(problem: Problem, gait: Gait, m: Motion) -> Lateral:
     robot, T = problem.robot, problem.sample_time
     frontal = _frontal(robot)
     loops = lateral_loops(robot, frontal, gains_for(problem), gait, m)
-    solved = legs_3d(robot, frontal, m, loops.pelvis)
-    legs = {s: leg3d(robot, m.trunk, solved.hips[s], solved.joints[s]) for s in SIDES}
-    trunk = trunk_body(robot, m.trunk, solved.pelvis)
+    # the legs, links and trunk of the loops' last pass: the motion published
+    solved, legs, trunk = loops.legs, loops.bodies, loops.trunk
     bodies = [trunk, *(b for leg in legs.values() for b in leg.bodies)]
     mass = sum(b.mass for b in bodies)
     cog = sum(b.mass * b.com for b in bodies) / mass
-    # the ground reaction split by where the ZMP lies between the ankles (dynamics3d)
-    zmp = np.stack([_sagittal_zmp(problem, m, bodies), loops.zmp], axis=1)
+    # the ground reaction split by where the ZMP lies between the ankles (dynamics3d); its
+    # x that of the 3-D bodies
+    zmp = np.stack([zmp_3d(bodies, T)[:, 0], loops.zmp], axis=1)
     ankles = {s: solved.ankles[s][:, :2] for s in SIDES}
     shares = support_shares(zmp, ankles["left"], ankles["right"], m.left.support, m.right.support)
     tau = joint_torques_3d(trunk, legs, zmp, shares, T)
@@ -127,13 +122,6 @@ def _frontal(robot: RobotModel) -> Frontal:
     if robot.frontal is None:  # planner.answer.schemas refuses such a request first
         raise ValueError(f"the robot {robot.name!r} has no lateral numbers")
     return robot.frontal
-
-
-def _sagittal_zmp(problem: Problem, m: Motion, bodies: list[Any]) -> np.ndarray:
-    """The x of the 3-D bodies' ZMP (for the torques' ground reaction)."""
-    from planner.robot.dynamics3d import zmp_3d
-
-    return zmp_3d(bodies, problem.sample_time)[:, 0]
 
 
 # The support polygon ----------------------------------------------------------------------
@@ -173,9 +161,6 @@ def support_margin(robot: RobotModel, m: Motion, zx: np.ndarray, zy: np.ndarray)
 
 
 # The checks -------------------------------------------------------------------------------
-CAPS = (("speed", "rad/s"), ("torque", "N m"))
-
-
 def _inner_mask(n: int) -> np.ndarray:
     """The samples whose second differences are central (the torques' accelerations)."""
     mask = np.zeros(n, bool)
@@ -185,7 +170,7 @@ def _inner_mask(n: int) -> np.ndarray:
 
 def _limits(
     robot: RobotModel, frontal: Frontal, side: str, name: str
-) -> tuple[tuple[float, float], tuple[float | None, float | None]]:
+) -> tuple[tuple[float, float], Caps]:
     """A joint's range on ``side`` and its (speed, torque) limits (None: not given)."""
     if name in LATERAL_JOINTS:
         j = frontal.joints[name]
@@ -221,44 +206,26 @@ def verify_frontal(problem: Problem, m: Motion, lat: Lateral, zmp_x: np.ndarray)
             "max_overreach": round(lat.overreach, 6),
         },
     }
-    peaks: dict[str, dict[str, Any]] = {}
-    # the range left farthest (rad) and the speed or torque limit exceeded most (ratio)
-    worst_range: tuple[float, str] | None = None
-    worst_cap: tuple[float, str] | None = None
+    # the range left farthest (rad); the speed and torque limits through the sagittal
+    # checks' own measure (planner.checks.joints.limit_peaks), torques where central
     enforce = problem.limits == "enforce"
+    worst_range: tuple[float, str] | None = None
+    angles, caps, excesses = {}, {}, {}
     for side in SIDES:
         for name in NAMES.values():
             q = lat.joints[f"{side}_{name}"]
-            lim, caps = _limits(robot, frontal, side, name)
+            lim, caps[side, name] = _limits(robot, frontal, side, name)
+            angles[side, name] = q
             out = (q < lim[0] - 1e-6) | (q > lim[1] + 1e-6)
             excess = float(np.maximum(lim[0] - q, q - lim[1]).max())
+            excesses[f"{side}_{name}"] = round(max(excess, 0.0), 6)
             # "report" keeps no range of the 3-D legs (the sagittal knee and ankle are)
-            kept = enforce
-            if out.any() and kept and (worst_range is None or excess > worst_range[0]):
+            if out.any() and enforce and (worst_range is None or excess > worst_range[0]):
                 worst_range = (excess, range_reason(side, name, q, lim, out, t) + " (3-D legs)")
-            entry: dict[str, Any] = {"range_excess": round(max(excess, 0.0), 6)}
-            rates = (np.abs(np.gradient(q, T)), np.abs(lat.torques[f"{side}_{name}"]))
-            for (what, unit), x, cap in zip(CAPS, rates, caps, strict=True):
-                x = np.where(_inner_mask(t.size), x, 0.0) if what == "torque" else x
-                k = int(np.argmax(x))
-                ratio = None if cap is None else float(x[k]) / cap
-                entry.update(
-                    {
-                        what: round(float(x[k]), 4),
-                        f"{what}_at": round(float(t[k]), 4),
-                        f"{what}_limit": cap,
-                        f"{what}_ratio": None if ratio is None else round(ratio, 4),
-                    }
-                )
-                if ratio is not None and ratio > 1.0 + 1e-9 and enforce:
-                    if worst_cap is None or ratio > worst_cap[0]:
-                        why = (
-                            f"the {side} {name} would exceed its {what} limit of {cap:g} "
-                            f"{unit} (3-D legs), reaching {x[k]:.2f} {unit} ({ratio:.2f}x the "
-                            f"limit) at t = {t[k]:.3f} s"
-                        )
-                        worst_cap = (ratio, why)
-            peaks[f"{side}_{name}"] = entry
+    peaks, cap = limit_peaks(angles, lat.torques, caps, t, T, counted=inner)
+    for key, entry in peaks.items():
+        peaks[key] = {"range_excess": excesses[key], **entry}
+    worst_cap = None if cap is None or not enforce else (cap[0], cap[1] + " (3-D legs)")
     diag["joint_peaks_3d"] = peaks
     # "report" (the chain as it is, research) measures the legs' reach and knee in 3-D
     if lat.overreach > 1e-6 and enforce:

@@ -23,6 +23,9 @@ ENFORCED_JOINTS = ("knee", "ankle")
 JOINTS = ("hip", "knee", "ankle")
 
 
+Caps = tuple[float | None, float | None]  # a joint's (speed rad/s, torque N m) limits
+
+
 def joint_peaks(
     robot: RobotModel,
     joints: dict[str, LegJoints],
@@ -30,37 +33,61 @@ def joint_peaks(
     t: np.ndarray,
     T: float,
 ) -> tuple[dict[str, dict[str, Any]], str | None]:
-    """Per joint: peak speed (rad/s) and torque (N m), when, the limits and the ratios;
-    and the refusal for the limit exceeded most (relative to the limit), if any."""
-    peaks: dict[str, dict[str, Any]] = {}
-    worst: tuple[float, str] | None = None
+    """Per pitch joint: peak speed (rad/s) and torque (N m), when, the limits and the
+    ratios; and the refusal for the limit exceeded most (relative to the limit), if any."""
+    sp, tq = robot.speed_limits, robot.torque_limits
+    angles, caps = {}, {}
     for side, j in joints.items():
         for name in JOINTS:
-            key = f"{side}_{name}"
-            speed = np.abs(np.gradient(np.asarray(getattr(j, name), dtype=float), T))
-            torque = np.abs(np.asarray(tau[key], dtype=float))
-            entry: dict[str, Any] = {}
-            for what, v, caps, unit in (
-                ("speed", speed, robot.speed_limits, "rad/s"),
-                ("torque", torque, robot.torque_limits, "N m"),
-            ):
-                k = int(np.argmax(v))
-                limit = None if caps is None else float(getattr(caps, name))
-                ratio = None if limit is None else float(v[k]) / limit
-                entry[what] = round(float(v[k]), 4)
-                entry[f"{what}_at"] = round(float(t[k]), 4)
-                entry[f"{what}_limit"] = limit
-                entry[f"{what}_ratio"] = None if ratio is None else round(ratio, 4)
-                if ratio is not None and ratio > 1.0 + 1e-9 and (worst is None or ratio > worst[0]):
-                    out = np.flatnonzero(v > limit)  # type: ignore[operator]
-                    worst = (
-                        ratio,
-                        f"the {side} {name} would exceed its {what} limit of {limit:g} {unit} "
-                        f"from t = {t[out[0]]:.3f} s, reaching {v[k]:.2f} {unit} "
-                        f"({ratio:.2f}x the limit) at t = {t[k]:.3f} s",
-                    )
-            peaks[key] = entry
+            angles[side, name] = np.asarray(getattr(j, name), dtype=float)
+            caps[side, name] = (
+                None if sp is None else float(getattr(sp, name)),
+                None if tq is None else float(getattr(tq, name)),
+            )
+    peaks, worst = limit_peaks(angles, tau, caps, t, T)
     return peaks, None if worst is None else worst[1]
+
+
+def limit_peaks(
+    angles: dict[tuple[str, str], np.ndarray],
+    tau: dict[str, np.ndarray],
+    caps: dict[tuple[str, str], Caps],
+    t: np.ndarray,
+    T: float,
+    counted: np.ndarray | None = None,
+) -> tuple[dict[str, dict[str, Any]], tuple[float, str] | None]:
+    """Per joint (``angles`` keyed by (side, name); ``tau`` by "side_name"): peak speed
+    (central differences) and |torque|, when, the limits and the ratios; and (ratio, the
+    refusal) for the limit exceeded most. ``counted``: the samples whose torques count (all
+    where None)."""
+    peaks: dict[str, dict[str, Any]] = {}
+    worst: tuple[float, str] | None = None
+    for (side, name), q in angles.items():
+        key = f"{side}_{name}"
+        speed = np.abs(np.gradient(q, T))
+        torque = np.abs(np.asarray(tau[key], dtype=float))
+        if counted is not None:
+            torque = np.where(counted, torque, 0.0)
+        entry: dict[str, Any] = {}
+        for (what, unit), v, limit in zip(
+            (("speed", "rad/s"), ("torque", "N m")), (speed, torque), caps[side, name], strict=True
+        ):
+            k = int(np.argmax(v))
+            ratio = None if limit is None else float(v[k]) / limit
+            entry[what] = round(float(v[k]), 4)
+            entry[f"{what}_at"] = round(float(t[k]), 4)
+            entry[f"{what}_limit"] = limit
+            entry[f"{what}_ratio"] = None if ratio is None else round(ratio, 4)
+            if ratio is not None and ratio > 1.0 + 1e-9 and (worst is None or ratio > worst[0]):
+                out = np.flatnonzero(v > limit)  # type: ignore[operator]
+                worst = (
+                    ratio,
+                    f"the {side} {name} would exceed its {what} limit of {limit:g} {unit} "
+                    f"from t = {t[out[0]]:.3f} s, reaching {v[k]:.2f} {unit} "
+                    f"({ratio:.2f}x the limit) at t = {t[k]:.3f} s",
+                )
+        peaks[key] = entry
+    return peaks, worst
 
 
 def limits_summary(robot: RobotModel, mode: str) -> dict[str, Any]:

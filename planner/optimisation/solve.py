@@ -92,7 +92,7 @@ def lateral_reach(problem: Problem, gait: Gait, motion: Motion) -> np.ndarray:
     pelvis = loops.pelvis_first + change
     out = np.empty((n, 2))
     for leg, side in ((0, problem.first_leg), (1, other(problem.first_leg))):
-        hip = pelvis + (0.5 if side == "left" else -0.5) * f.hip_width
+        hip = pelvis + f.hip_y(side)
         dy = np.abs(f.foot_y(side) - hip) + LATERAL_REACH_MARGIN
         out[:, leg] = dy * dy
     return out

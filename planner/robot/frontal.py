@@ -64,6 +64,10 @@ class Frontal:
         """The ankle's lateral place walking straight (m): left +, right −."""
         return (0.5 if side == "left" else -0.5) * self.step_width
 
+    def hip_y(self, side: str) -> float:
+        """The hip joint's lateral place from the pelvis centre (m): left +, right −."""
+        return (0.5 if side == "left" else -0.5) * self.hip_width
+
 
 def hrp2_frontal() -> Frontal:
     """HRP-2's (the module docstring)."""

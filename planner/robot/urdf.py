@@ -720,18 +720,11 @@ def _frontal(
         v, e = math.inf, math.inf
         for side in ("left", "right"):
             jid = lateral_ids[side, kind]
-            j = model.joints[jid]
-            a, b = (
-                (float(model.lowerPositionLimit[j.idx_q]), float(model.upperPositionLimit[j.idx_q]))
-                if j.nq == 1
-                else (-math.inf, math.inf)
-            )
+            a, b, vj, ej = _joint_limit(model, jid, signs[side, kind])
             if signs[side, kind] < 0:
-                a, b = -b, -a
                 flipped.append(model.names[jid])
             rng[side] = (max(a, -math.pi), min(b, math.pi))
-            v = min(v, float(model.velocityLimit[j.idx_v]))
-            e = min(e, float(model.effortLimit[j.idx_v]))
+            v, e = min(v, vj), min(e, ej)
         (lo, hi), (rlo, rhi) = rng["left"], rng["right"]
         if abs(lo + rhi) > 1e-9 or abs(hi + rlo) > 1e-9:
             disagree.append(
@@ -855,6 +848,20 @@ def _sole_extent(
 
 
 # Limits and the walking posture ---------------------------------------------------------
+def _joint_limit(model: Any, jid: int, sign: float) -> tuple[float, float, float, float]:
+    """A joint's <limit>: lower, upper (read in the contract's sense: flipped for an axis
+    pointing the other way, ``sign`` < 0), velocity and effort."""
+    j = model.joints[jid]
+    a, b = (
+        (float(model.lowerPositionLimit[j.idx_q]), float(model.upperPositionLimit[j.idx_q]))
+        if j.nq == 1
+        else (-math.inf, math.inf)
+    )
+    if sign < 0:
+        a, b = -b, -a
+    return a, b, float(model.velocityLimit[j.idx_v]), float(model.effortLimit[j.idx_v])
+
+
 def _limits(
     model: Any, ids: Mapping[tuple[str, str], int], signs: Mapping[tuple[str, str], float]
 ) -> tuple[JointLimits, JointCaps | None, JointCaps | None, dict[str, str]]:
@@ -864,17 +871,9 @@ def _limits(
     for kind in KINDS:
         lo, hi, v, e = -math.pi, math.pi, math.inf, math.inf
         for side in ("left", "right"):
-            j = model.joints[ids[side, kind]]
-            a, b = (
-                (float(model.lowerPositionLimit[j.idx_q]), float(model.upperPositionLimit[j.idx_q]))
-                if j.nq == 1
-                else (-math.inf, math.inf)
-            )
-            if signs[side, kind] < 0:
-                a, b = -b, -a
+            a, b, vj, ej = _joint_limit(model, ids[side, kind], signs[side, kind])
             lo, hi = max(lo, a), min(hi, b)
-            v = min(v, float(model.velocityLimit[j.idx_v]))
-            e = min(e, float(model.effortLimit[j.idx_v]))
+            v, e = min(v, vj), min(e, ej)
         if not lo < hi:
             raise RobotModelError(("legs", "left", kind), "the two legs' ranges do not overlap")
         ranges[kind] = (lo, hi)
