@@ -148,3 +148,23 @@ def test_the_3d_legs_knees_bend_less_than_the_sagittal_ones(plan_3d) -> None:
         <= doc["diagnostics"]["min_knee_angle"] + 1e-9
     )
     assert lat.joints["left_knee"].min() >= p.problem.robot.knee_min - 1e-6
+
+
+def test_the_chain_in_3d_plans_its_swings_with_the_3d_leg_length() -> None:
+    # The paper's chain alone: planned in the sagittal plane its crossing swings reach
+    # forward nearly straight, and in 3-D (the hip inside, the ankle outside) lack 8.5 mm;
+    # planned in 3-D the adapter keeps their tilted length within reach (planner.chain.lateral
+    # .leg_offsets), and the plan's legs reach every ankle.
+    from conftest import CHAIN_REQUEST
+    from plans import plan_of
+
+    from planner.chain.lateral_loops import lateral_loops
+    from planner.chain.preview import gains_for
+
+    sag = plan_of(CHAIN_REQUEST)
+    robot = sag.problem.robot
+    loops = lateral_loops(robot, robot.frontal, gains_for(sag.problem), sag.gait, sag.final)
+    assert loops.overreach > 0.005
+    doc = plan_of({**CHAIN_REQUEST, "plane": "3d"}).document()
+    assert doc["diagnostics"]["lateral"]["max_overreach"] == 0.0
+    assert doc["diagnostics"]["min_zmp_margin"] > 0.02  # measured 39.8 mm

@@ -13,9 +13,11 @@ import planner.api as api
 from planner.chain.delta import check_feasibility
 from planner.chain.footholds import gait_for, sample_times
 from planner.chain.lateral import (
+    LOOP_ALLOWANCE,
     lateral_motion,
     lateral_support,
     lateral_zmp_reference,
+    leg_offsets,
     sole_y,
 )
 from planner.chain.preview import gains_for
@@ -98,3 +100,18 @@ def test_the_lateral_preview_is_the_textbook_cart_table(paper) -> None:
     assert m.max_error < 0.0025
     assert m.margin.min() > 0.06
     assert 0.085 < m.sway < 0.095  # over the stance foot in the 2 s single supports
+
+
+def test_each_legs_lateral_offset_is_its_hip_to_its_ankle_on_the_cart_table(paper) -> None:
+    # what the chain plans the legs' sagittal reach with (issue 27 item 4)
+    p, gait, t = paper
+    f, gains = hrp2_frontal(), gains_for(p)
+    off = leg_offsets(gains, gait, f, t)
+    standing = t < 0.3  # the preview moves the pelvis well before the first step
+    # standing: hips at ±0.06 m, ankles at ±0.095 m
+    assert np.allclose(off["left"][standing], 0.035 + LOOP_ALLOWANCE, atol=1e-4)
+    assert np.allclose(off["right"][standing], 0.035 + LOOP_ALLOWANCE, atol=1e-4)
+    s = gait.steps[0]  # the right foot swings: the pelvis is over the left sole
+    mid = np.abs(t - 0.5 * (s.t_lift + s.t_land)) < 1e-9
+    assert off[s.foot][mid] > 0.09 + LOOP_ALLOWANCE  # the swing leg's hip is inside
+    assert off[other(s.foot)][mid] < off[s.foot][mid] - 0.06

@@ -165,11 +165,14 @@ def adapt(
     lift: np.ndarray,
     seed: tuple[np.ndarray, np.ndarray] | None = None,
     hip_range: bool = False,
+    lateral: np.ndarray | None = None,
 ) -> Adapted:
     """Run the adapter over one swing. ``t``, ``hip_*`` and ``lift`` (ΔZ_h added to the
     ankle, eq. 6c) are the samples of the swing span [t_lift, t_land]. ``seed``: the
     corrections of an earlier run, added to the base polynomials first. ``hip_range``:
-    samples whose hip (trunk upright) leaves its range are corrected too."""
+    samples whose hip (trunk upright) leaves its range are corrected too. ``lateral``
+    (m, per sample): the leg's lateral hip-ankle offset in 3-D
+    (:func:`planner.chain.lateral.leg_offsets`), which shortens its sagittal reach."""
     T = float(t[1] - t[0])
     n_of = [round((tk - t[0]) / T) for tk in swing.times]
     n_of[-1] = len(t) - 1
@@ -183,7 +186,9 @@ def adapt(
     # lift-off and touch-down and leaves and meets the floor vertically (rest conditions).
     free = Z + lift - robot.ankle_height > FREE_RISE
     free[[0, -1]] = False
-    reach = knee_reach(robot)
+    reach = np.full(t.shape, knee_reach(robot))
+    if lateral is not None:  # the leg's plane is tilted: its sagittal projection is shorter
+        reach = np.sqrt(np.maximum(reach**2 - lateral**2, 0.0))
     fold = knee_reach(robot, robot.joint_limits.knee[1])
     total = 0
     # Later passes start again from each phase's beginning: a correction of one
@@ -211,7 +216,7 @@ def adapt(
                 dist = np.hypot(X[sl] - hip_x[sl], az - hip_z[sl])
                 # Out of reach (knee straighter than q_min) or folded past the knee
                 # limit: distances from the hip, fixed by moving the ankle along that line.
-                far = np.maximum(dist - reach, fold - dist)
+                far = np.maximum(dist - reach[sl], fold - dist)
                 pe = foot_within_ankle_limits(robot, leg.shank, pitch[sl], T, free[sl])
                 leg = LegAngles(leg.thigh, leg.shank, pe)
                 low = sole_height(robot, X[sl], az, pe)
@@ -241,7 +246,7 @@ def adapt(
             phase = int(np.searchsorted(n_of[1:3], c, side="right"))
             if far[k] > 0.0:  # pull the ankle towards the hip, or push it away
                 u = np.array([hip_x[c] - X[c], hip_z[c] - az[k]])
-                sign = 1.0 if dist[k] > reach else -1.0
+                sign = 1.0 if dist[k] > reach[c] else -1.0
                 dp = sign * u / np.hypot(*u) * (far[k] + EXIT_MARGIN)
             elif hip_range and thigh[k] != 0.0:
                 # hip out of range: turn the thigh back (eq. 8b, δQ_k = 0)

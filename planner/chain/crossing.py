@@ -16,8 +16,10 @@ import numpy as np
 from planner.chain.adapter import adapt
 from planner.chain.feasibility import knee_reach
 from planner.chain.footholds import Gait, Step
+from planner.chain.lateral import leg_offsets
 from planner.chain.motion import Motion
 from planner.chain.points import HipPath, Role
+from planner.chain.preview import gains_for
 from planner.chain.swing import Swing, hip_variation, lift_needed, plan_swing, violations
 from planner.errors import infeasible
 from planner.problem import Problem, other
@@ -54,6 +56,8 @@ def plan_crossings(
     hip_z = hip_z_base.copy()
     swings, offsets, ankles, total, peak = [], [], [], 0, 0.0
     crossing = [s for s in gait.steps if s.kind in ("first_over", "second_over")]
+    frontal = robot.frontal if problem.plane == "3d" else None
+    offsets_3d = leg_offsets(gains_for(problem), gait, frontal, t) if frontal else None
     tracks = {"left": m.left, "right": m.right}
     # P1/P2 of both swings before any adapter: a swing's points do not depend on the
     # other's adaptation (it changes only that foot's samples; the hip height changes
@@ -91,7 +95,8 @@ def plan_crossings(
             seed = (px - bx, pz - bz)
         elif previous is not None:
             seed = previous.offsets[i]
-        ad = adapt(robot, b, sw, ts, m.hip_x[sl], hip_z[sl], lift, seed, hip_range)
+        lateral = offsets_3d[step.foot][sl] if offsets_3d else None
+        ad = adapt(robot, b, sw, ts, m.hip_x[sl], hip_z[sl], lift, seed, hip_range, lateral)
         total += ad.corrections
         offsets.append((ad.x - bx, ad.z - bz))
         ankles.append((ad.x, ad.z))

@@ -120,6 +120,27 @@ class LateralMotion:
         return float(np.abs(self.cog).max())
 
 
+# m, added to the cart-table's hip-ankle offset: the second loop moves the pelvis up to
+# about 1.5 cm beyond the cart-table's CoG (it carries the swing leg's mass; the paper's
+# case: pelvis sway 10.4 cm, CoG 8.9 cm), which the chain cannot know before that loop
+LOOP_ALLOWANCE = 0.015
+
+
+def leg_offsets(
+    gains: PreviewGains, gait: Gait, frontal: Frontal, t: np.ndarray
+) -> dict[Side, np.ndarray]:
+    """Each leg's lateral offset between hip joint and ankle (m, >= 0) per sample, as the
+    chain can know it before the lateral loops: the pelvis at the cart-table's CoG (loop 1)
+    and LOOP_ALLOWANCE more. The swayed leg's plane is tilted by it, so the leg reaches
+    sqrt(reach² − offset²) in its sagittal projection (issue 27 item 4: the sagittal
+    planning uses the 3-D leg length)."""
+    pelvis = preview(gains, lateral_zmp_reference(gait, frontal, t)).x
+    return {
+        side: np.abs(frontal.foot_y(side) - (pelvis + frontal.hip_y(side))) + LOOP_ALLOWANCE
+        for side in ("left", "right")
+    }
+
+
 def lateral_motion(
     gains: PreviewGains,
     gait: Gait,

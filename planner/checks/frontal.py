@@ -19,8 +19,9 @@ lateral multibody ZMP (:mod:`planner.chain.lateral_loops`); the legs are solved 
   (each knee and ankle of the left leg left of the right leg's), and the support feet
   still in y as well as in x.
 
-With ``limits: "report"`` (research: the chain as it is) the 3-D legs' reach, knee, ranges,
-limits and crossing are measured, not enforced; the ZMP inside the support polygon is.
+With ``limits: "report"`` (research: the chain as it is) the 3-D legs' knee, ranges, limits
+and crossing are measured, not enforced; the legs' reach and the ZMP inside the support
+polygon are.
 
 The coupling with the sagittal plan is not optimised jointly: the sagittal stages keep
 their limits on the sagittal model, and the 3-D motion is checked here (issue 27 item 5,
@@ -227,8 +228,10 @@ def verify_frontal(problem: Problem, m: Motion, lat: Lateral, zmp_x: np.ndarray)
         peaks[key] = {"range_excess": excesses[key], **entry}
     worst_cap = None if cap is None or not enforce else (cap[0], cap[1] + " (3-D legs)")
     diag["joint_peaks_3d"] = peaks
-    # "report" (the chain as it is, research) measures the legs' reach and knee in 3-D
-    if lat.overreach > 1e-6 and enforce:
+    # "report" (the chain as it is, research) measures the knee in 3-D; a leg that cannot
+    # reach its ankle is refused in both modes: its 3-D motion, and so its lateral ZMP,
+    # would be the straight leg's, not the plan's (metres of lateral ZMP error)
+    if lat.overreach > 1e-6:
         raise infeasible(
             f"a leg cannot reach its ankle in 3-D: the lateral sway tilts its plane, and it "
             f"lacks {1000 * lat.overreach:.1f} mm",
