@@ -7,10 +7,12 @@ runs. Prints, per run, the second stage's iterations and solve time; then the me
 the ratio to the chain alone, the problem size and the time per Ipopt iteration; last
 line ``executable_p50_s: X``.
 
-    python bench/executable.py [--runs N] [--swings low|chain]
+    python bench/executable.py [--runs N] [--swings low|chain] [--plane 3d|sagittal]
 
 ``--swings low`` (or ``chain``) times the request with that ``swings`` instead; the last
-line is then ``executable_low_p50_s: X`` (``executable_chain_p50_s: X``).
+line is then ``executable_low_p50_s: X`` (``executable_chain_p50_s: X``). ``--plane 3d``
+plans in 3-D (the lateral loops, the 3-D legs and their checks; the chain alone too), last
+line ``executable_3d_p50_s: X``.
 """
 
 from __future__ import annotations
@@ -32,13 +34,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--swings", choices=("auto", "low", "chain"), default="auto")
+    ap.add_argument("--plane", choices=("3d", "sagittal"), help="the request's plane")
     args = ap.parse_args()
-    request = {**PAPER, "swings": args.swings}
+    base = {**PAPER, "plane": args.plane} if args.plane else PAPER
+    request = {**base, "swings": args.swings}
     planner.api.warmup()  # preview gains, δ_DS table, the second stage's solvers
     chain, total, iters, solve = [], [], [], []
     for i in range(args.runs):
         t0 = time.perf_counter()
-        planner.plan({**PAPER, "limits": "report"})
+        planner.plan({**base, "limits": "report"})
         chain.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
         plan = planner.plan(request)
@@ -68,6 +72,8 @@ def main() -> None:
         f"{1000 * sum(solve) / max(1, sum(iters)):.0f} ms per iteration"
     )
     name = "executable_p50_s" if args.swings == "auto" else f"executable_{args.swings}_p50_s"
+    if args.plane == "3d":
+        name = name.replace("executable", "executable_3d")
     print(f"{name}: {p50:.3f}")
 
 

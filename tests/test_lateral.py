@@ -11,14 +11,16 @@ from conftest import PAPER_REQUEST
 
 import planner.api as api
 from planner.chain.delta import check_feasibility
-from planner.chain.footholds import gait_for, sample_times
+from planner.chain.footholds import gait_for, sample_times, support
 from planner.chain.lateral import (
     LOOP_ALLOWANCE,
+    ankle_y,
     lateral_motion,
     lateral_support,
     lateral_zmp_reference,
     leg_offsets,
     sole_y,
+    swing_inset,
 )
 from planner.chain.preview import gains_for
 from planner.problem import other
@@ -113,5 +115,28 @@ def test_each_legs_lateral_offset_is_its_hip_to_its_ankle_on_the_cart_table(pape
     assert np.allclose(off["right"][standing], 0.035 + LOOP_ALLOWANCE, atol=1e-4)
     s = gait.steps[0]  # the right foot swings: the pelvis is over the left sole
     mid = np.abs(t - 0.5 * (s.t_lift + s.t_land)) < 1e-9
-    assert off[s.foot][mid] > 0.09 + LOOP_ALLOWANCE  # the swing leg's hip is inside
-    assert off[other(s.foot)][mid] < off[s.foot][mid] - 0.06
+    # the swing leg's hip is inside, its ankle 4 cm nearer the walking line than standing
+    assert 0.05 + LOOP_ALLOWANCE < off[s.foot][mid] < 0.09 + LOOP_ALLOWANCE
+    assert off[other(s.foot)][mid] < off[s.foot][mid] - 0.02
+
+
+def test_the_swing_ankle_moves_inward_and_its_sole_stays_clear_of_the_other(paper) -> None:
+    _, gait, t = paper
+    f = hrp2_frontal()
+    assert swing_inset(f) == pytest.approx(0.04)  # the inner edges 5.2 cm apart standing
+    y = {side: ankle_y(f, side, support(gait, side, t)) for side in ("left", "right")}
+    for side in ("left", "right"):
+        on = support(gait, side, t)
+        assert np.array_equal(y[side][on], np.full(on.sum(), f.foot_y(side)))
+    s = gait.steps[0]
+    k = int(np.argmin(np.abs(t - 0.5 * (s.t_lift + s.t_land))))
+    assert y[s.foot][k] == pytest.approx(f.foot_y(s.foot) + 0.04, abs=1e-4)  # the right foot
+    # smooth: zero velocity where it lifts and lands; the soles' edges never nearer than 1 cm
+    # (the bump's steepest slope: 3.44 per unit of swing, at s = 0.28)
+    swing = (t >= s.t_lift - 1e-9) & (t <= s.t_land + 1e-9)
+    step = np.abs(np.diff(y[s.foot][swing]))
+    airborne = float((~support(gait, s.foot, t))[swing].sum() + 1) * (t[1] - t[0])
+    assert step.max() < 0.04 * 3.45 * (t[1] - t[0]) / airborne
+    assert step[0] < 1e-6 and step[-1] < 1e-6
+    gap = (y["left"] - f.inner) - (y["right"] + f.inner)
+    assert gap.min() == pytest.approx(0.052 - 0.04, abs=1e-4)

@@ -42,6 +42,36 @@ def sole_y(side: Side, frontal: Frontal) -> tuple[float, float]:
     return y - frontal.outer, y + frontal.inner
 
 
+# m: the swing sole passes the stance sole at least this far from it sideways
+SWING_CLEARANCE = 0.01
+MAX_INSET = 0.04  # m, the most a swing ankle moves toward the walking line
+
+
+def swing_inset(frontal: Frontal) -> float:
+    """How far (m) a swing ankle moves toward the walking line at mid-swing: as far as
+    the soles' gap standing allows with SWING_CLEARANCE between them, at most MAX_INSET
+    (HRP-2: the inner edges 5.2 cm apart, 4 cm)."""
+    gap = frontal.foot_y("left") - frontal.inner - (frontal.foot_y("right") + frontal.inner)
+    return max(0.0, min(MAX_INSET, gap - SWING_CLEARANCE))
+
+
+def ankle_y(frontal: Frontal, side: Side, on: np.ndarray) -> np.ndarray:
+    """The ankle's lateral place (m) per sample, ``on`` its support flags: at its foot's
+    place while on the floor; in each swing toward the walking line by
+    :func:`swing_inset` at mid-swing, along 64 s³ (1 − s)³ (s: the swing's share done;
+    zero velocity and acceleration where it lifts and lands). The swing leg's plane tilts
+    less (its hip is over the stance foot): the swing legs of the grid's hardest obstacles
+    needed up to 43 deg of hip yaw and 40 deg of ankle roll with the ankle kept outside."""
+    on = np.asarray(on, bool)
+    y = np.full(on.shape, frontal.foot_y(side))
+    inward = -1.0 if side == "left" else 1.0
+    edges = np.flatnonzero(np.diff(np.concatenate([[1], on.astype(int), [1]])))
+    for a, b in zip(edges[::2], edges[1::2], strict=True):  # each swing [a, b)
+        s = (np.arange(a, b) - (a - 1)) / (b - a + 1)
+        y[a:b] += inward * swing_inset(frontal) * 64.0 * s**3 * (1.0 - s) ** 3
+    return y
+
+
 def _centre(side: Side, frontal: Frontal) -> float:
     lo, hi = sole_y(side, frontal)
     return 0.5 * (lo + hi)
@@ -136,7 +166,8 @@ def leg_offsets(
     planning uses the 3-D leg length)."""
     pelvis = preview(gains, lateral_zmp_reference(gait, frontal, t)).x
     return {
-        side: np.abs(frontal.foot_y(side) - (pelvis + frontal.hip_y(side))) + LOOP_ALLOWANCE
+        side: np.abs(ankle_y(frontal, side, support(gait, side, t)) - pelvis - frontal.hip_y(side))
+        + LOOP_ALLOWANCE
         for side in ("left", "right")
     }
 

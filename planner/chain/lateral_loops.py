@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.chain.footholds import Gait
-from planner.chain.lateral import lateral_zmp_reference
+from planner.chain.lateral import ankle_y, lateral_zmp_reference
 from planner.chain.motion import Motion
 from planner.chain.preview import PreviewGains, preview
 from planner.chain.second_loop import second_loop
@@ -79,14 +79,14 @@ class Legs3D:
 
 def legs_3d(robot: RobotModel, frontal: Frontal, m: Motion, pelvis_y: np.ndarray) -> Legs3D:
     """Both legs solved in 3-D (:func:`planner.robot.legs3d.leg_ik`) with the pelvis at
-    ``pelvis_y`` and each ankle at its foot's lateral place."""
-    n = m.t.size
+    ``pelvis_y`` and each ankle at its lateral place (:func:`planner.chain.lateral.ankle_y`:
+    the swing ankles toward the walking line)."""
     pelvis = np.stack([m.hip_x, pelvis_y, m.hip_z], axis=1)
     hips, ankles, joints = {}, {}, {}
     for side in ("left", "right"):
         f = m.foot(side)
         hips[side] = pelvis + np.array([0.0, frontal.hip_y(side), 0.0])
-        ankles[side] = np.stack([f.x, np.full(n, frontal.foot_y(side)), f.z], axis=1)
+        ankles[side] = np.stack([f.x, ankle_y(frontal, side, f.support), f.z], axis=1)
         joints[side] = leg_ik(robot, m.trunk, hips[side], ankles[side], f.pitch)
     return Legs3D(pelvis, hips, ankles, joints)
 

@@ -274,11 +274,14 @@ def _still(robot: RobotModel, m: Motion, lat: Lateral, diag: dict[str, Any]) -> 
             raise infeasible(
                 f"the {side} support foot would slide {1000 * dy.max():.2f} mm sideways", **diag
             )
-    (l0, l1), (r0, r1) = sole_y("left", frontal), sole_y("right", frontal)
+    # each sole's lateral extent where its ankle is (the swing ankles move inward)
+    yl, yr = lat.ankles["left"][:, 1], lat.ankles["right"][:, 1]
+    l0, l1 = yl - frontal.inner, yl + frontal.outer
+    r0, r1 = yr - frontal.outer, yr + frontal.inner
     heel, toe = robot.foot.heel, robot.foot.toe
     xl, xr = m.left.x, m.right.x
-    across = min(l1, r1) > max(l0, r0)  # the soles' lateral extents overlap
+    across = np.minimum(l1, r1) > np.maximum(l0, r0)  # the soles' lateral extents overlap
     along = np.minimum(xl, xr) + toe > np.maximum(xl, xr) - heel
-    if across and along.any():
-        k = int(np.flatnonzero(along)[0])
+    if (across & along).any():
+        k = int(np.flatnonzero(across & along)[0])
         raise infeasible(f"the soles would overlap in plan view at t = {m.t[k]:.3f} s", **diag)

@@ -84,6 +84,7 @@ def lateral_reach(problem: Problem, gait: Gait, motion: Motion) -> np.ndarray:
     robot = problem.robot
     if problem.plane != "3d" or robot.frontal is None:
         return np.zeros((n, 2))
+    from planner.chain.lateral import ankle_y
     from planner.chain.lateral_loops import lateral_loops
 
     f = robot.frontal
@@ -93,7 +94,7 @@ def lateral_reach(problem: Problem, gait: Gait, motion: Motion) -> np.ndarray:
     out = np.empty((n, 2))
     for leg, side in ((0, problem.first_leg), (1, other(problem.first_leg))):
         hip = pelvis + f.hip_y(side)
-        dy = np.abs(f.foot_y(side) - hip) + LATERAL_REACH_MARGIN
+        dy = np.abs(ankle_y(f, side, motion.foot(side).support) - hip) + LATERAL_REACH_MARGIN
         out[:, leg] = dy * dy
     return out
 
