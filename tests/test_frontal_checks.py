@@ -152,7 +152,7 @@ def test_the_3d_legs_knees_bend_less_than_the_sagittal_ones(plan_3d) -> None:
 
 def test_the_chain_in_3d_plans_its_swings_with_the_3d_leg_length() -> None:
     # The paper's chain alone: planned in the sagittal plane its crossing swings reach
-    # forward nearly straight, and in 3-D (the hip inside, the ankle outside) lack 8.5 mm;
+    # forward nearly straight, and in 3-D (the hip inside, the ankle outside) lack 2.7 mm;
     # planned in 3-D the adapter keeps their tilted length within reach (planner.chain.lateral
     # .leg_offsets), and the plan's legs reach every ankle.
     from conftest import CHAIN_REQUEST
@@ -164,7 +164,7 @@ def test_the_chain_in_3d_plans_its_swings_with_the_3d_leg_length() -> None:
     sag = plan_of(CHAIN_REQUEST)
     robot = sag.problem.robot
     loops = lateral_loops(robot, robot.frontal, gains_for(sag.problem), sag.gait, sag.final)
-    assert loops.overreach > 0.005
+    assert loops.overreach > 0.002
     doc = plan_of({**CHAIN_REQUEST, "plane": "3d"}).document()
     assert doc["diagnostics"]["lateral"]["max_overreach"] == 0.0
     assert doc["diagnostics"]["min_zmp_margin"] > 0.02  # measured 39.8 mm

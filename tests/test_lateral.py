@@ -15,6 +15,7 @@ from planner.chain.footholds import gait_for, sample_times, support
 from planner.chain.lateral import (
     LOOP_ALLOWANCE,
     ankle_y,
+    apart,
     lateral_motion,
     lateral_support,
     lateral_zmp_reference,
@@ -140,3 +141,27 @@ def test_the_swing_ankle_moves_inward_and_its_sole_stays_clear_of_the_other(pape
     assert step[0] < 1e-6 and step[-1] < 1e-6
     gap = (y["left"] - f.inner) - (y["right"] + f.inner)
     assert gap.min() == pytest.approx(0.052 - 0.04, abs=1e-4)
+
+
+def test_apart_is_zero_beside_the_other_sole_and_never_above_the_plain_measure() -> None:
+    f_heel, f_toe, T = 0.1, 0.12, 0.005
+    t = np.arange(0.0, 2.0, T)
+    dx = 0.8 * (t - 1.0)  # a swing foot passing the other at t = 1 s, 0.8 m/s
+    a = apart(dx, f_heel, f_toe, T)
+    plain = np.clip((np.abs(dx) - f_heel - f_toe - 0.01) / 0.05, 0.0, 1.0)
+    assert (a <= plain + 1e-12).all()
+    assert a[np.abs(dx) < f_heel + f_toe + 0.01].max() == 0.0  # the soles could overlap
+    assert a[0] == pytest.approx(1.0) and a[-1] == pytest.approx(1.0)
+    # in or out over 0.3 s at least, however fast the foot passes
+    assert np.abs(np.diff(a)).max() < 2.1 * T / 0.3
+
+
+def test_crossing_swings_go_under_the_hip_and_normal_ones_keep_the_inset(plan_3d) -> None:
+    p, f = plan_3d, plan_3d.problem.robot.frontal
+    for s in p.gait.steps:
+        k = (p.t > s.t_lift) & (p.t < s.t_land)
+        inward = np.abs(p.lateral.ankles[s.foot][k, 1] - f.foot_y(s.foot)).max()
+        if s.kind in ("first_over", "second_over"):  # 2 s swings, the feet far apart in x
+            assert inward > 0.08, (s.kind, inward)
+        else:
+            assert inward == pytest.approx(swing_inset(f), abs=1e-3), (s.kind, inward)

@@ -26,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import minimum_filter1d
 
 from planner.chain.footholds import Gait, support
 from planner.chain.preview import PreviewGains, preview
@@ -55,20 +56,55 @@ def swing_inset(frontal: Frontal) -> float:
     return max(0.0, min(MAX_INSET, gap - SWING_CLEARANCE))
 
 
-def ankle_y(frontal: Frontal, side: Side, on: np.ndarray) -> np.ndarray:
+APART_RAMP = 0.05  # m, of the feet's x distance over which a swing ankle may go under its hip
+APART_SMOOTHING = 0.15  # s, half the time a swing ankle takes to move in or out
+
+
+def apart(dx: np.ndarray, heel: float, toe: float, T: float) -> np.ndarray:
+    """0 … 1 per sample (T s apart): how clear of each other in x two soles ``dx`` (m)
+    apart are. 0 while their rectangles could overlap in plan view (within heel + toe +
+    SWING_CLEARANCE), 1 from APART_RAMP farther. A swing foot passes the other one in tens
+    of ms, so the measure is then held to its lowest over ± APART_SMOOTHING and smoothed
+    over the same window (a Hann kernel): never above the unsmoothed one (the soles cannot
+    overlap), and moving in or out over 0.3 s at least (9 cm in 50 ms had blown the legs'
+    torques up to 1000 N m). Normal steps, beside the other foot for most of their swing,
+    keep 0."""
+    u = np.clip((np.abs(dx) - heel - toe - SWING_CLEARANCE) / APART_RAMP, 0.0, 1.0)
+    r = max(1, round(APART_SMOOTHING / T))
+    low = minimum_filter1d(u, 2 * r + 1, mode="nearest")
+    w = np.hanning(2 * r + 3)[1:-1]
+    padded = np.pad(low, r, mode="edge")
+    return np.convolve(padded, w / w.sum(), mode="valid")
+
+
+def ankle_y(
+    frontal: Frontal,
+    side: Side,
+    on: np.ndarray,
+    pelvis_y: np.ndarray | None = None,
+    clear: np.ndarray | None = None,
+) -> np.ndarray:
     """The ankle's lateral place (m) per sample, ``on`` its support flags: at its foot's
-    place while on the floor; in each swing toward the walking line by
-    :func:`swing_inset` at mid-swing, along 64 s³ (1 − s)³ (s: the swing's share done;
-    zero velocity and acceleration where it lifts and lands). The swing leg's plane tilts
-    less (its hip is over the stance foot): the swing legs of the grid's hardest obstacles
-    needed up to 43 deg of hip yaw and 40 deg of ankle roll with the ankle kept outside."""
+    place while on the floor; in each swing toward the walking line along 64 s³ (1 − s)³
+    (s: the swing's share done; zero velocity and acceleration where it lifts and lands),
+    by :func:`swing_inset` at mid-swing beside the other foot, and where the soles are clear
+    of each other in x (``clear``: :func:`apart`) as far as under its own hip joint
+    (``pelvis_y``: the pelvis's lateral place). With the pelvis over the stance foot the swing
+    hip is 0.13-0.14 m inside its foothold; a swing leg that far from vertical in the frontal
+    plane tilts its plane by atan(offset / height), which reaches 90° where the trailing leg
+    folds its ankle up to the hip (the grid's 0.25 × 0.10 m: hip yaw to 43°, ankle roll to
+    40°, the lateral multibody ZMP metres off)."""
     on = np.asarray(on, bool)
     y = np.full(on.shape, frontal.foot_y(side))
     inward = -1.0 if side == "left" else 1.0
+    reach = np.full(on.shape, swing_inset(frontal))
+    if pelvis_y is not None and clear is not None:
+        under = inward * (pelvis_y + frontal.hip_y(side) - frontal.foot_y(side))
+        reach = reach + (np.maximum(under, reach) - reach) * clear
     edges = np.flatnonzero(np.diff(np.concatenate([[1], on.astype(int), [1]])))
     for a, b in zip(edges[::2], edges[1::2], strict=True):  # each swing [a, b)
         s = (np.arange(a, b) - (a - 1)) / (b - a + 1)
-        y[a:b] += inward * swing_inset(frontal) * 64.0 * s**3 * (1.0 - s) ** 3
+        y[a:b] += inward * reach[a:b] * 64.0 * s**3 * (1.0 - s) ** 3
     return y
 
 

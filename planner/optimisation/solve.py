@@ -46,7 +46,7 @@ from planner.optimisation.window import WindowOptions, window_for
 from planner.problem import Problem, Side, other
 from planner.robot.collision import Boundary
 from planner.robot.dynamics import support_weight_terms
-from planner.robot.kinematics import KinematicsError, link_states
+from planner.robot.kinematics import KinematicsError, joints_from_angles, link_states
 from planner.robot.limits import sole_height
 from planner.robot.model import RobotModel
 
@@ -71,32 +71,53 @@ class Outcome:
     fallback: Motion | None = None
 
 
-def lateral_reach(problem: Problem, gait: Gait, motion: Motion) -> np.ndarray:
-    """(n, 2) m², legs as first / second: each leg's squared lateral offset between hip
-    joint and ankle in the 3-D motion the checks will build (planner.checks.frontal), the
-    part of the leg's 3-D length its sagittal distance does not see; 0 in the sagittal
-    plane alone. The pelvis: the lateral loops' on ``motion``
+@dataclass(frozen=True)
+class LateralParts:
+    """What the 3-D motion adds to the second stage's sagittal limit rows, per sample."""
+
+    reach: np.ndarray  # (n, 2) m², legs as first / second: squared lateral hip-ankle offset
+    pitch: np.ndarray  # (n, 6) rad: 3-D minus sagittal hip, knee, ankle pitch (first, second)
+
+
+def lateral_parts(problem: Problem, gait: Gait, motion: Motion) -> LateralParts:
+    """Each leg's squared lateral offset between hip joint and ankle in the 3-D motion the
+    checks will build (planner.checks.frontal), the part of the leg's 3-D length its
+    sagittal distance does not see; and how far the 3-D legs' pitch joints (the published
+    ones, which the checks hold to the ranges) are from the sagittal ones (up to 0.5°: the
+    tilted leg's plane, and the hip yaw a pitched trunk needs). 0 in the sagittal plane
+    alone. The pelvis: the lateral loops' on ``motion``
     (:func:`planner.chain.lateral_loops.lateral_loops`), its second loop's change from the
-    cart-table's held to LATERAL_LOOP_CAP (a start whose legs overstretch has a multibody
-    ZMP that says little); the optimised motion's differs by a few mm
+    cart-table's held to LATERAL_LOOP_CAP for the reach (a start whose legs overstretch
+    has a multibody ZMP that says little); the optimised motion's differs by a few mm
     (LATERAL_REACH_MARGIN)."""
     n = motion.t.size
     robot = problem.robot
     if problem.plane != "3d" or robot.frontal is None:
-        return np.zeros((n, 2))
-    from planner.chain.lateral import ankle_y
+        return LateralParts(np.zeros((n, 2)), np.zeros((n, 6)))
+    from planner.chain.lateral import ankle_y, apart
     from planner.chain.lateral_loops import lateral_loops
 
     f = robot.frontal
     loops = lateral_loops(robot, f, gains_for(problem), gait, motion)
     change = np.clip(loops.pelvis - loops.pelvis_first, -LATERAL_LOOP_CAP, LATERAL_LOOP_CAP)
     pelvis = loops.pelvis_first + change
-    out = np.empty((n, 2))
+    reach, pitch = np.empty((n, 2)), np.empty((n, 6))
+    pose = legs(robot, motion, clip=True)
     for leg, side in ((0, problem.first_leg), (1, other(problem.first_leg))):
         hip = pelvis + f.hip_y(side)
-        dy = np.abs(ankle_y(f, side, motion.foot(side).support) - hip) + LATERAL_REACH_MARGIN
-        out[:, leg] = dy * dy
-    return out
+        foot = motion.foot(side)
+        dx = foot.x - motion.foot(other(side)).x
+        clear = apart(dx, robot.foot.heel, robot.foot.toe, problem.sample_time)
+        y = ankle_y(f, side, foot.support, pelvis, clear)
+        dy = np.abs(y - hip) + LATERAL_REACH_MARGIN
+        reach[:, leg] = dy * dy
+        planar = joints_from_angles(motion.trunk, getattr(pose, side))
+        q = loops.legs.joints[side]
+        for j, (q3, q2) in enumerate(
+            ((q.hip_pitch, planar.hip), (q.knee, planar.knee), (q.ankle_pitch, planar.ankle))
+        ):
+            pitch[:, 3 * leg + j] = q3 - q2
+    return LateralParts(reach, pitch)
 
 
 def coordinates(m: Motion, first: Side) -> np.ndarray:
@@ -199,10 +220,10 @@ BUMPS = {
     "joint torque": 0.03,
     "reach": 1e-4,  # m²
 }
-# m: added to each leg's lateral offset in lateral_reach (the optimised motion's second
+# m: added to each leg's lateral offset in lateral_parts (the optimised motion's second
 # loop moves the pelvis by a few mm from the start's)
 LATERAL_REACH_MARGIN = 0.005
-# m: the most lateral_reach lets the second loop move the pelvis from the cart-table's
+# m: the most lateral_parts lets the second loop move the pelvis from the cart-table's
 # (1.4 cm on the paper's case and the grid's plans)
 LATERAL_LOOP_CAP = 0.03
 CROSS_CAP = 0.45  # of a limit row's width: the most its bound is tightened (see tighten)
@@ -236,28 +257,26 @@ class _Watch:
     hi_extra: np.ndarray  # ... taken from the upper bounds
     floor_extra: np.ndarray  # (floor nodes,) m
     clear_extra: np.ndarray  # (clearance nodes,) m
-    # (rows, len(samples)) m²: the reach rows' lateral part, each leg's squared lateral
-    # offset between hip joint and ankle in 3-D (0 in the sagittal plane alone; the other
-    # rows 0): the reach row is the sagittal distance², so the leg reaches in 3-D when it
-    # plus this stays under the bound (issue 27 item 4)
+    # (rows, len(samples)) what the 3-D motion adds to each row (LateralParts; 0 in the
+    # sagittal plane alone, and for the speed and torque rows): the reach rows' squared
+    # lateral offset (m²: the row is the sagittal distance², so the leg reaches in 3-D when
+    # it plus this stays under the bound, issue 27 item 4), the range rows' 3-D minus
+    # sagittal pitch (rad: the checks hold the 3-D angles to the ranges)
     lateral: np.ndarray
 
     @classmethod
     def of(
-        cls, form: Formulation, problem: Problem, motion: Motion, k0: int, dy2: np.ndarray
+        cls, form: Formulation, problem: Problem, motion: Motion, k0: int, parts: LateralParts
     ) -> _Watch:
         robot, first = problem.robot, problem.first_leg
         n_win = round(form.window.duration / form.T) + 1
         ks = np.arange(2, n_win - 2)
         lo, hi = support_interval(robot, motion)
+        labels = form.block("limit").labels
         p = np.vstack([reaction_shares(motion, first, k0 + ks), lo[k0 + ks], hi[k0 + ks]])
         exact = replace(form.opts, range_margin=0.0, limit_share=1.0)
-        labels = form.block("limit").labels
         t_lo, t_hi = limit_bounds(robot, exact, labels)
         shape = (len(labels), form.nodes.limit.size)
-        lateral = np.zeros((len(labels), ks.size))
-        reach = [i for i, name in enumerate(labels) if name == "reach"]
-        lateral[reach] = dy2[k0 + ks].T
         return cls(
             form,
             robot,
@@ -271,8 +290,14 @@ class _Watch:
             np.zeros(shape),
             np.zeros(form.nodes.floor.size),
             np.zeros(form.nodes.clear.size),
-            lateral,
+            _lateral_rows(labels, parts, k0 + ks),
         )
+
+    def refresh(self, parts: LateralParts, k0: int) -> None:
+        """The 3-D parts again, on the latest round's motion: the optimised legs' 3-D pitch
+        differs from the start's by more than the start's difference from the sagittal
+        (0.30 x 0.02 m: the hip 0.2-0.9 deg past its range in 3-D with the start's)."""
+        self.lateral = _lateral_rows(self.form.block("limit").labels, parts, k0 + self.samples)
 
     def lateral_at_nodes(self) -> np.ndarray:
         """(rows, limit nodes) the lateral part at the limit block's nodes."""
@@ -291,12 +316,15 @@ class _Watch:
 
     def excess(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(rows, samples) how far the window's motion y is below / above the checks'
-        bounds of each limit row at every sample (negative: inside)."""
+        bounds of each limit row at every sample (negative: inside), in the sagittal plane
+        and in 3-D."""
         ks, blk = self.samples, self.form.block("limit")
         z = np.hstack([y[ks - 1], y[ks], y[ks + 1]]).T
         fun = blk.fun.map(ks.size, [False, False, True], [False, True])
-        rows = np.asarray(fun(z, self.p, self.r)[0]) + self.lateral
-        return self.true_lo[:, None] - rows, rows - self.true_hi[:, None]
+        rows = np.asarray(fun(z, self.p, self.r)[0])
+        # the sagittal and the 3-D values both (the checks hold both)
+        low, high = rows + np.minimum(self.lateral, 0.0), rows + np.maximum(self.lateral, 0.0)
+        return self.true_lo[:, None] - low, high - self.true_hi[:, None]
 
     def tighten(self, y: np.ndarray) -> bool:
         """True when the window's motion y keeps every limit row and the floor at every
@@ -330,6 +358,16 @@ class _Watch:
                 for i in _neighbours(kf, ks[bad]):
                     self.floor_extra[i] += float(-low[bad].min()) + FLOOR_BUMP
         return ok
+
+
+def _lateral_rows(labels: Any, parts: LateralParts, ks: np.ndarray) -> np.ndarray:
+    """(rows, samples ks) the 3-D parts of the limit block's rows (_Watch.lateral)."""
+    out = np.zeros((len(labels), ks.size))
+    reach = [i for i, name in enumerate(labels) if name == "reach"]
+    out[reach] = parts.reach[ks].T
+    ranges = [i for i, name in enumerate(labels) if name == "joint range"]
+    out[ranges] = parts.pitch[ks].T
+    return out
 
 
 def _smoothed_swings(form: Formulation, y: np.ndarray, k0: int, sigma: float) -> np.ndarray:
@@ -396,7 +434,7 @@ def make_executable(
     y_plan = _smoothed_swings(form, coordinates(motion, first), k0, opts.smooth)
     n_win = round(form.window.duration / T) + 1
     kl, kc, kf = form.nodes.limit, form.nodes.clear, form.nodes.floor
-    watch = _Watch.of(form, problem, motion, k0, lateral_reach(problem, gait, motion))
+    watch = _Watch.of(form, problem, motion, k0, lateral_parts(problem, gait, motion))
     # The limit block's parameters at its nodes: the watch's (every sample), the support
     # region less the ZMP margin.
     margin = np.array([0.0, 0.0, 0.0, 0.0, opts.zmp_margin, -opts.zmp_margin])
@@ -441,13 +479,17 @@ def make_executable(
         lbg[form.rows("floor")] = _floor_bounds(form, y_now[kf], robot) + np.repeat(
             watch.floor_extra, 4
         )
-        lbg[form.rows("limit")] += watch.lo_extra.reshape(-1, order="F")
-        sl = form.rows("limit")
-        ubg[sl] -= (watch.hi_extra + watch.lateral_at_nodes()).reshape(-1, order="F")
+        relax = rounds == 1 and kinematic_first
+        # both the sagittal and the 3-D values within the bounds: the stricter of the two.
+        # Not in a kinematic first solve: it makes the start's legs reach in the sagittal
+        # plane, and the rounds after it in 3-D (with the 3-D parts from its start on
+        # 0.10 x 0.20 m it ended locally infeasible after 21 iterations)
+        sl, lat = form.rows("limit"), watch.lateral_at_nodes() * (not relax)
+        lbg[sl] += (watch.lo_extra + np.maximum(-lat, 0.0)).reshape(-1, order="F")
+        ubg[sl] -= (watch.hi_extra + np.maximum(lat, 0.0)).reshape(-1, order="F")
         # never an ill-posed row (Ipopt refuses lb > ub): the lateral part on top of a
         # tightened bound could otherwise cross it
         ubg[sl] = np.maximum(ubg[sl], lbg[sl])
-        relax = rounds == 1 and kinematic_first
         if relax:
             blk = form.block("limit")
             mask = np.tile(np.isin(blk.labels, RELAXED), blk.n_nodes)
@@ -501,6 +543,8 @@ def make_executable(
             continue  # the kinematic solve: now the whole problem, from a cold start
         met = result
         lam = {"lam_g0": sol["lam_g"], "lam_x0": sol["lam_x"]}
+        if problem.plane == "3d":
+            watch.refresh(lateral_parts(problem, gait, result), k0)
         if watch.tighten(y) & _clear(problem, result, k0, n_win, watch):
             break  # (both run: each tightens its own rows for the next round)
     return Outcome(
