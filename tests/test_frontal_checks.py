@@ -104,7 +104,7 @@ def test_a_plan_pushed_outside_the_support_polygon_is_refused(plan_3d) -> None:
     single = m.right.support & ~m.left.support
     pushed = replace(lat, zmp=np.where(single, lat.zmp - 0.1, lat.zmp))  # past the outer edge
     with pytest.raises(Problem) as exc:
-        verify_frontal(_enforced(p), m, pushed, p.mb_final.zmp)
+        verify_frontal(_enforced(p), m, pushed, p.mb_final.zmp, p.pose)
     assert "leave the support polygon" in exc.value.detail
     assert exc.value.extra["min_zmp_margin"] < -0.02
 
@@ -124,7 +124,7 @@ def test_yaw_and_roll_limits_refuse_the_plan_naming_the_joint(plan_3d, joint, li
     problem = replace(_enforced(p), robot=narrow)
     lat = lateral_plan(problem, p.gait, p.final)
     with pytest.raises(Problem) as exc:
-        verify_frontal(problem, p.final, lat, p.mb_final.zmp)
+        verify_frontal(problem, p.final, lat, p.mb_final.zmp, p.pose)
     d = exc.value.detail
     assert joint in d and text in d and "3-D legs" in d, d
 
@@ -134,7 +134,7 @@ def test_the_sway_lengthens_the_legs_and_a_shorter_leg_is_refused(plan_3d) -> No
     lat = lateral_plan(p.problem, p.gait, p.final)
     over = replace(lat, overreach=0.004)
     with pytest.raises(Problem) as exc:
-        verify_frontal(_enforced(p), p.final, over, p.mb_final.zmp)
+        verify_frontal(_enforced(p), p.final, over, p.mb_final.zmp, p.pose)
     assert "cannot reach its ankle in 3-D" in exc.value.detail
 
 
@@ -154,17 +154,49 @@ def test_the_chain_in_3d_plans_its_swings_with_the_3d_leg_length() -> None:
     # The paper's chain alone: planned in the sagittal plane its crossing swings reach
     # forward nearly straight, and in 3-D (the hip inside, the ankle outside) lack 2.7 mm;
     # planned in 3-D the adapter keeps their tilted length within reach (planner.chain.lateral
-    # .leg_offsets), and the plan's legs reach every ankle.
+    # .leg_offsets), and its legs reach every ankle. (Its 3-D knees then enter the safety
+    # boundary, which the chain does not plan for: the second stage does, see below.)
     from conftest import CHAIN_REQUEST
     from plans import plan_of
 
+    import planner.api as api
     from planner.chain.lateral_loops import lateral_loops
     from planner.chain.preview import gains_for
+    from planner.pipeline.stages import Pending, chain_plan
 
     sag = plan_of(CHAIN_REQUEST)
     robot = sag.problem.robot
     loops = lateral_loops(robot, robot.frontal, gains_for(sag.problem), sag.gait, sag.final)
     assert loops.overreach > 0.002
-    doc = plan_of({**CHAIN_REQUEST, "plane": "3d"}).document()
-    assert doc["diagnostics"]["lateral"]["max_overreach"] == 0.0
-    assert doc["diagnostics"]["min_zmp_margin"] > 0.02  # measured 39.8 mm
+    req = api.parse_request({**CHAIN_REQUEST, "plane": "3d", "limits": "enforce"})
+    problem = api._problem(req)
+    out = chain_plan(problem, req)
+    motion = out.warm.motion if isinstance(out, Pending) else out.final
+    gait = out.chain.footing.gait if isinstance(out, Pending) else out.gait
+    loops = lateral_loops(robot, robot.frontal, gains_for(problem), gait, motion)
+    assert loops.overreach == 0.0
+
+
+def test_the_3d_knees_are_checked_against_the_safety_boundary(plan_3d) -> None:
+    # the swayed leg's knee is not where the sagittal plan put it (up to 2 cm in swing):
+    # clearance is checked on the 3-D legs' x-z outlines; a knee pushed into the boundary
+    # is refused
+    from planner.checks.frontal import knee_shifts
+
+    p = plan_3d
+    lat = lateral_plan(p.problem, p.gait, p.final)
+    shifts = knee_shifts(p.problem.robot, p.pose, lat.knees)
+    peak = max(float(np.hypot(*v).max()) for v in shifts.values())
+    assert 0.005 < peak < 0.03
+    doc = p.document()
+    assert doc["diagnostics"]["lateral"]["min_clearance_3d"] >= 0.03 - 1e-6  # the margins
+    b = p.problem.boundary
+    swing = ~p.final.right.support & (np.abs(p.final.right.x - 0.5 * (b.x0 + b.x1)) < 0.05)
+    k = np.flatnonzero(swing)
+    assert k.size
+    knees = {s: v.copy() for s, v in lat.knees.items()}
+    knees["right"][k, 2] = 0.5 * b.top  # the right knee down into the boundary, over it
+    knees["right"][k, 0] = 0.5 * (b.x0 + b.x1)
+    with pytest.raises(Problem) as exc:
+        verify_frontal(_enforced(p), p.final, replace(lat, knees=knees), p.mb_final.zmp, p.pose)
+    assert "3-D legs would enter the safety boundary" in exc.value.detail

@@ -24,13 +24,21 @@ from planner.robot.model import RobotModel
 
 
 def leg_clearances(
-    robot: RobotModel, pose: Pose, b: Boundary, obstacle_box: Boundary
+    robot: RobotModel,
+    pose: Pose,
+    b: Boundary,
+    obstacle_box: Boundary,
+    knee_shift: dict[str, np.ndarray] | None = None,
 ) -> dict[str, Any]:
+    """Hits of the safety boundary per sample and the smallest distance to the obstacle.
+    ``knee_shift`` (per side, (2, n) m): the legs' x-z outlines with the 3-D knees
+    (:func:`planner.robot.collision.shift_knee`; the obstacle spans the path in y)."""
     out: dict[str, Any] = {"hits": np.zeros(pose.hip_x.shape, dtype=bool)}
     dmin = np.inf
     ob = obstacle_box
-    for leg in (pose.left, pose.right):
-        s = leg_segments_xz(robot, pose.hip_x, pose.hip_z, leg)
+    for side, leg in (("left", pose.left), ("right", pose.right)):
+        shift = None if knee_shift is None else knee_shift[side]
+        s = leg_segments_xz(robot, pose.hip_x, pose.hip_z, leg, shift)
         out["hits"] |= segments_xz_hit_box(s, b)
         # The closest segment, in any order (the minimum is exact).
         p = np.stack((s[0].ravel(), s[1].ravel()), axis=-1)

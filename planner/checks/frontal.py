@@ -15,6 +15,8 @@ lateral multibody ZMP (:mod:`planner.chain.lateral_loops`); the legs are solved 
 - the six joints of each leg (the robot's own: hip yaw, roll, pitch, knee, ankle pitch,
   roll) within their ranges, speed limits and torque limits (the pitch joints' 3-D values:
   the published ones);
+- the 3-D legs' x-z outlines (the sagittal model's with the 3-D knee,
+  :func:`planner.robot.collision.shift_knee`) outside the safety boundary;
 - the soles never overlapping in plan view, the legs never crossing in the frontal plane
   (each knee and ankle of the left leg left of the right leg's), and the support feet
   still in y as well as in x.
@@ -42,12 +44,15 @@ from planner.chain.lateral import sole_y
 from planner.chain.lateral_loops import lateral_loops
 from planner.chain.motion import Motion
 from planner.chain.preview import gains_for
+from planner.checks.clearance import leg_clearances
 from planner.checks.joints import Caps, limit_peaks, range_reason
 from planner.checks.support import SIDES
 from planner.errors import infeasible
 from planner.problem import Problem
+from planner.robot.collision import Boundary
 from planner.robot.dynamics3d import joint_torques_3d, support_shares, zmp_3d
 from planner.robot.frontal import Frontal
+from planner.robot.kinematics import Pose
 from planner.robot.model import RobotModel
 
 # the document's names of a leg's six joints (the pitch joints keep their sagittal names)
@@ -181,10 +186,31 @@ def _limits(
     return getattr(robot.joint_limits, name), caps
 
 
-def verify_frontal(problem: Problem, m: Motion, lat: Lateral, zmp_x: np.ndarray) -> dict[str, Any]:
+def knee_shifts(robot: RobotModel, pose: Pose, knees: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Per side, (2, n) m: the 3-D knee's x and z less the sagittal model's (``pose``). The
+    swayed leg's plane is tilted, so its knee bends less and its projection is compressed:
+    up to 8-10 mm in stance and 14-20 mm in swing on the paper's case; the hip joints and
+    ankles project where the sagittal ones are."""
+    out = {}
+    for side in SIDES:
+        a = getattr(pose, side)
+        kx = pose.hip_x + robot.thigh_length * np.sin(a.thigh)
+        kz = pose.hip_z - robot.thigh_length * np.cos(a.thigh)
+        out[side] = np.stack([knees[side][:, 0] - kx, knees[side][:, 2] - kz])
+    return out
+
+
+def verify_frontal(
+    problem: Problem, m: Motion, lat: Lateral, zmp_x: np.ndarray, pose: Pose
+) -> dict[str, Any]:
     """The 3-D motion's properties (the module docstring); raises the first violated one.
-    ``zmp_x``: the plan's (sagittal multibody) ``zmp``."""
+    ``zmp_x``: the plan's (sagittal multibody) ``zmp``; ``pose``: its sagittal legs."""
     robot, t, T = problem.robot, m.t, problem.sample_time
+    # the legs' true heights: the 3-D legs' x-z outlines clear of the safety boundary
+    # (enforced as the sagittal one is, in both modes)
+    ob = problem.obstacle
+    box = Boundary(ob.distance, ob.distance + ob.width, ob.height)
+    cl = leg_clearances(robot, pose, problem.boundary, box, knee_shifts(robot, pose, lat.knees))
     frontal = _frontal(robot)
     margin = support_margin(robot, m, zmp_x, lat.zmp)
     inner = _inner_mask(t.size)
@@ -205,8 +231,16 @@ def verify_frontal(problem: Problem, m: Motion, lat: Lateral, zmp_x: np.ndarray)
             "min_knee_angle_3d": round(float(knees.min()), 6),
             "min_leg_gap_y": round(float(gap.min()), 6),
             "max_overreach": round(lat.overreach, 6),
+            "min_clearance_3d": round(cl["min_clearance"], 6),
         },
     }
+    if cl["hits"].any():
+        k = int(np.flatnonzero(cl["hits"])[0])
+        raise infeasible(
+            f"the 3-D legs would enter the safety boundary (first contact at t = {t[k]:.3f} s):"
+            " the swayed leg's knee is not where the sagittal plan put it",
+            **diag,
+        )
     # the range left farthest (rad); the speed and torque limits through the sagittal
     # checks' own measure (planner.checks.joints.limit_peaks), torques where central
     enforce = problem.limits == "enforce"

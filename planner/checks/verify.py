@@ -145,6 +145,6 @@ def verify(
     # the sagittal margin keeps its figure; min_zmp_margin becomes the 2-D one
     diag["min_zmp_margin_x"] = diag["min_zmp_margin"]
     lat = lateral_plan(problem, gait, m)
-    diag.update(verify_frontal(problem, m, lat, mb2.zmp))
+    diag.update(verify_frontal(problem, m, lat, mb2.zmp, pose))
     diag["plane"] = "3d"
     return diag, lat

@@ -77,6 +77,9 @@ class LateralParts:
 
     reach: np.ndarray  # (n, 2) m², legs as first / second: squared lateral hip-ankle offset
     pitch: np.ndarray  # (n, 6) rad: 3-D minus sagittal hip, knee, ankle pitch (first, second)
+    # (n, 2, 2) m, legs as first / second: the 3-D knee's x, z less the sagittal one's
+    # (planner.checks.frontal.knee_shifts); None in the sagittal plane alone
+    knee: np.ndarray | None = None
 
 
 def lateral_parts(problem: Problem, gait: Gait, motion: Motion) -> LateralParts:
@@ -85,7 +88,8 @@ def lateral_parts(problem: Problem, gait: Gait, motion: Motion) -> LateralParts:
     sagittal distance does not see; and how far the 3-D legs' pitch joints (the published
     ones, which the checks hold to the ranges) are from the sagittal ones (up to 0.5°: the
     tilted leg's plane, and the hip yaw a pitched trunk needs). 0 in the sagittal plane
-    alone. The pelvis: the lateral loops' on ``motion``
+    alone; and where the 3-D knees are against the sagittal ones (the legs' clearance).
+    The pelvis: the lateral loops' on ``motion``
     (:func:`planner.chain.lateral_loops.lateral_loops`), its second loop's change from the
     cart-table's held to LATERAL_LOOP_CAP for the reach (a start whose legs overstretch
     has a multibody ZMP that says little); the optimised motion's differs by a few mm
@@ -96,13 +100,15 @@ def lateral_parts(problem: Problem, gait: Gait, motion: Motion) -> LateralParts:
         return LateralParts(np.zeros((n, 2)), np.zeros((n, 6)))
     from planner.chain.lateral import ankle_y, apart
     from planner.chain.lateral_loops import lateral_loops
+    from planner.checks.frontal import knee_shifts
 
     f = robot.frontal
     loops = lateral_loops(robot, f, gains_for(problem), gait, motion)
     change = np.clip(loops.pelvis - loops.pelvis_first, -LATERAL_LOOP_CAP, LATERAL_LOOP_CAP)
     pelvis = loops.pelvis_first + change
-    reach, pitch = np.empty((n, 2)), np.empty((n, 6))
+    reach, pitch, knee = np.empty((n, 2)), np.empty((n, 6)), np.empty((n, 2, 2))
     pose = legs(robot, motion, clip=True)
+    shifts = knee_shifts(robot, pose, {s: loops.bodies[s].knee for s in ("left", "right")})
     for leg, side in ((0, problem.first_leg), (1, other(problem.first_leg))):
         hip = pelvis + f.hip_y(side)
         foot = motion.foot(side)
@@ -117,7 +123,8 @@ def lateral_parts(problem: Problem, gait: Gait, motion: Motion) -> LateralParts:
             ((q.hip_pitch, planar.hip), (q.knee, planar.knee), (q.ankle_pitch, planar.ankle))
         ):
             pitch[:, 3 * leg + j] = q3 - q2
-    return LateralParts(reach, pitch)
+        knee[:, leg] = shifts[side].T
+    return LateralParts(reach, pitch, knee)
 
 
 def coordinates(m: Motion, first: Side) -> np.ndarray:
@@ -263,6 +270,7 @@ class _Watch:
     # it plus this stays under the bound, issue 27 item 4), the range rows' 3-D minus
     # sagittal pitch (rad: the checks hold the 3-D angles to the ranges)
     lateral: np.ndarray
+    parts: LateralParts | None = None  # the 3-D parts the rows were given (refresh)
 
     @classmethod
     def of(
@@ -291,6 +299,7 @@ class _Watch:
             np.zeros(form.nodes.floor.size),
             np.zeros(form.nodes.clear.size),
             _lateral_rows(labels, parts, k0 + ks),
+            parts,
         )
 
     def refresh(self, parts: LateralParts, k0: int) -> None:
@@ -298,6 +307,34 @@ class _Watch:
         differs from the start's by more than the start's difference from the sagittal
         (0.30 x 0.02 m: the hip 0.2-0.9 deg past its range in 3-D with the start's)."""
         self.lateral = _lateral_rows(self.form.block("limit").labels, parts, k0 + self.samples)
+        self.parts = parts
+
+    def clear_3d(self, par: np.ndarray, k0: int) -> np.ndarray:
+        """The clearance rows' extra lower bounds, node-major, that keep the 3-D legs' x-z
+        outlines (planner.robot.collision.shift_knee) as far from their separating lines
+        as the sagittal ones must be: each thigh or shank point moves with the 3-D knee by
+        its share of the link; a row whose point moves toward the boundary gets that much
+        more (never less: both the sagittal and the 3-D legs are checked)."""
+        kc = self.form.nodes.clear
+        if self.parts is None or self.parts.knee is None:
+            return np.zeros(N_POINTS * kc.size)
+        pr = par.reshape(N_POINTS, 5, kc.size)
+        shift = self.parts.knee[k0 + kc]  # (nodes, 2 legs, 2)
+        out = np.zeros((N_POINTS, kc.size))
+        col = 0
+        for leg in (0, 1):
+            for part, m in zip(PARTS, POINTS_PER_PART, strict=True):
+                for _ in range(m):
+                    if part in ("thigh", "shank"):
+                        length = (
+                            self.robot.thigh_length if part == "thigh" else self.robot.shank_length
+                        )
+                        w = np.clip(-pr[col, 4] / length, 0.0, 1.0)
+                        w = w if part == "thigh" else 1.0 - w
+                        toward = pr[col, 0] * shift[:, leg, 0] + pr[col, 1] * shift[:, leg, 1]
+                        out[col] = np.maximum(-w * toward, 0.0)
+                    col += 1
+        return out.reshape(-1, order="F")
 
     def lateral_at_nodes(self) -> np.ndarray:
         """(rows, limit nodes) the lateral part at the limit block's nodes."""
@@ -475,6 +512,7 @@ def make_executable(
                 -1, order="F"
             )
             + watch.clear_rows()
+            + watch.clear_3d(p_clear, k0)
         )
         lbg[form.rows("floor")] = _floor_bounds(form, y_now[kf], robot) + np.repeat(
             watch.floor_extra, 4
@@ -580,7 +618,12 @@ def _clear(problem: Problem, m: Motion, k0: int, n: int, watch: _Watch) -> bool:
         return False
     ob = problem.obstacle
     box = Boundary(ob.distance, ob.distance + ob.width, ob.height)
-    hits = np.flatnonzero(leg_clearances(problem.robot, pose, problem.boundary, box)["hits"])
+    shift: dict[str, np.ndarray] | None = None
+    if watch.parts is not None and watch.parts.knee is not None:
+        first = problem.first_leg
+        k = watch.parts.knee[sl]
+        shift = {first: k[:, 0].T, other(first): k[:, 1].T}
+    hits = np.flatnonzero(leg_clearances(problem.robot, pose, problem.boundary, box, shift)["hits"])
     kc = watch.form.nodes.clear
     for i in _neighbours(kc, hits):
         watch.clear_extra[i] += CLEAR_BUMP

@@ -240,6 +240,22 @@ def leg_outline_xz(
     return origin[:n], origin[n:]
 
 
+def shift_knee(
+    robot: RobotModel, x: np.ndarray, z: np.ndarray, knee_shift: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The outline points of :func:`leg_outline_xz` [point, ...] with the knee moved by
+    ``knee_shift`` ((2, ...) m, x and z): each thigh point by its share of the way from hip
+    to knee, each shank point by its share of the way from ankle to knee, the foot's not.
+    The x-z outline of a leg whose knee is elsewhere than the sagittal model's: the 3-D
+    legs' (issue 27; their hip joints and ankles project where the sagittal ones are)."""
+    lz, link = _outline_table(robot.outlines)[1:3]
+    length = np.where(link == 0, robot.thigh_length, robot.shank_length)
+    w = np.clip(-lz / length, 0.0, 1.0)
+    w = np.where(link == 0, w, np.where(link == 1, 1.0 - w, 0.0))
+    e = (-1,) + (1,) * (x.ndim - 1)
+    return x + w.reshape(e) * knee_shift[0], z + w.reshape(e) * knee_shift[1]
+
+
 def leg_segments(robot: RobotModel, hip_x, hip_z, leg: LegAngles) -> LegSegments:
     """Outline segments of a leg in world coordinates (vectorised over samples):
     segments index into :func:`leg_outline_xz`'s points."""
@@ -252,11 +268,16 @@ def leg_segments(robot: RobotModel, hip_x, hip_z, leg: LegAngles) -> LegSegments
 SegmentsXZ = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
-def leg_segments_xz(robot: RobotModel, hip_x, hip_z, leg: LegAngles) -> SegmentsXZ:
+def leg_segments_xz(
+    robot: RobotModel, hip_x, hip_z, leg: LegAngles, knee_shift: np.ndarray | None = None
+) -> SegmentsXZ:
     """The outline segments' start and end coordinates px, pz, qx, qz, each
-    [segment, ...]: :func:`leg_segments` in the layout the box test reads fastest."""
+    [segment, ...]: :func:`leg_segments` in the layout the box test reads fastest
+    (``knee_shift``: :func:`shift_knee`)."""
     si, ei = _outline_table(robot.outlines)[3:5]
     x, z = leg_outline_xz(robot, hip_x, hip_z, leg)
+    if knee_shift is not None:
+        x, z = shift_knee(robot, x, z, knee_shift)
     return x[si], z[si], x[ei], z[ei]
 
 
