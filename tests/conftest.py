@@ -24,7 +24,10 @@ PAPER_REQUEST = {
     "obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0},
     "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
 }
-PLAN_3D_REQUEST = {**PAPER_REQUEST, "plane": "3d"}
+PLAN_3D_REQUEST = {**PAPER_REQUEST, "plane": "3d"}  # the default request, said explicitly
+# the paper's case made executable in the sagittal plane alone (research): the sagittal
+# second stage's own figures (its torques are the planar model's inverse dynamics)
+SAGITTAL_REQUEST = {**PAPER_REQUEST, "plane": "sagittal"}
 # the paper's chain alone, as the paper plans it: in the sagittal plane
 CHAIN_REQUEST = {**PAPER_REQUEST, "limits": "report", "plane": "sagittal"}
 
@@ -47,9 +50,11 @@ def paper_plan():
 
 @pytest.fixture(scope="session")
 def executable_plan():
+    """The sagittal second stage's plan of the paper's case (SAGITTAL_REQUEST); the
+    default request's (3-D) is ``plan_3d``."""
     from plans import plan_of
 
-    return plan_of(PAPER_REQUEST)
+    return plan_of(SAGITTAL_REQUEST)
 
 
 @pytest.fixture(scope="session")

@@ -23,7 +23,7 @@ import pytest
 from plans import BIPED_LEGS
 
 from app.localserver import LocalServer
-from app.render import CSV_COLUMNS
+from app.render import CSV_COLUMNS, LATERAL_CSV_COLUMNS
 from planner.robot.builtin import builtin_robots
 from planner.robot.model import robot_to_dict
 
@@ -116,7 +116,11 @@ def test_paper_case_plan_follows_the_contract(paper_http: httpx.Response) -> Non
         series += [leg["knee"]["x"], leg["knee"]["z"], leg["ankle"]["x"], leg["ankle"]["z"]]
         series += [leg["foot_pitch"], leg["support"]]
     series += list(tr["joints"].values())
-    assert len(tr["joints"]) == 6
+    assert doc["plane"] == "3d"  # the default: the six joints of each leg, y everywhere
+    assert len(tr["joints"]) == 12
+    series += [tr[k] for k in ("zmp_ref_y", "zmp_first_loop_y", "zmp_y")]
+    series += [tr[k]["y"] for k in ("cog", "hip")]
+    series += [tr[s][p]["y"] for s in ("left", "right") for p in ("knee", "ankle")]
     assert all(len(s) == n for s in series)
     assert all(isinstance(v, bool) for v in tr["left"]["support"])
     diag = doc["diagnostics"]
@@ -144,7 +148,8 @@ def test_plan_is_gzipped_when_accepted(http: httpx.Client, paper_http: httpx.Res
     wire, size = paper_http.num_bytes_downloaded, len(paper_http.content)
     # a third of the JSON; measured 364 kB for 1.10 MB, where the plan without velocities,
     # accelerations and 9-decimal positions was 636 kB uncompressed before gzip was offered
-    assert wire < 0.4 * size and wire < 500_000, (wire, size)
+    # a 3-D plan (the default): 2.2 MB of JSON, 0.79 MB sent
+    assert wire < 0.4 * size and wire < 900_000, (wire, size)
     plain = http.post("/v1/plan", json=PAPER, headers={"Accept-Encoding": "identity"})
     assert "content-encoding" not in plain.headers
     assert plain.num_bytes_downloaded == len(plain.content)
@@ -162,10 +167,12 @@ def test_plan_as_csv(http: httpx.Client, paper_http: httpx.Response) -> None:
     assert r.status_code == 200
     assert r.headers["content-type"] == "text/csv; charset=utf-8"
     lines = r.text.splitlines()
-    assert lines[0] == ",".join(name for name, _ in CSV_COLUMNS)
+    # a 3-D plan (the default): the lateral columns after the sagittal ones
+    names = [name for name, _ in CSV_COLUMNS + LATERAL_CSV_COLUMNS]
+    assert lines[0] == ",".join(names)
     assert lines[0].startswith("t_s,zmp_ref_m,")
     assert "left_knee_x_m" in lines[0] and "joints_right_ankle_rad" in lines[0]
-    assert lines[0].endswith("joint_torques_right_ankle_N_m")
+    assert "zmp_y_m" in lines[0] and "joints_left_hip_roll_rad" in lines[0]
     doc = paper_http.json()
     assert len(lines) - 1 == len(doc["trajectory"]["t"])
     first = [float(v) for v in lines[1].split(",")]
@@ -252,13 +259,16 @@ def test_infeasible_plan_is_422_with_reason(http: httpx.Client) -> None:
 
 
 def test_batch(http: httpx.Client, paper_http: httpx.Response) -> None:
-    chain = {**PAPER, "limits": "report"}  # two plans in one worker, within the budget
+    # two plans in one worker, within the budget: the paper's chain alone, as the paper
+    # plans it (in 3-D its knees enter the boundary: the default's second stage is needed)
+    chain = {**PAPER, "limits": "report", "plane": "sagittal"}
     items = [chain, {"obstacle": {"height": -1, "width": 0.05, "distance": 1}}, TALL, chain]
     r = http.post("/v1/plans", json=items, params={"timings": "false"})
     assert r.status_code == 200
     out = r.json()
     assert len(out) == 4
-    assert out[0]["feasible"] is True and out[3] == out[0]
+    assert out[0].get("feasible") is True, out[0]
+    assert out[3] == out[0]
     assert out[1]["status"] == 422 and out[1]["type"].endswith("/validation-error")
     assert out[2]["status"] == 422 and out[2]["type"].endswith("/obstacle-infeasible")
     assert out[0]["trajectory"]["t"] == paper_http.json()["trajectory"]["t"]

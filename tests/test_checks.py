@@ -34,6 +34,7 @@ PAPER_REQUEST = {
     "obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0},
     "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
     "limits": "report",
+    "plane": "sagittal",  # the paper's chain as the paper plans it
 }
 HIP_RANGE = (math.radians(-125.0), math.radians(42.0))  # HRP-2 (robot.joint_limits.hip)
 
@@ -44,6 +45,7 @@ def request(h: float, w: float, margin: float, enforce: bool) -> dict:
         "safety_margin": {"horizontal": margin, "vertical": margin},
         "enforce_hip_range": enforce,
         "limits": "report",
+        "plane": "sagittal",  # the paper's chain as the paper plans it
     }
 
 

@@ -24,7 +24,7 @@ from plans import BIPED_LEGS as LEGS
 from app.cli import main
 from app.localserver import LocalServer, free_port
 from app.main import create_app
-from app.render import CSV_COLUMNS
+from app.render import CSV_COLUMNS, LATERAL_CSV_COLUMNS
 from app.settings import defaults
 
 with warnings.catch_warnings():
@@ -100,7 +100,8 @@ def test_plan_prints_the_plan_document(capsysbinary: Any, request_file: Any) -> 
     code, csv, _ = run_cli(capsysbinary, "plan", "--format", "csv", request_file(PAPER))
     assert code == 0
     lines = csv.decode().splitlines()
-    assert lines[0] == ",".join(n for n, _ in CSV_COLUMNS)
+    assert doc["plane"] == "3d"  # the default: the lateral columns too
+    assert lines[0] == ",".join(n for n, _ in CSV_COLUMNS + LATERAL_CSV_COLUMNS)
     assert len(lines) - 1 == len(doc["trajectory"]["t"])
 
 

@@ -6,6 +6,11 @@ keeps every joint range, speed and torque limit at every 5 ms sample, plus every
 of tests/test_pipeline.py (clearance, knees, floor, ZMP in the support region, flat and
 still stance feet), checked here on the document itself, independently of the planner's
 own checks.
+
+In the sagittal plane alone (``plane: "sagittal"``): these are the sagittal second stage's
+figures and machinery; the default request's plan in 3-D, which the same stage makes
+executable with the 3-D legs' parts in its rows, is tests/test_frontal_checks.py's (and
+the 3-D grid tests/test_properties.py's).
 """
 
 from __future__ import annotations
@@ -14,7 +19,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import PAPER_REQUEST
+from conftest import SAGITTAL_REQUEST as PAPER_REQUEST
 from plans import plan_of
 from test_pipeline import CHECKS
 
@@ -240,6 +245,7 @@ def _request(height: float, width: float, **extra) -> dict:
     return {
         "obstacle": {"height": height, "width": width, "distance": 1.0},
         "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
+        "plane": "sagittal",
         **extra,
     }
 

@@ -33,7 +33,7 @@ LATERAL_PANELS = {"legs", "balance-x", "balance-y", "top-view"}
 
 @pytest.fixture(scope="module")
 def sagittal_document(executable_document):
-    """The paper's case planned in the sagittal plane alone (the default request)."""
+    """The paper's case planned in the sagittal plane alone (plane: sagittal)."""
     return executable_document
 
 

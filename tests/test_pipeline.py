@@ -33,6 +33,9 @@ Q_MIN = 0.2618  # rad, 15 deg: HRP-2's knee minimum flexion (reference/hrp2.md)
 ROUND = 1e-6  # the document's numbers are rounded to 6 decimals
 SIDES = ("left", "right")
 JOINTS = ("left_hip", "left_knee", "left_ankle", "right_hip", "right_knee", "right_ankle")
+LATERAL_JOINTS = tuple(
+    f"{s}_{j}" for s in ("left", "right") for j in ("hip_yaw", "hip_roll", "ankle_roll")
+)
 
 
 # independent planar geometry ----------------------------------------------------------
@@ -186,9 +189,15 @@ def check_contract_fields(doc, request, refined: bool = False):
         leg = tr[side]
         arrays += [leg["knee"]["x"], leg["knee"]["z"], leg["ankle"]["x"], leg["ankle"]["z"]]
         arrays += [leg["foot_pitch"], leg["support"]]
-    assert set(tr["joints"]) == set(JOINTS)
+    three = doc["plane"] == "3d"  # the yaw and roll joints too, and y everywhere
+    assert set(tr["joints"]) == set(JOINTS) | (set(LATERAL_JOINTS) if three else set())
     arrays += [tr["joints"][j] for j in JOINTS]
     assert len(arrays) == 27
+    if three:
+        arrays += [tr["joints"][j] for j in LATERAL_JOINTS]
+        arrays += [tr[k] for k in ("zmp_ref_y", "zmp_first_loop_y", "zmp_y")]
+        arrays += [tr["cog"]["y"], tr["hip"]["y"]]
+        arrays += [tr[s][p]["y"] for s in SIDES for p in ("knee", "ankle")]
     for a in arrays:
         assert len(a) == n
         assert np.all(np.isfinite(np.asarray(a, dtype=float)))
@@ -227,12 +236,21 @@ def check_time(doc):
 
 
 def check_link_lengths(doc):
+    """The thigh and shank keep their lengths: in 3-D (plane "3d") from the hip joint at
+    ±hip_width/2 beside the pelvis centre, in the sagittal plane in x-z."""
     tr, r = doc["trajectory"], doc["robot"]
-    hx, hz = np.asarray(tr["hip"]["x"]), np.asarray(tr["hip"]["z"])
+    three = doc["plane"] == "3d"
+
+    def point(p: dict) -> np.ndarray:
+        return np.stack([np.asarray(p[a], float) for a in ("x", "y", "z") if three or a != "y"])
+
     for side in SIDES:
-        k, a = tr[side]["knee"], tr[side]["ankle"]
-        thigh = np.hypot(np.asarray(k["x"]) - hx, np.asarray(k["z"]) - hz)
-        shank = np.hypot(np.asarray(a["x"]) - k["x"], np.asarray(a["z"]) - k["z"])
+        hip = point(tr["hip"])
+        if three:
+            hip[1] += (0.5 if side == "left" else -0.5) * r["hip_width"]
+        knee, ankle = point(tr[side]["knee"]), point(tr[side]["ankle"])
+        thigh = np.linalg.norm(knee - hip, axis=0)
+        shank = np.linalg.norm(ankle - knee, axis=0)
         np.testing.assert_allclose(thigh, r["thigh_length"], atol=1e-5)
         np.testing.assert_allclose(shank, r["shank_length"], atol=1e-5)
 
@@ -312,7 +330,11 @@ def check_zmp(doc):
     k = int(np.argmin(margin))
     assert margin[k] >= -ROUND, f"ZMP {margin[k]:.4f} m outside the support at t = {tr['t'][k]}"
     d = doc["diagnostics"]
-    assert d["min_zmp_margin"] == pytest.approx(float(margin.min()), abs=1e-5)
+    three = doc["plane"] == "3d"  # min_zmp_margin is then the 2-D one (check_zmp_2d)
+    key = "min_zmp_margin_x" if three else "min_zmp_margin"
+    assert d[key] == pytest.approx(float(margin.min()), abs=1e-5)
+    if three:
+        check_zmp_2d(doc)
     zref = np.asarray(tr["zmp_ref"])
     e1 = float(np.abs(np.asarray(tr["zmp_first_loop"]) - zref).max())
     e2 = float(np.abs(zmp - zref).max())
@@ -323,7 +345,36 @@ def check_zmp(doc):
     return e1, e2
 
 
+def check_zmp_2d(doc):
+    """In 3-D, the ZMP (x, y) inside the support polygon at every sample: the stance sole's
+    rectangle, or (double support) inside the Delaunay triangulation of both soles' corners
+    (their convex hull; the planner measures it with scipy's ConvexHull)."""
+    from scipy.spatial import Delaunay
+
+    tr, r = doc["trajectory"], doc["robot"]
+    heel, toe, inner, outer = (r["foot"][k] for k in ("heel", "toe", "inner", "outer"))
+    zx, zy = np.asarray(tr["zmp"]), np.asarray(tr["zmp_y"])
+    sup = {s: np.asarray(tr[s]["support"], bool) for s in SIDES}
+
+    def corners(side, k):
+        ax, ay = tr[side]["ankle"]["x"][k], tr[side]["ankle"]["y"][k]
+        y0, y1 = (ay - inner, ay + outer) if side == "left" else (ay - outer, ay + inner)
+        return [(ax - heel, y0), (ax + toe, y0), (ax + toe, y1), (ax - heel, y1)]
+
+    for k in range(0, zx.size, 5):  # every 25 ms (the planner checks every sample)
+        on = [s for s in SIDES if sup[s][k]]
+        pts = np.array([c for s in on for c in corners(s, k)])
+        if len(on) == 1:
+            inside = pts[:, 0].min() - ROUND <= zx[k] <= pts[:, 0].max() + ROUND
+            inside &= pts[:, 1].min() - ROUND <= zy[k] <= pts[:, 1].max() + ROUND
+        else:
+            inside = Delaunay(pts).find_simplex([[zx[k], zy[k]]], tol=ROUND)[0] >= 0
+        assert inside, f"ZMP ({zx[k]:.3f}, {zy[k]:.3f}) outside the soles at t = {tr['t'][k]}"
+
+
 def check_knees_and_joints(doc):
+    if doc["plane"] == "3d":
+        return check_knees_3d(doc)
     tr = doc["trajectory"]
     trunk = np.asarray(tr["trunk_pitch"])
     kmin = np.inf
@@ -340,6 +391,28 @@ def check_knees_and_joints(doc):
     assert kmin >= Q_MIN - 1e-5
     assert kmin >= doc["robot"]["knee_min"] - 1e-5
     assert doc["diagnostics"]["min_knee_angle"] == pytest.approx(kmin, abs=1e-4)
+    return kmin
+
+
+def check_knees_3d(doc):
+    """In 3-D the knee is the angle between thigh and shank (a pitch joint, in the leg's
+    plane): from the published hip joint, knee and ankle; the other joints' forward
+    kinematics is tests/test_frontal_checks.py's."""
+    tr, r = doc["trajectory"], doc["robot"]
+    kmin = np.inf
+    for side in SIDES:
+        hip = np.stack([np.asarray(tr["hip"][a], float) for a in "xyz"])
+        hip[1] += (0.5 if side == "left" else -0.5) * r["hip_width"]
+        knee = np.stack([np.asarray(tr[side]["knee"][a], float) for a in "xyz"])
+        ankle = np.stack([np.asarray(tr[side]["ankle"][a], float) for a in "xyz"])
+        u, v = knee - hip, ankle - knee
+        cos = (u * v).sum(0) / np.linalg.norm(u, axis=0) / np.linalg.norm(v, axis=0)
+        bend = np.arccos(np.clip(cos, -1.0, 1.0))
+        np.testing.assert_allclose(np.abs(tr["joints"][f"{side}_knee"]), bend, atol=5e-5)
+        kmin = min(kmin, float(bend.min()))
+    assert kmin >= doc["robot"]["knee_min"] - 1e-5
+    lat = doc["diagnostics"]["lateral"]
+    assert lat["min_knee_angle_3d"] == pytest.approx(kmin, abs=1e-4)
     return kmin
 
 
@@ -360,8 +433,12 @@ def check_feet_above_floor(doc):
 def check_joint_limits(doc):
     """Every joint angle within the robot model's pitch limits (the document's robot)."""
     tr, lim = doc["trajectory"], doc["robot"]["joint_limits"]
-    for j in JOINTS:
-        lo, hi = lim[j.split("_")[1]]
+    names = JOINTS + (LATERAL_JOINTS if doc["plane"] == "3d" else ())
+    for j in names:
+        side, name = j.split("_", 1)
+        lo, hi = lim[name]
+        if side == "right" and name in ("hip_yaw", "hip_roll", "ankle_roll"):
+            lo, hi = -hi, -lo  # given for the left leg, the right one mirrored
         v = np.asarray(tr["joints"][j])
         k = int(np.argmax(np.maximum(lo - v, v - hi)))
         assert lo - 1e-6 <= v[k] <= hi + 1e-6, (
@@ -642,6 +719,7 @@ def test_a_standing_start_too_short_names_the_phase_and_the_shortest_that_works(
         return {
             "obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0},
             "limits": "report",
+            "plane": "sagittal",  # the chain alone (in 3-D its knees need the second stage)
             "gait": {"step_times": {"start": start}},
         }
 

@@ -33,6 +33,7 @@ def request(h, w, d, m, leg):
         "limits": "report",
         "safety_margin": {"horizontal": m, "vertical": m},
         "first_leg": leg,
+        "plane": "sagittal",  # the paper's chain as the paper plans it (3-D: GRID_3D below)
     }
 
 
@@ -148,6 +149,7 @@ def test_first_leg_left_mirrors_the_paper_case(paper_document) -> None:
         "obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0},
         "first_leg": "left",
         "limits": "report",
+        "plane": "sagittal",
     }
     doc = planner.plan(req).document()
     so = doc["step_over"]
@@ -275,6 +277,36 @@ def test_the_grid_is_planned_with_every_property_or_refused(case) -> None:
         if name != "joint_limits":
             check(doc, req)
     check_knee_and_ankle_ranges(doc)
+
+
+# the default request, in 3-D ---------------------------------------------------------------
+# A spread of the 3-D grid's executable obstacles (docs/performance.md: 25 of 35, each in at
+# most 3.1 s but 0.25 x 0.10 m), the default request (3-D, limits enforced): every property
+# of test_pipeline.py on the 3-D document (the link lengths, knees and ZMP in 3-D, the x-z
+# clearance of the published 3-D legs), every joint within its range, the yaw and roll too.
+GRID_3D = ((0.02, 0.02), (0.05, 0.30), (0.10, 0.20), (0.20, 0.05), (0.30, 0.02))
+
+
+@pytest.mark.parametrize(("h", "w"), GRID_3D, ids=[f"h{h:.2f}-w{w:.2f}" for h, w in GRID_3D])
+def test_the_default_plan_in_3d_has_every_property(h, w) -> None:
+    req = {
+        "obstacle": {"height": h, "width": w, "distance": 1.0},
+        "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
+    }
+    doc = planner.plan(req).document()
+    assert doc["plane"] == "3d"
+    # as tests/test_executable.py's: the optimiser keeps the ZMP in the soles without
+    # tracking the reference, and may move the straddle's hip beyond δ_DS's tolerance
+    for name, check in CHECKS.items():
+        if name not in ("second_loop_5x", "straddle"):
+            check(doc, req)
+    robot, tr, T = doc["robot"], doc["trajectory"], doc["request"]["sample_time"]
+    for key, q in tr["joints"].items():
+        name = key.split("_", 1)[1]
+        speed = np.abs(np.gradient(np.asarray(q), T)).max()
+        assert speed <= robot["speed_limits"][name] * (1 + 1e-6), (key, speed)
+        tau = np.abs(np.asarray(tr["joint_torques"][key])).max()
+        assert tau <= robot["torque_limits"][name] * (1 + 1e-6), (key, tau)
 
 
 # random gaits and step times, refinement on (issue 11) ----------------------------------

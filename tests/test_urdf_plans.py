@@ -24,6 +24,7 @@ TALOS_CASE = {
     "limits": "report",  # the paper's chain on Talos (its knee speed: see below)
     "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
     "robot": "talos",
+    "plane": "sagittal",  # Talos' recorded figures are the sagittal plane's
 }
 
 
@@ -220,6 +221,7 @@ def _grid_line(h: float, w: float) -> str:
         "obstacle": {"height": h, "width": w, "distance": 1.0},
         "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
         "robot": "talos",
+        "plane": "sagittal",
     }
     try:
         doc = planner.plan(req).document()

@@ -628,7 +628,7 @@ def _lateral_pixels(d: Any, doc: dict, k: int) -> dict[str, Any]:
 
 
 def test_a_3d_plan_draws_the_front_and_top_views(page: Any, browser_server: LocalServer) -> None:
-    """The paper's case in 3-D (chosen in the form): the front view (y–z) and the top view
+    """The paper's case in 3-D (the form's default): the front view (y–z) and the top view
     (x–y) are drawn and follow the slider; the soles, the legs, the pelvis and the ZMP are
     where the document's numbers put them, in the page's own projection of each view."""
     from selenium.webdriver.support.ui import Select
@@ -715,7 +715,7 @@ def test_a_3d_plan_draws_the_front_and_top_views(page: Any, browser_server: Loca
     assert (
         "inside the support polygon (x and y)" in diag and "Lateral motion: the CoG sways" in diag
     )
-    Select(_by_id(page, "f-plane")).select_by_value("sagittal")  # the form as it was
+    Select(_by_id(page, "f-plane")).select_by_value("3d")  # the form as it was
 
 
 def test_a_sagittal_plan_has_a_note_and_no_front_view(

@@ -355,14 +355,14 @@ class PlanRequest(BaseModel):
         default="auto",
     )
     plane: Literal["3d", "sagittal"] = _m(
-        "sagittal (default for now): the paper's sagittal plane alone; such a plan says so "
-        "(plane: sagittal) and is not executable by a real robot as it stands (no lateral "
-        "sway: its ZMP is on the walking line, beside the stance sole). 3d: the plan has its "
-        "lateral motion (y, hip yaw and roll, ankle roll) and keeps the ZMP inside the soles "
-        "in x and y and the yaw and roll joints within their limits: what a robot performs "
-        "(needs the robot model's lateral fields). 3d becomes the default once it keeps "
-        "every obstacle the sagittal plan steps over (docs/method.md, The frontal plane)",
-        default="sagittal",
+        "3d (the default): the plan has its lateral motion (y, the body's sway, hip yaw and "
+        "roll, ankle roll) and keeps the ZMP inside the soles in x and y and the yaw and roll "
+        "joints within their limits: what a robot performs (needs the robot model's lateral "
+        "fields: a model without them is refused with a 422 naming them). sagittal: the "
+        "paper's sagittal plane alone, for research; such a plan says so (plane: sagittal) "
+        "and is not executable by a real robot as it stands (no lateral sway: its ZMP is on "
+        "the walking line, beside the stance sole)",
+        default="3d",
     )
     enforce_hip_range: bool = _m(
         "deprecated, kept for compatibility: the hip range is always enforced now "
