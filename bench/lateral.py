@@ -14,11 +14,11 @@ joints' ranges and peak speeds, the pelvis sway. Last line ``lateral_zmp_error_m
 
     python bench/lateral.py [--grid]
 
-``--grid``: the same on every executable plan of the 7 x 5 grid (1.0 m, 3 cm margins):
-per obstacle the lateral error after the loops, the margin in the soles, the largest roll
-angles against HRP-2's ranges, the 3-D torques' peaks against its limits, the 3-D legs'
-overreach and the smallest knee bend (against q_min: the sway lengthens the legs); then how
-many plans keep every lateral limit.
+``--grid``: the 7 x 5 grid's plans (1.0 m, 3 cm margins; the default request, in 3-D):
+per executable obstacle the lateral ZMP error, the 2-D margin in the support polygon, the
+CoG's sway, the yaw and roll joints' peak speed and torque against HRP-2's limits and the
+share of their ranges left; then the worst of each over the grid. Last line
+``grid_3d_executable: N``.
 """
 
 from __future__ import annotations
@@ -36,21 +36,12 @@ from planner.robot.frontal import hrp2_frontal
 
 
 def grid() -> None:
-    """The frontal plane's pieces on every executable plan of the grid (see --grid)."""
-    from planner.chain.lateral_loops import legs_3d
+    """The 3-D documents of the grid (the default request; see --grid)."""
     from planner.errors import Problem
-    from planner.robot.dynamics3d import (
-        joint_torques_3d,
-        leg3d,
-        support_shares,
-        trunk_body,
-        zmp_3d,
-    )
 
-    frontal = hrp2_frontal()
-    joints = frontal.joints
-    assert joints is not None
-    kept = total = 0
+    total = 0
+    worst = {"speed": (0.0, ""), "torque": (0.0, ""), "range": (1.0, "")}
+    low_margin, high_error = (np.inf, ""), (0.0, "")
     for h in (0.02, 0.05, 0.10, 0.15, 0.20, 0.25, 0.30):
         for w in (0.02, 0.05, 0.10, 0.20, 0.30):
             req = {
@@ -58,58 +49,54 @@ def grid() -> None:
                 "safety_margin": {"horizontal": 0.03, "vertical": 0.03},
             }
             try:
-                plan = planner.plan(req)
+                doc = planner.plan(req).document()
             except Problem:
                 continue
             total += 1
-            robot, m, T = plan.problem.robot, plan.final, plan.problem.sample_time
-            loops = lateral_loops(robot, frontal, gains_for(plan.problem), plan.gait, m)
-            inner = slice(6, -6)
-            err = float(np.abs(loops.zmp - loops.zmp_ref)[inner].max())
-            lo, hi = lateral_support(plan.gait, frontal, plan.t)
-            margin = float(np.minimum(loops.zmp - lo, hi - loops.zmp)[inner].min())
-            worst = []
-            for name in ("hip_roll", "ankle_roll"):
-                for side in ("left", "right"):
-                    q = (loops.hip_roll if name == "hip_roll" else loops.ankle_roll)[side]
-                    a, b = joints[name].range(side)
-                    worst.append((max(a - q.min(), q.max() - b) / (b - a), f"{side} {name}"))
-            solved = legs_3d(robot, frontal, m, loops.pelvis)
-            legs = {
-                s: leg3d(robot, m.trunk, solved.hips[s], solved.joints[s]) for s in solved.joints
-            }
-            trunk = trunk_body(robot, m.trunk, solved.pelvis)
-            zmp = zmp_3d([trunk, *(b for leg in legs.values() for b in leg.bodies)], T)
-            ank = {s: solved.ankles[s][:, :2] for s in legs}
-            shares = support_shares(zmp, ank["left"], ank["right"], m.left.support, m.right.support)
-            tau = joint_torques_3d(trunk, legs, zmp, shares, T)
-            ratio = max(
-                float(np.abs(tau[f"{s}_{j}"][4:-4]).max()) / joints[j].torque
-                for j in joints
-                for s in ("left", "right")
-            )
-            knee_3d = min(float(solved.joints[s].knee.min()) for s in legs)
-            out_of_range = max(worst)
-            ok = (
-                err < 0.004
-                and margin > 0.0
-                and out_of_range[0] <= 0.0
-                and ratio <= 1.0
-                and loops.overreach == 0.0
-                and knee_3d >= robot.knee_min
-            )
-            kept += ok
+            name = f"{h:.2f} x {w:.2f} m"
+            d, robot = doc["diagnostics"], doc["robot"]
+            peaks = {k: v for k, v in d["joint_peaks_3d"].items() if k.split("_", 1)[1] in LATERAL}
+            speed = max(peaks.items(), key=lambda kv: kv[1]["speed_ratio"])
+            torque = max(peaks.items(), key=lambda kv: kv[1]["torque_ratio"])
+            # the share of its range a yaw or roll joint leaves unused at its nearest
+            room = 1.0
+            for key, q in doc["trajectory"]["joints"].items():
+                side, joint = key.split("_", 1)
+                if joint in LATERAL:
+                    lo, hi = robot["joint_limits"][joint]
+                    lo, hi = (lo, hi) if side == "left" else (-hi, -lo)
+                    room = min(room, min(min(q) - lo, hi - max(q)) / (hi - lo))
+            for kind, (key, v) in (("speed", speed), ("torque", torque)):
+                r = v[f"{kind}_ratio"]
+                if r > worst[kind][0]:
+                    worst[kind] = (r, f"{key} on {name}")
+            if room < worst["range"][0]:
+                worst["range"] = (room, name)
+            if d["min_zmp_margin"] < low_margin[0]:
+                low_margin = (d["min_zmp_margin"], name)
+            if d["max_zmp_error_y"] > high_error[0]:
+                high_error = (d["max_zmp_error_y"], name)
             print(
-                f"{h:.2f} x {w:.2f} m: lateral error {100 * err:.2f} cm, "
-                f"margin {100 * margin:.1f} cm, "
-                f"roll {'within ranges' if out_of_range[0] <= 0 else 'out: ' + out_of_range[1]}, "
-                f"yaw/roll torque {100 * ratio:.0f} % of the limit, overreach "
-                f"{1000 * loops.overreach:.1f} mm, smallest 3-D knee {np.degrees(knee_3d):.1f} deg"
-                f"{'' if ok else '  <- breaks a lateral limit'}",
+                f"{name}: lateral error {1000 * d['max_zmp_error_y']:.1f} mm, margin "
+                f"{1000 * d['min_zmp_margin']:.1f} mm, CoG sway "
+                f"{100 * d['lateral']['cog_sway']:.1f} cm; yaw/roll peak speed "
+                f"{100 * speed[1]['speed_ratio']:.0f} % ({speed[0]}), torque "
+                f"{100 * torque[1]['torque_ratio']:.0f} % ({torque[0]}), range left "
+                f"{100 * room:.0f} %",
                 flush=True,
             )
-    print(f"lateral: {kept} of {total} executable plans keep every lateral limit")
-    print(f"grid_lateral_kept: {kept}")
+    print(f"{total} executable plans in 3-D")
+    print(f"largest lateral ZMP error: {1000 * high_error[0]:.1f} mm ({high_error[1]})")
+    print(f"smallest 2-D ZMP margin: {1000 * low_margin[0]:.1f} mm ({low_margin[1]})")
+    for kind in ("speed", "torque"):
+        r, where = worst[kind]
+        print(f"largest yaw/roll {kind}: {100 * r:.0f} % of its limit ({where})")
+    r, where = worst["range"]
+    print(f"least range left to a yaw or roll joint: {100 * r:.0f} % ({where})")
+    print(f"grid_3d_executable: {total}")
+
+
+LATERAL = ("hip_yaw", "hip_roll", "ankle_roll")
 
 
 def main() -> None:

@@ -7,7 +7,11 @@ module.
 a 0.20 m high, 0.05 m wide obstacle; 3 cm safety margins as in the 2006 planner; obstacle
 1.0 m ahead; ``limits: report``, so the chain's own plan, whose hip leaves HRP-2's range),
 computed once per test session. ``executable_plan``: the same request with the default
-limits (enforce): the chain, then the second stage that makes it executable.
+limits (enforce) in the sagittal plane alone; ``plan_3d``: the default request (3-D).
+
+The numeric libraries run one thread each, as the service's workers do (app.worker) and
+``.ci/run`` does, set here before numpy is first imported: with threaded BLAS one golden
+case (0.15 x 0.10 m in 3-D) comes out different in its last bits, and takes another path.
 
 Every test module ends with no planner worker of the test process left running: a pool that
 outlives its test warms up for 25 s on both cores and took the CPU from the next server
@@ -18,7 +22,10 @@ from __future__ import annotations
 
 import os
 
-import pytest
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import pytest  # noqa: E402
 
 PAPER_REQUEST = {
     "obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0},
