@@ -235,6 +235,13 @@ def check_time(doc):
             assert f[k] / T == pytest.approx(round(f[k] / T), abs=1e-6)
 
 
+def hip_joint_3d(doc, side):
+    """(3, n) m: a 3-D plan's hip joint, ±hip_width/2 beside the published pelvis centre."""
+    hip = np.stack([np.asarray(doc["trajectory"]["hip"][a], float) for a in "xyz"])
+    hip[1] += (0.5 if side == "left" else -0.5) * doc["robot"]["hip_width"]
+    return hip
+
+
 def check_link_lengths(doc):
     """The thigh and shank keep their lengths: in 3-D (plane "3d") from the hip joint at
     ±hip_width/2 beside the pelvis centre, in the sagittal plane in x-z."""
@@ -245,9 +252,7 @@ def check_link_lengths(doc):
         return np.stack([np.asarray(p[a], float) for a in ("x", "y", "z") if three or a != "y"])
 
     for side in SIDES:
-        hip = point(tr["hip"])
-        if three:
-            hip[1] += (0.5 if side == "left" else -0.5) * r["hip_width"]
+        hip = hip_joint_3d(doc, side) if three else point(tr["hip"])
         knee, ankle = point(tr[side]["knee"]), point(tr[side]["ankle"])
         thigh = np.linalg.norm(knee - hip, axis=0)
         shank = np.linalg.norm(ankle - knee, axis=0)
@@ -398,11 +403,10 @@ def check_knees_3d(doc):
     """In 3-D the knee is the angle between thigh and shank (a pitch joint, in the leg's
     plane): from the published hip joint, knee and ankle; the other joints' forward
     kinematics is tests/test_frontal_checks.py's."""
-    tr, r = doc["trajectory"], doc["robot"]
+    tr = doc["trajectory"]
     kmin = np.inf
     for side in SIDES:
-        hip = np.stack([np.asarray(tr["hip"][a], float) for a in "xyz"])
-        hip[1] += (0.5 if side == "left" else -0.5) * r["hip_width"]
+        hip = hip_joint_3d(doc, side)
         knee = np.stack([np.asarray(tr[side]["knee"][a], float) for a in "xyz"])
         ankle = np.stack([np.asarray(tr[side]["ankle"][a], float) for a in "xyz"])
         u, v = knee - hip, ankle - knee

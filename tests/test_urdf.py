@@ -208,8 +208,9 @@ def _legs(**over: str) -> UrdfSpec:
     return UrdfSpec(left=left, right=LEGS["right"])
 
 
-def _edit(pattern: str, repl: str, count: int = 1) -> str:
-    out, n = re.subn(pattern, repl, BIPED, count=count, flags=re.S)
+def _edit(pattern: str, repl: str, count: int = 1, xml: str = BIPED) -> str:
+    """``xml`` (the packaged biped) with ``count`` matches of ``pattern`` replaced."""
+    out, n = re.subn(pattern, repl, xml, count=count, flags=re.S)
     assert n == count
     return out
 
@@ -299,12 +300,10 @@ def test_request_urdf_reads_no_mesh_and_says_which_outline_is_missing(tmp_path):
         r'(<link name="left_foot">.*?<collision>.*?)<geometry>.*?</geometry>',
         r'\1<geometry><mesh filename="foot.stl"/></geometry>',
     )
-    xml = re.sub(
+    xml = _edit(
         r'(<link name="right_foot">.*?<collision>.*?)<geometry>.*?</geometry>',
         r'\1<geometry><mesh filename="/etc/passwd"/></geometry>',
-        xml,
-        count=1,
-        flags=re.S,
+        xml=xml,
     )
     with pytest.raises(RobotModelError) as ei:
         reduce_urdf(xml, SPEC)
@@ -578,12 +577,10 @@ def test_a_roll_axis_along_minus_x_flips_the_range_and_the_legs_must_agree():
         r'(name="left_hip_roll".*?)<axis xyz="1 0 0"/>\s*<limit lower="-0.4" upper="0.4"',
         r'\1<axis xyz="-1 0 0"/><limit lower="-0.1" upper="0.4"',
     )
-    xml = re.sub(
+    xml = _edit(
         r'(name="right_hip_roll".*?<axis xyz="1 0 0"/>\s*)<limit lower="-0.4" upper="0.4"',
         r'\1<limit lower="-0.1" upper="0.4"',
-        xml,
-        count=1,
-        flags=re.S,
+        xml=xml,
     )
     r = reduce_urdf(xml, LATERAL)
     assert r.frontal is not None
@@ -592,12 +589,9 @@ def test_a_roll_axis_along_minus_x_flips_the_range_and_the_legs_must_agree():
     assert "signs flipped: ['left_hip_roll']" in note and "agree" in note
     # the right leg alone changed: the two disagree, the left's range intersected with the
     # right's mirror ([-0.4, 0.1] -> [-0.1, 0.4], with [-0.4, 0.4]), and said
-    lone = re.sub(
+    lone = _edit(
         r'(name="right_hip_roll".*?<axis xyz="1 0 0"/>\s*)<limit lower="-0.4" upper="0.4"',
         r'\1<limit lower="-0.4" upper="0.1"',
-        BIPED,
-        count=1,
-        flags=re.S,
     )
     r = reduce_urdf(lone, LATERAL)
     assert r.frontal is not None
@@ -616,12 +610,10 @@ def test_a_lateral_offset_is_the_leg_planes_tilt_in_the_notes():
     xml = _edit(
         r'(name="left_ankle_pitch".*?)<origin xyz="0 0 -0.28"/>', r'\1<origin xyz="0 0.02 -0.28"/>'
     )
-    xml = re.sub(
+    xml = _edit(
         r'(name="right_ankle_pitch".*?)<origin xyz="0 0 -0.28"/>',
         r'\1<origin xyz="0 -0.02 -0.28"/>',
-        xml,
-        count=1,
-        flags=re.S,
+        xml=xml,
     )
     r = reduce_urdf(xml, LATERAL)
     assert r.frontal is not None
@@ -634,12 +626,10 @@ def test_a_lateral_offset_is_the_leg_planes_tilt_in_the_notes():
 def test_a_request_urdf_with_a_mesh_sole_needs_the_soles_extent():
     xml = BIPED
     for side in ("left", "right"):
-        xml = re.sub(
+        xml = _edit(
             rf'(<link name="{side}_foot">.*?<collision>.*?)<geometry>.*?</geometry>',
             r'\1<geometry><mesh filename="foot.stl"/></geometry>',
-            xml,
-            count=1,
-            flags=re.S,
+            xml=xml,
         )
     plate = ((-0.08, -0.08), (0.14, -0.08), (0.14, -0.03), (-0.08, -0.03))
     spec = replace(LATERAL, outlines={"foot": plate})

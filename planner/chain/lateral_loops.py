@@ -34,7 +34,7 @@ from planner.chain.lateral import ankle_y, apart, lateral_zmp_reference
 from planner.chain.motion import Motion
 from planner.chain.preview import PreviewGains, preview
 from planner.chain.second_loop import second_loop
-from planner.problem import other
+from planner.problem import Side, other
 from planner.robot.dynamics3d import Body, Leg3D, leg3d, trunk_body
 from planner.robot.frontal import Frontal
 from planner.robot.legs3d import LegJoints3D, leg_ik
@@ -78,18 +78,28 @@ class Legs3D:
     joints: dict[str, LegJoints3D]
 
 
+def motion_ankle_y(
+    robot: RobotModel, frontal: Frontal, m: Motion, side: Side, pelvis_y: np.ndarray
+) -> np.ndarray:
+    """The ``side`` ankle's lateral place (m) per sample of the sagittal motion ``m`` with
+    the pelvis at ``pelvis_y``: :func:`planner.chain.lateral.ankle_y`, the soles' clearance
+    in x from the motion's feet (:func:`planner.chain.lateral.apart`)."""
+    f = m.foot(side)
+    T = float(m.t[1] - m.t[0]) if m.t.size > 1 else 1.0
+    clear = apart(f.x - m.foot(other(side)).x, robot.foot.heel, robot.foot.toe, T)
+    return ankle_y(frontal, side, f.support, pelvis_y, clear)
+
+
 def legs_3d(robot: RobotModel, frontal: Frontal, m: Motion, pelvis_y: np.ndarray) -> Legs3D:
     """Both legs solved in 3-D (:func:`planner.robot.legs3d.leg_ik`) with the pelvis at
     ``pelvis_y`` and each ankle at its lateral place (:func:`planner.chain.lateral.ankle_y`:
     the swing ankles toward the walking line, under their hips where the feet are apart)."""
     pelvis = np.stack([m.hip_x, pelvis_y, m.hip_z], axis=1)
-    T = float(m.t[1] - m.t[0]) if m.t.size > 1 else 1.0
     hips, ankles, joints = {}, {}, {}
     for side in ("left", "right"):
         f = m.foot(side)
         hips[side] = pelvis + np.array([0.0, frontal.hip_y(side), 0.0])
-        clear = apart(f.x - m.foot(other(side)).x, robot.foot.heel, robot.foot.toe, T)
-        y = ankle_y(frontal, side, f.support, pelvis_y, clear)
+        y = motion_ankle_y(robot, frontal, m, side, pelvis_y)
         ankles[side] = np.stack([f.x, y, f.z], axis=1)
         joints[side] = leg_ik(robot, m.trunk, hips[side], ankles[side], f.pitch)
     return Legs3D(pelvis, hips, ankles, joints)

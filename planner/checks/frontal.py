@@ -52,7 +52,7 @@ from planner.problem import Problem
 from planner.robot.collision import Boundary
 from planner.robot.dynamics3d import joint_torques_3d, support_shares, zmp_3d
 from planner.robot.frontal import Frontal
-from planner.robot.kinematics import Pose
+from planner.robot.kinematics import Pose, leg_fk
 from planner.robot.model import RobotModel
 
 # the document's names of a leg's six joints (the pitch joints keep their sagittal names)
@@ -193,9 +193,7 @@ def knee_shifts(robot: RobotModel, pose: Pose, knees: dict[str, np.ndarray]) -> 
     ankles project where the sagittal ones are."""
     out = {}
     for side in SIDES:
-        a = getattr(pose, side)
-        kx = pose.hip_x + robot.thigh_length * np.sin(a.thigh)
-        kz = pose.hip_z - robot.thigh_length * np.cos(a.thigh)
+        (kx, kz), _ = leg_fk(robot, pose.hip_x, pose.hip_z, getattr(pose, side))
         out[side] = np.stack([knees[side][:, 0] - kx, knees[side][:, 2] - kz])
     return out
 

@@ -44,7 +44,7 @@ from planner.optimisation.nlp import Formulation, formulation_for, limit_bounds,
 from planner.optimisation.rows import N_POINTS, PARTS, POINTS_PER_PART, pose_of
 from planner.optimisation.window import WindowOptions, window_for
 from planner.problem import Problem, Side, other
-from planner.robot.collision import Boundary
+from planner.robot.collision import Boundary, knee_share
 from planner.robot.dynamics import support_weight_terms
 from planner.robot.kinematics import KinematicsError, joints_from_angles, link_states
 from planner.robot.limits import sole_height
@@ -98,8 +98,7 @@ def lateral_parts(problem: Problem, gait: Gait, motion: Motion) -> LateralParts:
     robot = problem.robot
     if problem.plane != "3d" or robot.frontal is None:
         return LateralParts(np.zeros((n, 2)), np.zeros((n, 6)))
-    from planner.chain.lateral import ankle_y, apart
-    from planner.chain.lateral_loops import lateral_loops
+    from planner.chain.lateral_loops import lateral_loops, motion_ankle_y
     from planner.checks.frontal import knee_shifts
 
     f = robot.frontal
@@ -111,10 +110,7 @@ def lateral_parts(problem: Problem, gait: Gait, motion: Motion) -> LateralParts:
     shifts = knee_shifts(robot, pose, {s: loops.bodies[s].knee for s in ("left", "right")})
     for leg, side in ((0, problem.first_leg), (1, other(problem.first_leg))):
         hip = pelvis + f.hip_y(side)
-        foot = motion.foot(side)
-        dx = foot.x - motion.foot(other(side)).x
-        clear = apart(dx, robot.foot.heel, robot.foot.toe, problem.sample_time)
-        y = ankle_y(f, side, foot.support, pelvis, clear)
+        y = motion_ankle_y(robot, f, motion, side, pelvis)
         dy = np.abs(y - hip) + LATERAL_REACH_MARGIN
         reach[:, leg] = dy * dy
         planar = joints_from_angles(motion.trunk, getattr(pose, side))
@@ -325,14 +321,9 @@ class _Watch:
         for leg in (0, 1):
             for part, m in zip(PARTS, POINTS_PER_PART, strict=True):
                 for _ in range(m):
-                    if part in ("thigh", "shank"):
-                        length = (
-                            self.robot.thigh_length if part == "thigh" else self.robot.shank_length
-                        )
-                        w = np.clip(-pr[col, 4] / length, 0.0, 1.0)
-                        w = w if part == "thigh" else 1.0 - w
-                        toward = pr[col, 0] * shift[:, leg, 0] + pr[col, 1] * shift[:, leg, 1]
-                        out[col] = np.maximum(-w * toward, 0.0)
+                    w = knee_share(self.robot, PARTS.index(part), pr[col, 4])
+                    toward = pr[col, 0] * shift[:, leg, 0] + pr[col, 1] * shift[:, leg, 1]
+                    out[col] = np.maximum(-w * toward, 0.0)
                     col += 1
         return out.reshape(-1, order="F")
 

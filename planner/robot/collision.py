@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -240,6 +241,15 @@ def leg_outline_xz(
     return origin[:n], origin[n:]
 
 
+def knee_share(robot: RobotModel, link: Any, lz: Any) -> Any:
+    """The share of the knee's move an outline point at local z ``lz`` (m) of ``link`` (0
+    thigh, 1 shank, 2 foot) moves with: the thigh's from 0 at the hip to 1 at the knee, the
+    shank's from 1 at the knee to 0 at the ankle, the foot's none (arrays broadcast)."""
+    length = np.where(link == 0, robot.thigh_length, robot.shank_length)
+    w = np.clip(-lz / length, 0.0, 1.0)
+    return np.where(link == 0, w, np.where(link == 1, 1.0 - w, 0.0))
+
+
 def shift_knee(
     robot: RobotModel, x: np.ndarray, z: np.ndarray, knee_shift: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -249,9 +259,7 @@ def shift_knee(
     The x-z outline of a leg whose knee is elsewhere than the sagittal model's: the 3-D
     legs' (issue 27; their hip joints and ankles project where the sagittal ones are)."""
     lz, link = _outline_table(robot.outlines)[1:3]
-    length = np.where(link == 0, robot.thigh_length, robot.shank_length)
-    w = np.clip(-lz / length, 0.0, 1.0)
-    w = np.where(link == 0, w, np.where(link == 1, 1.0 - w, 0.0))
+    w = knee_share(robot, link, lz)
     e = (-1,) + (1,) * (x.ndim - 1)
     return x + w.reshape(e) * knee_shift[0], z + w.reshape(e) * knee_shift[1]
 
