@@ -292,8 +292,9 @@ class Diagnostics(BaseModel):
     )
     lateral: dict[str, float] | None = _f(
         "the 3-D motion: cog_sway and hip_sway (largest |y|), min_knee_angle_3d (rad), "
-        "min_leg_gap_y (the smallest lateral distance between the legs' knees or ankles) "
-        "and max_overreach (m, 0: every ankle reached), m",
+        "min_leg_gap_y (the smallest lateral distance between the legs' knees or ankles), "
+        "max_overreach (m, 0: every ankle reached) and min_clearance_3d (the 3-D legs' "
+        "smallest distance to the obstacle, their x-z outlines with the 3-D knees), m",
         default=None,
     )
     joint_peaks_3d: dict[str, dict[str, Any]] | None = _f(
