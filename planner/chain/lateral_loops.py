@@ -25,7 +25,11 @@ planning must use the 3-D distance: issue 27 item 4).
 
 from __future__ import annotations
 
+import hashlib
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -150,6 +154,28 @@ def _lateral_zmp(
     return _Solved(num / den, legs, links, trunk, max(over, 0.0))
 
 
+# The last results by their inputs: the second stage computes the loops on its last
+# motion (its 3-D rows, planner.optimisation.solve.lateral_parts) and the checks again
+# on the same motion (planner.checks.frontal.lateral_plan), 0.1 s each; an atlas's warm
+# start that needs no iteration did it three times. Keyed by the identity of the robot,
+# gains and gait (each entry holds them, so no other object can take their ids) and a
+# digest of the motion's every sample.
+_RECENT: OrderedDict[tuple[Any, ...], tuple[Any, ...]] = OrderedDict()
+_RECENT_SIZE = 4
+_RECENT_LOCK = threading.Lock()
+
+
+def _digest(m: Motion) -> bytes:
+    h = hashlib.blake2b(digest_size=16)
+    for a in (m.t, m.hip_x, m.hip_z, m.trunk):
+        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    for f in (m.left, m.right):
+        for a in (f.x, f.z, f.pitch):
+            h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+        h.update(np.ascontiguousarray(f.support, dtype=bool).tobytes())
+    return h.digest()
+
+
 def lateral_loops(
     robot: RobotModel,
     frontal: Frontal,
@@ -161,7 +187,30 @@ def lateral_loops(
     """Loop 1, the lateral multibody ZMP, loop 2 and the ZMP again (the module docstring),
     then ``extra`` loops more on what is left. On the paper's executable plan the largest
     lateral error is 3.5 cm after loop 1, 1.3 cm after loop 2, 0.47 and 0.17 cm after
-    one and two more (Kajita 2003: 0.4 cm after the second loop, on plain walking)."""
+    one and two more (Kajita 2003: 0.4 cm after the second loop, on plain walking).
+    The same inputs again give the same result, from the last few kept."""
+    key = (id(robot), id(frontal), id(gains), id(gait), extra, _digest(m))
+    with _RECENT_LOCK:
+        hit = _RECENT.get(key)
+        if hit is not None:
+            _RECENT.move_to_end(key)
+            return hit[-1]  # type: ignore[no-any-return]
+    out = _loops(robot, frontal, gains, gait, m, extra)
+    with _RECENT_LOCK:
+        _RECENT[key] = (robot, frontal, gains, gait, out)
+        while len(_RECENT) > _RECENT_SIZE:
+            _RECENT.popitem(last=False)
+    return out
+
+
+def _loops(
+    robot: RobotModel,
+    frontal: Frontal,
+    gains: PreviewGains,
+    gait: Gait,
+    m: Motion,
+    extra: int,
+) -> LateralLoops:
     T = gains.T
     ref = lateral_zmp_reference(gait, frontal, m.t)
     y1 = preview(gains, ref).x

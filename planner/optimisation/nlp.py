@@ -114,6 +114,8 @@ class Deadline(IterationCallback):
         self.grace = 0.0  # iterations more while its rows are met (GRACE_FLOOR)
         self.capped = False
         self.met_stop: int | None = None  # iterations with the rows met that end the solve
+        self.met_floor = MET_FLOOR  # the largest violation of rows met
+        self.give_up: float | None = None  # a start violating a row by more stops the solve
         self.met = False
         self.construct("executable_deadline", {})
 
@@ -124,16 +126,21 @@ class Deadline(IterationCallback):
         limit: float = math.inf,
         grace: float = 0.0,
         met_stop: int | None = None,
+        met_floor: float = MET_FLOOR,
+        give_up: float | None = None,
     ) -> None:
         """Before a solve (after :meth:`arm`): its row bounds, for the stall test (None:
         no stall test), the iterations it may take, its ``grace``: iterations more that
         it may take while its rows are as good as met (GRACE_FLOOR; needs bounds), and
         ``met_stop``: stop once the rows have been met (MET_FLOOR) for that many
-        iterations (None: never; needs bounds)."""
+        iterations (None: never; needs bounds), "met" meaning a largest violation of at most
+        ``met_floor``; ``give_up``: stop at once (``stalled``) where the start itself
+        violates a row by more (None: never)."""
         self.bounds = None if lbg is None or ubg is None else (lbg, ubg)
         self.history, self.stalled = [], False
         self.iterations, self.limit, self.grace, self.capped = 0, limit, grace, False
-        self.met_stop, self.met = met_stop, False
+        self.met_stop, self.met, self.met_floor = met_stop, False, met_floor
+        self.give_up = give_up
 
     def eval(self, arg: Any) -> Any:
         if self.out_of_time():
@@ -147,10 +154,11 @@ class Deadline(IterationCallback):
             return [1]
         if viol is not None:
             self.history.append(viol)
-            self.stalled = is_stalled(self.history)
+            far = self.give_up is not None and len(self.history) == 1 and viol > self.give_up
+            self.stalled = far or is_stalled(self.history)
             k = self.met_stop
             if k is not None and len(self.history) >= k:
-                self.met = max(self.history[-k:]) <= MET_FLOOR
+                self.met = max(self.history[-k:]) <= self.met_floor
         return [1 if self.stalled or self.met else 0]
 
 
@@ -169,6 +177,16 @@ WARM_START: dict[str, Any] = {
     "warm_start_bound_push": 1e-6,
     "warm_start_mult_bound_push": 1e-6,
 }
+
+
+# Ipopt's first barrier parameter from a start near a solution (an atlas's warm start, a
+# node's carried plan; its default: 0.1). From such a start that needed a few iterations
+# more, the first barrier pushed the motion off its active rows as from a cold start
+# (SETTLED: the feet thrown up), and the stop once the rows are met kept it there: on four
+# obstacles between HRP-2's atlas nodes the trailing sole passed 0.30-0.35 m over the
+# boundary at 0.1, 0.16-0.22 m at 1e-2, 0.06-0.08 m (the plans' own, without the atlas)
+# at 1e-3, in 5-10 iterations each.
+ATLAS_MU = 1e-3
 
 
 # The settled solvers (every solve from the low swings): the acceptable point only once
@@ -238,6 +256,7 @@ class Formulation:
     nlp: dict[str, Any]
     warm_options: dict[str, Any]
     settled: dict[bool, ca.Function] = field(default_factory=dict)
+    atlas: dict[bool, ca.Function] = field(default_factory=dict)  # atlas_solver, once built
     # One solve at a time: the callback's deadline is the formulation's (the service's
     # workers are processes; threads share a worker's cache in the tests).
     lock: threading.Lock = field(default_factory=threading.Lock)
@@ -245,14 +264,28 @@ class Formulation:
     def settled_solver(self, warm: bool) -> ca.Function:
         """The solver (cold or warm) whose cost weighs 100x and that stops only once the
         cost has settled (SETTLED), built on first use from the same derivative functions."""
-        if warm not in self.settled:
-            opts = {**self.warm_options, **{f"ipopt.{k}": v for k, v in SETTLED.items()}}
+        return self._variant(
+            self.settled, "settled", warm, {f"ipopt.{k}": v for k, v in SETTLED.items()}
+        )
+
+    def atlas_solver(self, warm: bool) -> ca.Function:
+        """The solver (cold or warm) whose first barrier is ATLAS_MU, built on first use
+        from the same derivative functions: for a start near a solution already (an
+        atlas's solved neighbours, planner.pipeline.warm; a node's carried plan,
+        planner.sweep.node)."""
+        return self._variant(self.atlas, "atlas", warm, {"ipopt.mu_init": ATLAS_MU})
+
+    def _variant(
+        self, built: dict[bool, ca.Function], name: str, warm: bool, extra: dict[str, Any]
+    ) -> ca.Function:
+        """The warm solver's options with ``extra`` (without the warm start's, cold)."""
+        if warm not in built:
+            opts = {**self.warm_options, **extra}
             if not warm:
                 for k in WARM_START:
                     opts.pop(f"ipopt.{k}")
-            name = f"executable_settled_{int(warm)}"
-            self.settled[warm] = ca.nlpsol(name, "ipopt", self.nlp, opts)
-        return self.settled[warm]
+            built[warm] = ca.nlpsol(f"executable_{name}_{int(warm)}", "ipopt", self.nlp, opts)
+        return built[warm]
 
     def block(self, name: str) -> Block:
         return next(b for b in self.blocks if b.name == name)

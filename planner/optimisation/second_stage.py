@@ -8,7 +8,7 @@ optimisation could not meet.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -21,6 +21,10 @@ from planner.errors import infeasible
 from planner.problem import Problem
 from planner.robot.kinematics import KinematicsError, Pose
 from planner.robot.multibody import MultibodyMotion, multibody
+
+if TYPE_CHECKING:
+    from planner.optimisation.grid import ExecOptions
+    from planner.optimisation.solve import Solution
 
 # Units of the second stage's row violations (planner.optimisation.nlp.Formulation.violations).
 VIOLATION_UNITS = {
@@ -60,16 +64,25 @@ def second_stage(
     start: str = "chain",
     grace: int = 0,
     met_stop: int | None = None,
-) -> tuple[Motion, Pose, MultibodyMotion, dict[str, Any], dict[str, Any], Lateral | None]:
+    warm: Solution | None = None,
+    opts: ExecOptions | None = None,
+) -> tuple[
+    Motion, Pose, MultibodyMotion, dict[str, Any], dict[str, Any], Lateral | None, Solution | None
+]:
     """The chain's plan broke a check (a limit, most often): the optimisation of
-    :mod:`planner.optimisation` reshapes it; its result passes the same checks or the plan
-    is refused with what stopped it. ``met_stop``: see make_executable."""
+            :mod:`planner.optimisation` reshapes it; its result passes the same checks or the plan
+            is refused with what stopped it; with the last solve's decision vector and multipliers
+        (an atlas node's, planner.sweep). ``met_stop``, ``warm``: see make_executable (``start``
+        "atlas": ``warm`` is an atlas's, planner.pipeline.warm); ``opts``: the problem's
+    margins and discretisation (default ExecOptions(): an atlas node's are tighter)."""
     from planner.optimisation.nlp import STALL_FLOOR
     from planner.optimisation.solve import ROW_TOL, make_executable
 
     # From the low swings, always the settled solvers (planner.optimisation.nlp.SETTLED).
     low = start == "low"
-    out = make_executable(problem, gait, motion, None, deadline, iterations, low, grace, met_stop)
+    out = make_executable(
+        problem, gait, motion, opts, deadline, iterations, low, grace, met_stop, warm
+    )
     info: dict[str, Any] = {
         "status": out.status,
         "iterations": out.iterations,
@@ -90,7 +103,8 @@ def second_stage(
             pose = legs(problem.robot, m)
             mb = multibody(problem.robot, pose, problem.sample_time)
             diag, lat = verify(problem, gait, m, pose, mb1, mb, zref)
-            return m, pose, mb, diag, {**info, "fallback": i > 0}, lat
+            sol = out.solution if i == 0 else None  # (a fallback's is not the last solve's)
+            return m, pose, mb, diag, {**info, "fallback": i > 0}, lat, sol
         except KinematicsError as exc:
             why, exit_t = f"a leg cannot follow the optimised motion: {exc}", None
         except ProblemError as exc:

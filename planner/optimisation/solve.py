@@ -40,7 +40,13 @@ from planner.checks.clearance import leg_clearances
 from planner.checks.support import support_interval
 from planner.checks.verify import FLOOR_TOL
 from planner.optimisation.grid import ExecOptions
-from planner.optimisation.nlp import Formulation, formulation_for, limit_bounds, swing_mask
+from planner.optimisation.nlp import (
+    MET_FLOOR,
+    Formulation,
+    formulation_for,
+    limit_bounds,
+    swing_mask,
+)
 from planner.optimisation.rows import N_POINTS, PARTS, POINTS_PER_PART, pose_of
 from planner.optimisation.window import WindowOptions, window_for
 from planner.problem import Problem, Side, other
@@ -69,6 +75,21 @@ class Outcome:
     # The last round's motion whose solve met every row at the nodes, where the last
     # solve did not (it diverged, or ran out of time): checked after ``motion``.
     fallback: Motion | None = None
+    # The last solve's decision vector and multipliers (rows, bounds): what an atlas of
+    # solved problems stores as a warm start (planner.memory); None without a solve.
+    solution: Solution | None = None
+
+
+@dataclass(frozen=True)
+class Solution:
+    """A solve's decision vector (the correction's control points, then their lifted
+    copies) and its multipliers: a start for another solve of the same formulation."""
+
+    # (n_x,) m, rad: the correction spline's free control points on the start, then their
+    # lifted copies (Formulation.lift; a start may give the control points alone, n_c)
+    x: np.ndarray
+    lam_g: np.ndarray  # (n_g,) the rows' multipliers (none: x alone starts a cold solve)
+    lam_x: np.ndarray  # (n_x,) the bounds' multipliers (none: 0)
 
 
 @dataclass(frozen=True)
@@ -211,6 +232,14 @@ log = logging.getLogger(__name__)
 # A solve whose rows (at its nodes, its own bounds) are all met within this (m, rad, share
 # of a limit): above it the problem itself was not met.
 ROW_TOL = 1e-4
+# ... a warm start's (make_executable's ``warm``): rad, m, m², share of a limit, each far
+# inside the rows' own margins (0.5 deg, 12 mm of ZMP, 4 mm of clearance, 8 % of a limit)
+WARM_ROW_TOL = 5e-4
+# ... and the violation past which one is not solved at all: on the 7 x 5 grid the starts
+# that came back broke their rows by at most 0.12 (rad of a joint range), one that did not
+# by 0.5 m of ZMP and 3.7x a torque limit (0.10 x 0.20 m, 14 iterations to fail, 5 s in
+# all against the planner's own 3.2 s)
+WARM_GIVE_UP = 0.3
 # The limit rows left out of a first, kinematic solve (see make_executable).
 RELAXED = ("zmp", "joint torque")
 
@@ -432,6 +461,7 @@ def make_executable(
     settle: bool = False,
     grace: int = 0,
     met_stop: int | None = None,
+    warm: Solution | None = None,
 ) -> Outcome:
     """The chain's ``motion`` made to keep every limit (see :mod:`planner.optimisation`).
     Rounds stop at ``opts.rounds``, at ``opts.max_iterations`` Ipopt iterations in all
@@ -449,7 +479,9 @@ def make_executable(
     them (every start from the low swings: planner.pipeline.attempts.LOW_FIRST_GRACE).
     ``met_stop``: every solve ends once its rows have been met (within
     :data:`~planner.optimisation.nlp.MET_FLOOR`) for that many iterations
-    (planner.pipeline.attempts.MET_ITERATIONS; status ``solved``); None: when Ipopt stops."""
+    (planner.pipeline.attempts.MET_ITERATIONS; status ``solved``); None: when Ipopt stops.
+    ``warm``: the first solve starts from this solution of the same formulation on another
+    problem (an atlas's neighbours, planner.memory) instead of from the start itself."""
     opts = opts or ExecOptions()
     robot, T, first = problem.robot, problem.sample_time, problem.first_leg
     form, built = formulation_for(gait, T, opts)
@@ -462,14 +494,29 @@ def make_executable(
     y_plan = _smoothed_swings(form, coordinates(motion, first), k0, opts.smooth)
     n_win = round(form.window.duration / T) + 1
     kl, kc, kf = form.nodes.limit, form.nodes.clear, form.nodes.floor
-    watch = _Watch.of(form, problem, motion, k0, lateral_parts(problem, gait, motion))
+    t_win = np.arange(n_win) * T
+    x = np.zeros(form.n_x)
+    lam: dict[str, Any] = {}  # the last full solve's multipliers (the next round's start)
+    now = motion  # the motion the first solve starts from
+    if warm is not None and warm.x.size in (form.n_c, form.n_x):
+        xc = warm.x[: form.n_c].astype(float)  # (an atlas keeps the control points alone)
+        x = np.concatenate([xc, form.lift @ xc])
+        if warm.lam_g.size == form.n_g:  # (else x alone, from a cold start)
+            lam_x = warm.lam_x if warm.lam_x.size == form.n_x else np.zeros(form.n_x)
+            lam = {"lam_g0": warm.lam_g.astype(float), "lam_x0": lam_x.astype(float)}
+        # The 3-D parts of the warm start's own motion, not of the motion it corrects: on
+        # the atlas start's low swings they differ by up to 0.4 rad of foot pitch, and a
+        # warm start that met every row (the node's own solution) was taken 18 iterations
+        # away, to a motion whose lateral ZMP left the soles by 0.28 m (0.28 x 0.12 m).
+        now = with_coordinates(
+            motion, first, k0, y_plan[k0 : k0 + n_win] + form.correction(x, t_win)
+        )
+    watch = _Watch.of(form, problem, now, k0, lateral_parts(problem, gait, now))
     # The limit block's parameters at its nodes: the watch's (every sample), the support
     # region less the ZMP margin.
     margin = np.array([0.0, 0.0, 0.0, 0.0, opts.zmp_margin, -opts.zmp_margin])
     p_limit = watch.p[:, kl - watch.samples[0]] + margin[:, None]
     p_plan = y_plan[k0 + form.used].T
-    x = np.zeros(form.n_x)
-    t_win = np.arange(n_win) * T
     iters, solve_time, status, rounds = 0, 0.0, "failed", 0
     viol: dict[str, float] = {}
     result: Motion | None = None
@@ -480,9 +527,22 @@ def make_executable(
     # kinematic solve took the paper's case from 11 to 66 iterations and lost 0.15 x 0.10.
     _, over = watch.excess(y_plan[k0 : k0 + n_win])
     labels = np.asarray(form.block("limit").labels)
-    kinematic_first = opts.kinematic_first and bool((over[labels == "reach"] > 0.0).any())
+    overstretched = bool((over[labels == "reach"] > 0.0).any())
+    # (a warm start's own correction is its neighbours' solved one: no kinematic solve)
+    kinematic_first = opts.kinematic_first and overstretched and warm is None
     cap = math.inf if iterations is None else iterations
-    lam: dict[str, Any] = {}  # the last full solve's multipliers (the next round's start)
+    # A warm start's rows count as met within WARM_ROW_TOL: blended from an atlas's
+    # neighbours it often meets them but for 1e-4 m² of one leg's reach² (0.1 mm of its
+    # length, well inside the rows' 0.5 deg of knee margin), which took 9 iterations to
+    # remove. The checks then hold the true limits at every sample, as for every plan.
+    floor = MET_FLOOR if warm is None else WARM_ROW_TOL
+    row_tol = ROW_TOL if warm is None else WARM_ROW_TOL
+    # An atlas's warm start (multipliers given) that breaks a row by more than
+    # WARM_GIVE_UP is dropped at once, as one that diverges is not solved again cold: the
+    # planner's own starts follow (planner.pipeline.warm), whose time it would take.
+    atlas_warm = warm is not None and bool(lam)
+    give_up = WARM_GIVE_UP if atlas_warm else None
+    solution: Solution | None = None
     met: Motion | None = None  # the latest full round's motion that met every row
     retried = False  # a diverged warm round was solved again cold
     for rounds in range(1, opts.rounds + 1):
@@ -532,11 +592,13 @@ def make_executable(
         with form.lock:
             form.deadline.arm(deadline)
             if met is None:
-                form.deadline.watch(lbg, ubg, cap - iters, grace, met_stop)
+                form.deadline.watch(lbg, ubg, cap - iters, grace, met_stop, floor, give_up)
             else:  # a round met the rows: the grace is this one's
-                form.deadline.watch(lbg, ubg, cap + grace - iters, 0.0, met_stop)
+                form.deadline.watch(lbg, ubg, cap + grace - iters, 0.0, met_stop, floor)
             if settle:
                 solver = form.settled_solver(warm=bool(lam))
+            elif warm is not None and rounds == 1:
+                solver = form.atlas_solver(warm=bool(lam))  # (the start is near a solution)
             else:
                 solver = form.warm_solver if lam else form.solver
             sol = solver(x0=x, p=p, lbg=lbg, ubg=ubg, **lam)
@@ -562,8 +624,16 @@ def make_executable(
         )
         y = y_plan[k0 : k0 + n_win] + form.correction(x, t_win)
         result = with_coordinates(motion, first, k0, y)
-        if max(viol.values(), default=0.0) > ROW_TOL:
-            if lam and not retried and status in ("stalled", "failed", "infeasible"):
+        solution = Solution(
+            x.copy(), np.asarray(sol["lam_g"]).reshape(-1), np.asarray(sol["lam_x"]).reshape(-1)
+        )
+        if max(viol.values(), default=0.0) > row_tol:
+            if (
+                lam
+                and not retried
+                and not atlas_warm
+                and status in ("stalled", "failed", "infeasible")
+            ):
                 # A warm round that diverged: once more from the same start, cold.
                 retried, lam, x = True, {}, x_start
                 continue
@@ -587,6 +657,7 @@ def make_executable(
         (form.n_x, form.n_g),
         kinematic_first,
         met if met is not result else None,
+        solution,
     )
 
 
@@ -634,3 +705,25 @@ def _status(s: str) -> str:
         "User_Requested_Stop": "max_time",
         "Infeasible_Problem_Detected": "infeasible",
     }.get(s, "failed")
+
+
+def fitted_solution(problem: Problem, gait: Gait, start: Motion, target: Motion) -> Solution:
+    """The decision vector whose correction on ``start`` comes nearest ``target`` inside
+    the window (least squares per coordinate over its free control points), without
+    multipliers: how an atlas node's solved motion is carried onto the atlas start
+    (planner.sweep) before it is solved from there."""
+    opts = ExecOptions()
+    T, first = problem.sample_time, problem.first_leg
+    form, _ = formulation_for(gait, T, opts)
+    k0 = round(window_for(gait, WindowOptions()).t0 / T)
+    n_win = round(form.window.duration / T) + 1
+    y_plan = _smoothed_swings(form, coordinates(start, first), k0, opts.smooth)
+    want = coordinates(target, first)[k0 : k0 + n_win] - y_plan[k0 : k0 + n_win]
+    B = form.spline.basis(np.arange(n_win) * T)
+    parts = []
+    for c, f in enumerate(form.free):
+        if f.size:
+            parts.append(np.linalg.lstsq(B[:, f], want[:, c], rcond=None)[0])
+    xc = np.concatenate(parts) if parts else np.zeros(0)
+    x = np.concatenate([xc, form.lift @ xc])
+    return Solution(x, np.zeros(0), np.zeros(0))

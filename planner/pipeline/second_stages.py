@@ -93,7 +93,7 @@ def finish(pending: Pending, deadline: float, iterations: int | None) -> Plan:
             if left is not None and not own_cap:
                 left -= int(exc.extra.get("second_stage", {}).get("iterations", 0))
             continue
-        m, pose, mb, diag, info, lat = out
+        m, pose, mb, diag, info, lat, _ = out
         plan = ChainPlan(m, pose, warm.mb1, mb, warm.last, warm.extra)
         return assemble(chain, plan, diag, info, lat)
     raise errors.get("chain") or errors["low"]
