@@ -116,10 +116,11 @@ def _warm_second_stage(robot: str) -> None:
     """The second stage's NLPs for a built-in robot's default step times, with the settled
     solvers of the low swings' start, and for the faster crossing a refused request may
     try (planner.problem.CROSSING_TIMES): about 0.2 s each, shared with every robot whose
-    step times have the same phase structure."""
+    step times have the same phase structure; and the robot's atlas of solved problems."""
     import planner.problem
     from planner.chain.delta import check_feasibility
     from planner.chain.footholds import gait_for
+    from planner.memory.store import atlas_for
     from planner.optimisation.grid import ExecOptions
     from planner.optimisation.nlp import Formulation, formulation_for
     from planner.pipeline.attempts import attempts
@@ -129,9 +130,12 @@ def _warm_second_stage(robot: str) -> None:
         return formulation_for(gait, p.sample_time, ExecOptions())[0]
 
     problem = _problem(parse_request({"obstacle": WARMUP_OBSTACLE, "robot": robot}))
+    # the robot's atlas, read once (planner.memory.store: about 50 ms)
+    atlas_for(problem.robot, problem.sample_time, problem.gait.times.over_single)
     default = built(problem)
     for warm in (False, True):
         default.settled_solver(warm)
+    default.atlas_solver(True)
     for att in attempts(problem):
         if att.retimed:
             built(att.applied(problem))

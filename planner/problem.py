@@ -127,6 +127,9 @@ class Problem:
     # unset: where no straddle at that default gives an executable plan, the second stage
     # may use planner.problem.CROSSING_TIMES (the plan's step_over.over_single says which).
     timing_free: bool = False
+    # The second stage may start from the robot's atlas of solved problems (planner.memory;
+    # planner.pipeline.warm) where it has one that serves this problem.
+    atlas: bool = True
 
     @property
     def boundary(self) -> Boundary:

@@ -24,8 +24,10 @@ LAYERS = (
     "planner.checks",
     "planner.optimisation",
     "planner.answer",
+    "planner.memory",
     "planner.pipeline",
     "planner.api",
+    "planner.sweep",
     "planner",
     "app",
 )

@@ -532,6 +532,23 @@ CHECKS = {
 }
 
 
+def check_executable_3d(doc: dict, req: dict) -> None:
+    """Every property of CHECKS but two of the chain's own (the optimiser keeps the ZMP in
+    the soles without tracking the reference, and may move the straddle's hip beyond δ_DS's
+    tolerance), and every joint's speed and torque within its limit at every sample, from
+    the published joints and torques (the yaw and roll joints of a 3-D plan included)."""
+    for name, check in CHECKS.items():
+        if name not in ("second_loop_5x", "straddle"):
+            check(doc, req)
+    robot, tr, T = doc["robot"], doc["trajectory"], doc["request"]["sample_time"]
+    for key, q in tr["joints"].items():
+        name = key.split("_", 1)[1]
+        speed = np.abs(np.gradient(np.asarray(q), T)).max()
+        assert speed <= robot["speed_limits"][name] * (1 + 1e-6), (key, speed)
+        tau = np.abs(np.asarray(tr["joint_torques"][key])).max()
+        assert tau <= robot["torque_limits"][name] * (1 + 1e-6), (key, tau)
+
+
 # the paper's case ---------------------------------------------------------------------
 PAPER_REQUEST = {
     "obstacle": {"height": 0.20, "width": 0.05, "distance": 1.0},

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, Phase, example, given, note, settings
 from hypothesis import strategies as st
-from test_pipeline import CHECKS, check_contract_fields
+from test_pipeline import CHECKS, check_contract_fields, check_executable_3d
 
 import planner
 from planner.errors import Problem
@@ -295,18 +295,7 @@ def test_the_default_plan_in_3d_has_every_property(h, w) -> None:
     }
     doc = planner.plan(req).document()
     assert doc["plane"] == "3d"
-    # as tests/test_executable.py's: the optimiser keeps the ZMP in the soles without
-    # tracking the reference, and may move the straddle's hip beyond δ_DS's tolerance
-    for name, check in CHECKS.items():
-        if name not in ("second_loop_5x", "straddle"):
-            check(doc, req)
-    robot, tr, T = doc["robot"], doc["trajectory"], doc["request"]["sample_time"]
-    for key, q in tr["joints"].items():
-        name = key.split("_", 1)[1]
-        speed = np.abs(np.gradient(np.asarray(q), T)).max()
-        assert speed <= robot["speed_limits"][name] * (1 + 1e-6), (key, speed)
-        tau = np.abs(np.asarray(tr["joint_torques"][key])).max()
-        assert tau <= robot["torque_limits"][name] * (1 + 1e-6), (key, tau)
+    check_executable_3d(doc, req)
 
 
 # random gaits and step times, refinement on (issue 11) ----------------------------------

@@ -410,9 +410,15 @@ class SecondStage(BaseModel):
         default=None,
     )
     chain_refusal: str | None = _f("what the chain's own plan broke", default=None)
-    warm_start: Literal["chain", "low"] | None = _f(
-        "where the optimisation started: the chain's motion, or plain low swings over the "
-        "boundary (the chain found no P1/P2, or its motion led nowhere)",
+    warm_start: Literal["chain", "low", "atlas"] | None = _f(
+        "where the optimisation started: the chain's motion, plain low swings over the "
+        "boundary (the chain found no P1/P2, or its motion led nowhere), or the robot's "
+        "atlas of solved problems (the corners of its cell in atlas_corners)",
+        default=None,
+    )
+    atlas_corners: list[list[float]] | None = _f(
+        "warm_start atlas: the atlas nodes blended into the start, each [boundary height m, "
+        "boundary width m, weight]",
         default=None,
     )
     fallback: bool | None = _f(

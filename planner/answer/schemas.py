@@ -344,15 +344,24 @@ class PlanRequest(BaseModel):
     )
     swings: Literal["auto", "low", "chain"] = _m(
         "how the second stage (where it runs) shapes the crossing swings. auto (default): "
-        "from plain low swings first, each solve stopped once it meets every row: the "
-        "soles 5-14 cm over the safety boundary, the paper's case in about 10 Ipopt "
-        "iterations (about 1 s); the paper's chain's motion second where they fail. low: "
+        "from the robot's atlas of solved problems where it has one (see atlas), else from "
+        "plain low swings first, each solve stopped once it meets every row: the soles "
+        "5-14 cm over the safety boundary, the paper's case in about 10 Ipopt iterations "
+        "(about 1 s); the paper's chain's motion second where they fail. low: "
         "the same starts, but the solves from the low swings run until their cost "
         "settles: the soles 1-5 cm over the boundary, about 2-3 s (the paper's case in "
         "about 24 iterations). chain: from the paper's chain's motion first (the low "
         "swings first where it overstretches a leg): its feet keep the chain's height "
         "(soles 0.3-0.4 m over the boundary on the paper's case)",
         default="auto",
+    )
+    atlas: bool = _m(
+        "true (default): where the robot has an atlas of solved problems (built-in robots "
+        "ship theirs; stepover atlas build makes one) and the obstacle's safety boundary "
+        "lies in its grid, the second stage starts from its solved neighbours (the paper's "
+        "case in about 0.2 s instead of 1 s); a start that does not give a plan passing "
+        "every check falls back to the chain's starts. false: never (research, baselines)",
+        default=True,
     )
     plane: Literal["3d", "sagittal"] = _m(
         "3d (the default): the plan has its lateral motion (y, the body's sway, hip yaw and "
@@ -451,6 +460,7 @@ def to_problem(req: PlanRequest) -> Problem:
         enforce_hip_range=req.enforce_hip_range,
         plane=req.plane,
         timing_free="over_single" not in st.model_fields_set,
+        atlas=req.atlas,
     )
 
 

@@ -23,11 +23,14 @@ from planner.answer.plan import FeasibilityReport, Plan
 from planner.answer.schemas import PlanRequest
 from planner.chain.delta import check_feasibility
 from planner.errors import Problem as ProblemError
+from planner.memory.atlas import Hint
+from planner.memory.store import atlas_for
 from planner.optimisation.refine import refine
 from planner.optimisation.second_stage import wall_clock_ms
 from planner.pipeline.attempts import FIRST_ITERATIONS, TIMING_RESERVE, Attempt, attempts
 from planner.pipeline.second_stages import finish
 from planner.pipeline.stages import Pending, chain_plan
+from planner.pipeline.warm import warm_plan
 from planner.problem import Problem, StepTimes
 
 # s: by default (the library, the CLI) the second stages of one request end within this,
@@ -108,14 +111,27 @@ def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -
     raises an ``obstacle-infeasible`` Problem when refused. The second stages end within
     ``budget_s`` (default SECOND_STAGE_BUDGET_S)."""
     t0 = time.perf_counter()
+    budget = SECOND_STAGE_BUDGET_S if budget_s is None else budget_s
     tried = Attempts(problem, request)
+    hints = atlas_hints(problem)
+    chain_first = not hints or hints[0].chain_first
     found: tuple[Plan, Attempt] | None = None
-    for att in tried.order:
-        if tried.requested(att) and (plan := tried.chain(att)) is not None:
-            found = (plan, att)
-            break
-    else:
-        found = second_stages(tried, SECOND_STAGE_BUDGET_S if budget_s is None else budget_s)
+    spent = 0.0  # s, the atlas's warm starts took of the second stages' budget
+    if not chain_first:
+        found, spent = from_atlas(problem, request, hints, t0 + budget)
+    if found is None:
+        for att in tried.order:
+            if tried.requested(att) and (plan := tried.chain(att)) is not None:
+                found = (plan, att)
+                break
+        else:
+            if hints and chain_first:
+                t1 = time.perf_counter()
+                found, spent = from_atlas(problem, request, hints, t1 + budget)
+            if found is None:
+                # (the budget starts once the request's own chains have run, as without
+                # an atlas: what a failed warm start took is taken from it)
+                found = second_stages(tried, budget - spent)
     if found is None:
         raise too_short_a_start(problem, request, tried.error())
     plan, used = found
@@ -130,6 +146,49 @@ def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -
     d["straddles_refused"] = [a.label() for a in tried.refused]
     d["timings_ms"]["total_with_retries"] = round((time.perf_counter() - t0) * 1000, 3)
     return plan
+
+
+def atlas_hints(problem: Problem) -> list[Hint]:
+    """The atlas's warm start for this problem (planner.memory), or None: no atlas
+    serves its robot, sample time and timing, its boundary is outside the grid, or the
+    request asks for none (``atlas: false``, another ``swings`` than auto, the limits
+    reported rather than enforced: no second stage runs then, or the sagittal plane alone:
+    the research mode keeps the paper's chain and today's starts). One per straddle its
+    cell's corners used (planner.memory.atlas.Atlas.hints)."""
+    if not problem.atlas or problem.limits != "enforce" or problem.swings != "auto":
+        return []
+    if problem.plane != "3d":  # (an atlas is solved in 3-D: its rows, its checks)
+        return []
+    atlas = atlas_for(problem.robot, problem.sample_time, problem.gait.times.over_single)
+    if atlas is None:
+        return []
+    b = problem.boundary
+    return atlas.hints(b.top, b.x1 - b.x0)
+
+
+def from_atlas(
+    problem: Problem, request: PlanRequest, hints: list[Hint], deadline: float
+) -> tuple[tuple[Plan, Attempt] | None, float]:
+    """The plan warm-started from the atlas (planner.pipeline.warm), with its straddle:
+    the hints in turn (one per straddle of the cell's corners, rarely more than two)
+    until one gives a plan. Between nodes the boundary's own straddle may be refused
+    (§IV.A, a few ms) or one straddle's blend be far from a solution (dropped at once,
+    planner.optimisation.solve.WARM_GIVE_UP) where the other's is near one: on 0.10 x
+    0.20 m the short straddle's hint was dropped in 0.15 s and the 25 deg one's gave the
+    plan in 0.23 s. With the seconds it took."""
+    t0 = time.perf_counter()
+    for hint in hints:
+        try:
+            plan = warm_plan(problem, request, hint, deadline)
+        except ProblemError as exc:
+            if exc.slug == "obstacle-infeasible" and exc.extra.get("stage") == "straddle":
+                continue
+            raise
+        if plan is None:
+            continue
+        a = hint.attempt
+        return (plan, Attempt(a.knee, a.tolerance, a.over_single)), time.perf_counter() - t0
+    return None, time.perf_counter() - t0
 
 
 def second_stages(tried: Attempts, budget: float) -> tuple[Plan, Attempt] | None:
