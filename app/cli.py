@@ -5,6 +5,8 @@
     stepover feasibility REQUEST.json|-
     stepover plot REQUEST.json|- -o plan.png|plan.svg|plan.gif
     stepover robot ROBOT.urdf --legs LEGS.json      (print the reduced robot model)
+    stepover atlas build --robot NAME [--workers N] [--scheduler tcp://HOST:PORT]
+    stepover envelope --robot NAME [--format json|png|svg]   (app.cli_atlas)
 
 ``--robot-urdf ROBOT.urdf`` (plan, feasibility, plot) takes the robot from a URDF file: the
 request's ``robot`` is then the URDF object of the API without its ``urdf`` text (the leg
@@ -242,6 +244,10 @@ def parser() -> argparse.ArgumentParser:
         "and ankle pitch joint names; optional trunk_link, reference_posture, ...)",
     )
     robot.set_defaults(run=_robot)
+
+    from app.cli_atlas import add_parsers
+
+    add_parsers(sub)
     return p
 
 

@@ -18,6 +18,7 @@ from fastapi.middleware.gzip import GZipMiddleware
 from fastapi_offline import FastAPIOffline
 
 from app import errors
+from app.envelopes import envelopes
 from app.metrics import MetricsMiddleware
 from app.middleware import BodyLimitMiddleware, DocsPolicyMiddleware
 from app.openapi import DESCRIPTION, build_openapi
@@ -67,6 +68,7 @@ def create_app(
         lifespan=lifespan,
         openapi_tags=[
             {"name": "planning", "description": "plans, feasibility, robot models"},
+            {"name": "envelope", "description": "what a robot steps over, from its atlas"},
             {"name": "operations", "description": "health, readiness, metrics"},
         ],
     )
@@ -80,6 +82,7 @@ def create_app(
     app.state.service = service
     errors.install(app)
     app.include_router(v1)
+    app.include_router(envelopes)
     app.include_router(ops)
     app.include_router(pages)
     # add_middleware prepends: the last added is the outermost. Metrics outermost, so they

@@ -16,6 +16,7 @@ from typing import Any
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
 
+from app.envelopes import EnvelopeRequest
 from app.routes import PLAN_BODY
 from app.settings import Settings
 from planner.answer.document import ProblemDocument
@@ -257,6 +258,7 @@ def build_openapi(app: FastAPI, settings: Settings) -> dict[str, Any]:
     )
     schemas = schema.setdefault("components", {}).setdefault("schemas", {})
     _add_schemas(schemas, PlanRequest.model_json_schema(ref_template=REF), "PlanRequest")
+    _add_schemas(schemas, EnvelopeRequest.model_json_schema(ref_template=REF), "EnvelopeRequest")
     if "ProblemDocument" not in schemas:  # FastAPI adds it when a response model uses it
         problem = ProblemDocument.model_json_schema(ref_template=REF)
         _add_schemas(schemas, problem, "ProblemDocument")
@@ -269,7 +271,8 @@ def build_openapi(app: FastAPI, settings: Settings) -> dict[str, Any]:
             if kind is not None:
                 op["requestBody"] = _request_body(kind, settings.batch_max)
             _problem_responses(op)
-            if settings.api_key is not None and any(t == "planning" for t in op.get("tags", [])):
+            tags = op.get("tags", [])
+            if settings.api_key is not None and any(t in ("planning", "envelope") for t in tags):
                 op["security"] = [{"bearerAuth": []}]
 
     schema["components"]["securitySchemes"] = {

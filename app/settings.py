@@ -59,6 +59,17 @@ class Settings(BaseSettings):
         default=30.0, gt=0.0, le=3600.0, description="per-request time budget, s (504 past it)"
     )
     batch_max: int = Field(default=16, ge=1, le=1024, description="items per POST /v1/plans")
+    sweep_workers: int = Field(
+        default=1,
+        ge=1,
+        le=256,
+        description="worker processes of the Dask LocalCluster that POST /v1/envelope's sweeps "
+        "run on (one sweep at a time, outside the planner's pool)",
+    )
+    sweep_scheduler: str | None = Field(
+        default=None,
+        description="a running Dask scheduler (tcp://HOST:PORT) for those sweeps instead",
+    )
     api_key: SecretStr | None = Field(
         default=None, description="when set, /v1 calls need 'Authorization: Bearer <key>'"
     )

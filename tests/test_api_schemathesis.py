@@ -44,7 +44,16 @@ CONFIG = {
     "phases": {"coverage": {"generation": {"mode": "negative"}}},
     # /v1/feasibility shares /v1/plan's request examples; running them twice through the
     # real planner costs seconds each and tests nothing new.
-    "operations": [{"include-path": "/v1/feasibility", "phases": {"examples": {"enabled": False}}}],
+    # POST /v1/envelope with a valid robot starts a sweep of hundreds of plans in the
+    # background (tests/test_api_envelope.py runs one of two nodes): invalid data only.
+    "operations": [
+        {"include-path": "/v1/feasibility", "phases": {"examples": {"enabled": False}}},
+        {
+            "include-path": "/v1/envelope",
+            "include-method": "POST",
+            "phases": {"examples": {"enabled": False}, "fuzzing": {"enabled": False}},
+        },
+    ],
     "checks": {
         "positive_data_acceptance": {
             "expected-statuses": ["2xx", "3xx", "401", "403", "404", "409", "422", "429", "5xx"]
