@@ -1,7 +1,8 @@
 """GET /viewer: one self-contained page that plans a step-over and animates it in the browser.
 
 The page (``app/viewer.html``) is plain HTML, CSS and JavaScript in one file: no CDN, no build
-step, nothing fetched but the page itself and ``POST /v1/plan`` on the same host, so it works
+step, nothing fetched but the page itself, ``POST /v1/plan`` and the robot's envelope
+(``GET /v1/robots/{name}/envelope``) on the same host, so it works
 in a lab without internet. The service fills in what the page cannot know: the built-in robot
 names and whether the API needs a key. A Content-Security-Policy with the hashes of the
 page's own script and style makes the browser refuse anything else (another host, an injected

@@ -312,7 +312,8 @@ def test_paper_case_draws_the_animation(page: Any) -> None:
 
 def test_the_crossing_swings_are_a_choice_of_the_form(page: Any) -> None:
     """The form's "crossing swings": the default (swings: auto) starts the optimisation
-    from low swings and stops once it meets its rows (soles under 15 cm over the boundary);
+    from the robot's atlas of solved problems (HRP-2's: issue 28), whose low swings stop
+    once they meet their rows (soles under 15 cm over the boundary);
     "lowest" (swings: low) lets its cost settle (a few cm); "the paper's chain's" (swings:
     chain) starts from the chain's motion (0.35-0.41 m). The diagnostics say how high the
     soles pass and where the optimisation started."""
@@ -327,7 +328,7 @@ def test_the_crossing_swings_are_a_choice_of_the_form(page: Any) -> None:
 
     assert _submit(page) == "plan"
     default = _by_id(page, "diagnostics").text
-    assert "(the optimisation started from low swings)" in default
+    assert "(the optimisation started from the robot's atlas of solved problems)" in default
     assert 20.0 < soles(default) < 150.0
     Select(_by_id(page, "f-swings")).select_by_value("low")
     assert _submit(page) == "plan"
@@ -756,3 +757,189 @@ def test_a_sagittal_plan_has_a_note_and_no_front_view(
     assert "no lateral motion (no y in it)" in _by_id(page, "lateral-note").text
     assert not _by_id(page, "front").is_displayed()
     assert [e for e in page.get_log("browser") if e["level"] == "SEVERE"] == []
+
+
+# The envelope: what the robot steps over (GET /v1/robots/{name}/envelope) ----------------
+def _envelope_doc(server: LocalServer, robot: str = "hrp2", **margins: float) -> httpx.Response:
+    return httpx.get(
+        f"{server.url}/v1/robots/{robot}/envelope",
+        params=margins,
+        headers={"Authorization": f"Bearer {KEY}"},
+        timeout=30,
+    )
+
+
+def _envelope_state(d: Any, timeout: float = 30.0) -> str:
+    """The envelope panel's state once its answer is in: shown or error."""
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    panel = _by_id(d, "envelope-panel")
+    WebDriverWait(d, timeout).until(
+        lambda _: panel.get_attribute("data-state") in ("shown", "error")
+    )
+    return str(panel.get_attribute("data-state"))
+
+
+def _open_envelope(d: Any, key: str = KEY) -> str:
+    """Type the key and press "What can it step over?"; the panel's state after the answer."""
+    field = _by_id(d, "f-api-key")
+    field.clear()
+    field.send_keys(key)
+    _by_id(d, "envelope-button").click()
+    return _envelope_state(d)
+
+
+_DRAWN_CELLS = """
+return Array.from(document.querySelectorAll('#envelope-plot g.cell')).map(g => ({
+  width: Number(g.dataset.width), height: Number(g.dataset.height), status: g.dataset.status,
+  limit: g.dataset.limit || null, title: g.querySelector('title').textContent}));
+"""
+
+
+def test_the_envelope_draws_every_cell_of_hrp2s_atlas(
+    page: Any, browser_server: LocalServer
+) -> None:
+    """For the form's robot and margins the page asks the service for the envelope (with the
+    key, nothing from another host) and draws one marker per cell of the JSON, by status and
+    (refused) by limit, the largest executable height per width as a line, and says the
+    largest height for the form's width: at an atlas width, and between two of them."""
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import Select
+
+    r = _envelope_doc(browser_server, horizontal=0.02, vertical=0.04)
+    assert r.status_code == 200, r.text
+    doc = r.json()
+    cols = sorted(doc["widths"], key=lambda c: c["width"])
+
+    def refused_below(col: dict) -> list[dict]:
+        return [
+            c
+            for c in doc["cells"]
+            if c["status"] == "refused"
+            and c["width"] == col["width"]
+            and col["max_height"] is not None
+            and c["height"] < col["max_height"]
+        ]
+
+    # a width with a limit above its largest height; one with refusals below it, if any
+    tops = [c for c in cols if c["max_height"] is not None and c["limit_above"]]
+    col = next((c for c in tops if refused_below(c)), tops[0])
+    Select(_by_id(page, "f-robot")).select_by_value("hrp2")
+    _fill(
+        page,
+        {
+            "safety_margin.horizontal": "0.02",
+            "safety_margin.vertical": "0.04",
+            "obstacle.width": f"{col['width']:g}",
+        },
+    )
+    assert _open_envelope(page) == "shown"
+    assert _by_id(page, "envelope-title").text == "What hrp2 steps over"
+
+    drawn = page.execute_script(_DRAWN_CELLS)
+    assert len(drawn) == len(doc["cells"]) > 50
+    key = ("width", "height", "status")
+    assert sorted(tuple(c[k] for k in key) for c in drawn) == sorted(
+        tuple(c[k] for k in key) for c in doc["cells"]
+    )
+    refused = [c for c in drawn if c["status"] == "refused"]
+    assert refused and all(f"limit: {c['limit']}" in c["title"] for c in refused)
+    limits = {c["limit"] for c in doc["cells"] if c["status"] == "refused"}
+    assert {c["limit"] for c in refused} == limits
+    legend = _by_id(page, "envelope-legend").text
+    for name in limits:
+        assert f"refused: {name}" in legend
+    assert "executable by the chain alone" in legend and "after the second stage" in legend
+    line = page.execute_script("return window.stepoverViewer.envelope.drawn.line")
+    assert line == [[c["width"], c["max_height"]] for c in cols if c["max_height"] is not None]
+
+    summary = _by_id(page, "envelope-summary").text
+    expected = (
+        f"For the form's width, {col['width']:g} m: hrp2 steps over obstacles up to "
+        f"{col['max_height']:g} m high; the limit above it is {col['limit_above']}."
+    )
+    lower = refused_below(col)
+    if lower:  # the atlas's answers need not be monotone in height: the text says so
+        heights = ", ".join(f"{c['height']:g} m" for c in lower)
+        names = ", ".join(dict.fromkeys(c["limit"] for c in lower))
+        expected += f" But it refuses {heights} below it ({names})."
+    assert summary == expected
+    # Hovering a refused cell names its limit under the plot.
+    cell = page.find_element(By.CSS_SELECTOR, "#envelope-plot g.cell.refused")
+    ActionChains(page).move_to_element(cell).perform()
+    assert f"limit: {cell.get_attribute('data-limit')}" in _by_id(page, "envelope-readout").text
+
+    # Another width in the form: the text follows at once (no new request), here between
+    # two of the atlas's widths, naming both.
+    urls = _requested_urls(page)
+    a, b = cols[0], cols[1]
+    _fill(page, {"obstacle.width": f"{(a['width'] + b['width']) / 2:g}"})
+    summary = _by_id(page, "envelope-summary").text
+    assert "lies between two of the atlas's" in summary
+    for c in (a, b):
+        assert f"at {c['width']:g} m wide" in summary
+        assert f"up to {c['max_height']:g} m high" in summary
+    assert not any("/envelope" in u for u in _requested_urls(page))
+
+    # The request: this robot, the form's margins, on this host; no error on the way.
+    asked = [u for u in urls if "/envelope" in u]
+    assert len(asked) == 1 and asked[0].endswith(
+        "/v1/robots/hrp2/envelope?horizontal=0.02&vertical=0.04"
+    ), asked
+    host = urlsplit(browser_server.url).netloc
+    for u in urls:
+        parts = urlsplit(u)
+        assert parts.scheme == "data" or parts.netloc == host, u
+    assert [e for e in page.get_log("browser") if e["level"] == "SEVERE"] == []
+    _fill(page, {"safety_margin.horizontal": "0.03", "safety_margin.vertical": "0.03"})
+    _fill(page, {"obstacle.width": "0.05"})  # the form as it was
+
+
+def test_the_envelope_says_plainly_when_there_is_none(
+    page: Any, browser_server: LocalServer
+) -> None:
+    """No atlas (a robot name this install has not: through the page's own fetch, as the
+    form's selector only offers the built-ins) shows the service's problem detail in the
+    panel, and no drawing; the form's other robot shows whatever the service says of it; a
+    wrong key asks for the key."""
+    from selenium.webdriver.support.ui import Select
+
+    field = _by_id(page, "f-api-key")
+    field.clear()
+    field.send_keys(KEY)
+    page.execute_script("return window.stepoverViewer.envelopeFor('no-such-robot')")
+    assert _envelope_state(page) == "error"
+    r = _envelope_doc(browser_server, "no-such-robot")
+    assert r.status_code == 404
+    problem = _by_id(page, "envelope-problem")
+    assert problem.is_displayed()
+    assert r.json()["title"] in problem.text
+    assert (
+        page.find_element("css selector", "#envelope-problem .envelope-detail").text
+        == (r.json()["detail"])
+    )
+    assert not _by_id(page, "envelope-view").is_displayed()
+    assert page.execute_script("return window.stepoverViewer.envelope.error.status") == 404
+
+    # The form's other built-in (Talos, when this install has it): drawn if it has an
+    # atlas, else its 404 said (the panel open follows the selector).
+    if "talos" in BUILTINS:
+        Select(_by_id(page, "f-robot")).select_by_value("talos")
+        state = _envelope_state(page)
+        r = _envelope_doc(browser_server, "talos")
+        if r.status_code == 404:
+            assert state == "error"
+            assert r.json()["detail"] in _by_id(page, "envelope-problem").text
+        else:
+            assert state == "shown"
+            assert len(page.execute_script(_DRAWN_CELLS)) == len(r.json()["cells"])
+        Select(_by_id(page, "f-robot")).select_by_value("hrp2")
+        assert _envelope_state(page) == "shown"  # and back to HRP-2's
+
+    assert _open_envelope(page, key="not-the-key") == "error"
+    assert "API key needed" in _by_id(page, "envelope-problem").text
+    host = urlsplit(browser_server.url).netloc
+    urls = _requested_urls(page)
+    assert any("/v1/robots/no-such-robot/envelope" in u for u in urls)
+    assert all(urlsplit(u).scheme == "data" or urlsplit(u).netloc == host for u in urls), urls
