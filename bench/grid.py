@@ -10,7 +10,7 @@ last line ``grid_executable: N``. The solver is built once first (as in a worker
 how many of the executable plans it solved.
 
     python bench/grid.py [--reverse] [--swings low|chain] [--robot talos] [--refine]
-                         [--plane 3d|sagittal]
+                         [--plane 3d|sagittal] [--no-atlas]
     (HRP-2: about 5 min on an idle 2-core machine; Talos: about 10)
 """
 
@@ -46,6 +46,7 @@ def main() -> None:
     ap.add_argument("--robot", default="hrp2", help="a built-in robot (default hrp2)")
     ap.add_argument("--refine", action="store_true", help="the refinement on every plan")
     ap.add_argument("--plane", choices=("3d", "sagittal"), help="the request's plane")
+    ap.add_argument("--no-atlas", action="store_true", help="atlas: false (no warm starts)")
     args = ap.parse_args()
     planner.api.warmup()
     cases = [(h, w) for h in HEIGHTS for w in WIDTHS]
@@ -61,6 +62,8 @@ def main() -> None:
         }
         if args.plane:
             req["plane"] = args.plane
+        if args.no_atlas:
+            req["atlas"] = False
         if args.refine:
             req["refine"] = {"enabled": True, "max_wall_time": 20.0}
         try:
