@@ -2,6 +2,8 @@
 #   docker build -t stepover .
 #   docker run -p 8000:8000 -e STEPOVER_WORKERS=2 stepover
 #   docker build --build-arg EXTRAS=robots -t stepover .   # with the Talos built-in (+400 MB)
+#   docker build --build-arg EXTRAS=sweep -t stepover .    # POST /v1/envelope's sweeps on Dask
+#     (without it they run in the server process, one node after the other)
 FROM python:3.11-slim
 
 ENV PYTHONDONTWRITEBYTECODE=1 \
