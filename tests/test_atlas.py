@@ -76,6 +76,25 @@ def test_a_hint_uses_the_straddle_most_of_its_weight_used_and_skips_the_unsolved
     assert 2.0 < float(hint.solution.x[0]) < 3.0
 
 
+def test_a_corner_without_a_solution_is_extrapolated_from_the_two_nodes_beyond_it() -> None:
+    # x = h + 10 w on a 3 x 2 grid whose top right node is refused: the linear
+    # extrapolation from the two nodes below it is exact, so the blend is too
+    heights, widths = (0.2, 0.22, 0.24), (0.08, 0.12)
+    nodes = {
+        (i, j): _node(h, w, h + 10 * w) for i, h in enumerate(heights) for j, w in enumerate(widths)
+    }
+    nodes[(2, 1)] = Node(0.24, 0.12, "refused", "reach", "out of reach")
+    atlas = replace(_atlas(nodes), heights=np.array(heights), widths=np.array(widths))
+    hint = atlas.hint(0.235, 0.11)
+    assert hint is not None and len(hint.corners) == 4
+    np.testing.assert_allclose(hint.solution.x, 0.235 + 1.1, rtol=1e-9)
+    # without the nodes beyond it (a 2-row grid) the refused corner is left out
+    two = {k: v for k, v in nodes.items() if k[0] >= 1}
+    two = {(i - 1, j): v for (i, j), v in two.items()}
+    short = replace(_atlas(two), heights=np.array(heights[1:]), widths=np.array(widths))
+    assert len(short.hint(0.235, 0.11).corners) == 3
+
+
 def test_no_hint_outside_the_grid_or_without_a_solved_corner() -> None:
     nodes = {(i, j): Node(0.2, 0.08, "refused", "straddle", "x") for i in (0, 1) for j in (0, 1)}
     atlas = _atlas(nodes)
