@@ -95,7 +95,11 @@ def _build(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     out = Path(args.output) if args.output else None
-    atlas, path, size, wall = build_atlas(build, out, workers, args.scheduler, Bar())
+    try:
+        atlas, path, size, wall = build_atlas(build, out, workers, args.scheduler, Bar())
+    except RuntimeError as exc:  # the sweep extra missing (planner.sweep.distributed)
+        print(f"stepover: {exc} (or --workers 1: in this process)", file=sys.stderr)
+        return EXIT_BAD_INPUT
     summary = {**describe(atlas), "file": str(path), "bytes": size, "sweep_s": round(wall, 1)}
     sys.stdout.write(json.dumps(summary) + "\n")
     return EXIT_OK

@@ -66,3 +66,23 @@ def test_atlas_build_refuses_a_bad_robot(capsysbinary, tmp_path) -> None:
     bad.write_text(json.dumps({"name": "x"}))
     code, _, err = run_cli(capsysbinary, "atlas", "build", "--robot-model", str(bad))
     assert code == 2 and err
+
+
+def test_atlas_build_without_the_sweep_extra_says_how_to_get_it(
+    capsysbinary, tmp_path, monkeypatch
+) -> None:
+    import builtins
+
+    real = builtins.__import__
+
+    def no_dask(name, *args, **kwargs):
+        if name.startswith(("dask", "distributed")):
+            raise ImportError(name)
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setenv("STEPOVER_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setattr(builtins, "__import__", no_dask)
+    code, _, err = run_cli(
+        capsysbinary, "atlas", "build", "--workers", "2", "--grid", "0.75:0.75:0.02,0.12:0.12:0.04"
+    )
+    assert code == 2 and b"stepover[sweep]" in err and b"--workers 1" in err
