@@ -70,10 +70,10 @@ def second_stage(
     Motion, Pose, MultibodyMotion, dict[str, Any], dict[str, Any], Lateral | None, Solution | None
 ]:
     """The chain's plan broke a check (a limit, most often): the optimisation of
-            :mod:`planner.optimisation` reshapes it; its result passes the same checks or the plan
-            is refused with what stopped it; with the last solve's decision vector and multipliers
-        (an atlas node's, planner.sweep). ``met_stop``, ``warm``: see make_executable (``start``
-        "atlas": ``warm`` is an atlas's, planner.pipeline.warm); ``opts``: the problem's
+    :mod:`planner.optimisation` reshapes it; its result passes the same checks or the plan
+    is refused with what stopped it; with the last solve's decision vector and multipliers
+    (an atlas node's, planner.sweep). ``met_stop``, ``warm``: see make_executable (``start``
+    "atlas": ``warm`` is an atlas's, planner.pipeline.warm); ``opts``: the problem's
     margins and discretisation (default ExecOptions(): an atlas node's are tighter)."""
     from planner.optimisation.nlp import STALL_FLOOR
     from planner.optimisation.solve import ROW_TOL, make_executable

@@ -149,7 +149,7 @@ def run(problem: Problem, request: PlanRequest, budget_s: float | None = None) -
 
 
 def atlas_hints(problem: Problem) -> list[Hint]:
-    """The atlas's warm start for this problem (planner.memory), or None: no atlas
+    """The atlas's warm starts for this problem (planner.memory), or none: no atlas
     serves its robot, sample time and timing, its boundary is outside the grid, or the
     request asks for none (``atlas: false``, another ``swings`` than auto, the limits
     reported rather than enforced: no second stage runs then, or the sagittal plane alone:

@@ -160,6 +160,13 @@ def footing(problem: Problem, laps: Laps) -> Footing:
     return Footing(f, gains, gait, zref, hip_z, base, low)
 
 
+def low_multibody(problem: Problem, fo: Footing) -> MultibodyMotion:
+    """The first loop's multibody ZMP with the low swings (a diagnostic of every plan that
+    starts from them; the legs solved at their reach where the low swings overstretch)."""
+    robot = problem.robot
+    return multibody(robot, legs(robot, fo.low, clip=True), problem.sample_time)
+
+
 def first_run(
     problem: Problem, fo: Footing, own_straddle: bool
 ) -> tuple[CrossingResult, ProblemError | None]:
@@ -259,8 +266,7 @@ def chain_plan(problem: Problem, request: PlanRequest, own_straddle: bool = True
     laps.lap("swing_adapter")
     chain = Chain(problem, request, fo, r1, laps)
     if no_points is not None:
-        robot = problem.robot
-        mb1 = multibody(robot, legs(robot, fo.low, clip=True), problem.sample_time)
+        mb1 = low_multibody(problem, fo)
         return Pending(chain, WarmStart(fo.low, mb1, no_points, r1, 0, True, False))
     out = second_run(problem, fo, r1, laps)
     if isinstance(out, WarmStart):

@@ -20,7 +20,7 @@ from typing import Any
 from planner.answer.plan import Plan
 from planner.answer.schemas import PlanRequest
 from planner.chain.crossing import CrossingResult
-from planner.chain.motion import Motion, legs
+from planner.chain.motion import Motion
 from planner.errors import Problem as ProblemError
 from planner.errors import infeasible
 from planner.memory.atlas import Hint
@@ -29,9 +29,17 @@ from planner.optimisation.second_stage import second_stage
 from planner.optimisation.solve import Solution
 from planner.pipeline.attempts import Attempt
 from planner.pipeline.second_stages import low_start
-from planner.pipeline.stages import Chain, ChainPlan, Footing, Laps, assemble, footing
+from planner.pipeline.stages import (
+    Chain,
+    ChainPlan,
+    Footing,
+    Laps,
+    assemble,
+    footing,
+    low_multibody,
+)
 from planner.problem import Problem
-from planner.robot.multibody import MultibodyMotion, multibody
+from planner.robot.multibody import MultibodyMotion
 
 # Ipopt iterations a warm start may take before the planner goes on without it: its
 # neighbours' solution is near this one's (on 50 obstacles between HRP-2's nodes, 0 at the
@@ -50,13 +58,6 @@ def atlas_start(problem: Problem, fo: Footing) -> Motion:
     crossing swings and the second loop on their multibody ZMP
     (:func:`planner.pipeline.second_stages.low_start` on the first loop's hip height)."""
     return low_start(problem, fo.gains, fo.gait, fo.zref, fo.low, None)
-
-
-def low_multibody(problem: Problem, fo: Footing) -> MultibodyMotion:
-    """The first loop's multibody ZMP with the low swings (a diagnostic of every plan; the
-    legs solved at their reach where the low swings overstretch them)."""
-    robot = problem.robot
-    return multibody(robot, legs(robot, fo.low, clip=True), problem.sample_time)
 
 
 def solve_from(

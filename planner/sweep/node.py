@@ -29,8 +29,8 @@ from planner.optimisation.solve import fitted_solution
 from planner.pipeline.attempts import STRADDLE_KNEES
 from planner.pipeline.attempts import Attempt as Straddle
 from planner.pipeline.run import run
-from planner.pipeline.stages import Laps, footing
-from planner.pipeline.warm import atlas_start, low_multibody, solve_from
+from planner.pipeline.stages import Laps, footing, low_multibody
+from planner.pipeline.warm import atlas_start, solve_from
 
 MARGIN = 0.03  # m, the node obstacle's margins (horizontal and vertical)
 DISTANCE = 1.0  # m, where a node's obstacle stands (the paper's case)
